@@ -1,0 +1,64 @@
+# ThermoCarve — the two commands of a fresh machine:
+#   make demo   set up the PyPI-world environment (.venv) and run the demo
+#   make test   set up both Python worlds and run the whole suite in each
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PVVENV := .venv-pv
+PV_SITE := $(CURDIR)/tools/paraview_site
+DEMO_OUT ?= demo-output
+
+.PHONY: all demo test test-pypi test-paraview setup setup-paraview paraview-system benchmark clean
+
+all: test
+
+$(VENV)/.installed: pyproject.toml requirements/pypi.txt
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install -q --upgrade pip
+	$(VENV)/bin/pip install -q -r requirements/pypi.txt
+	$(VENV)/bin/pip install -q --no-deps -e .
+	touch $@
+
+setup: $(VENV)/.installed
+
+# Debian's ParaView 5.11, its Python and xvfb: installed when missing (needs root).
+paraview-system:
+	@if ! command -v pvpython >/dev/null || ! command -v xvfb-run >/dev/null || [ ! -d /usr/lib/python3/dist-packages/paraview ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing Debian's paraview, python3-paraview and xvfb ..."; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq paraview python3-paraview xvfb >/dev/null; \
+	  else \
+	    echo "ParaView is missing: run 'sudo apt-get install paraview python3-paraview xvfb'" >&2; exit 1; \
+	  fi; \
+	fi
+
+# The ParaView world: Debian's Python with system site-packages (ParaView's VTK,
+# Debian's numpy 1.24), never the PyPI vtk wheel.
+$(PVVENV)/.installed: pyproject.toml requirements/paraview.txt requirements/paraview-constraints.txt | paraview-system
+	/usr/bin/python3 -m venv --system-site-packages $(PVVENV)
+	$(PVVENV)/bin/pip install -q -c requirements/paraview-constraints.txt -r requirements/paraview.txt
+	$(PVVENV)/bin/pip install -q --no-deps -e .
+	cp tools/paraview_site/sitecustomize.py $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.py
+	echo "import thermocarve_paraview_fix" > $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.pth
+	touch $@
+
+setup-paraview: paraview-system $(PVVENV)/.installed
+
+demo: $(VENV)/.installed
+	$(VENV)/bin/thermocarve demo $(DEMO_OUT)
+
+test-pypi: $(VENV)/.installed
+	@echo "== PyPI world: $$($(VENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
+	$(VENV)/bin/python -m pytest -q
+
+test-paraview: setup-paraview
+	@echo "== ParaView world: $$($(PVVENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
+	PYTHONPATH=$(PV_SITE) $(PVVENV)/bin/python -m pytest -q
+
+test: test-pypi test-paraview
+
+benchmark: $(VENV)/.installed
+	$(VENV)/bin/python benchmarks/bench_reconstruction.py
+
+clean:
+	rm -rf $(VENV) $(PVVENV) $(DEMO_OUT) build *.egg-info

@@ -1,0 +1,2 @@
+"""Acquisition: the synthetic rig (:mod:`.simulator`, :mod:`.objects`), and the
+calibration and capture of real rigs."""

@@ -1,0 +1,305 @@
+"""The synthetic rig: writes a complete scan of a known object.
+
+A part in its own frame is placed on a turntable (``part_to_world``), a camera of
+known intrinsics takes one or more rings of views, and each view becomes a
+radiometric float32 frame in °C (the surface temperature where a pixel's ray hits
+the part, ambient elsewhere), with optional Gaussian sensor noise, optical blur and
+Newton cooling between shots; the exact silhouettes become the views' masks.
+``truth.json`` beside ``scan.json`` records everything needed to check a result.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
+from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
+from .objects import DeepDrawnCup, Defect, Sphere, Torus, capped_cylinder
+
+__all__ = ["RingSpec", "SimulationSettings", "make_object", "default_rig", "simulate_scan", "write_fea_vtu", "parse_defect", "parse_size", "parse_rings"]
+
+OBJECTS = ("cup", "sphere", "cylinder", "torus")
+
+
+@dataclass
+class RingSpec:
+    """A ring of views: camera elevation above the horizontal (degrees), distance from
+    the turntable axis point to the camera (mm), number of views."""
+
+    elevation_deg: float = 0.0
+    distance: float = 340.0
+    n_views: int = 18
+
+
+@dataclass
+class SimulationSettings:
+    size: tuple = (320, 240)
+    focal: float | None = None
+    rings: list = field(default_factory=lambda: [RingSpec()])
+    noise: float = 0.1
+    blur: float = 0.0
+    cooling_tau: float | None = None
+    shot_interval: float = 20.0
+    seed: int = 0
+    ambient: float = 22.0
+    step_deg: float | None = None
+
+
+def parse_size(text):
+    try:
+        w, h = (int(x) for x in str(text).lower().split("x"))
+    except ValueError as exc:
+        msg = f"--size must look like 320x240, got {text!r}"
+        raise ValueError(msg) from exc
+    if w < 16 or h < 16 or w > 8192 or h > 8192:
+        msg = f"--size must be between 16 and 8192 pixels a side, got {text!r}"
+        raise ValueError(msg)
+    return w, h
+
+
+def parse_defect(text):
+    """``ANGLE_DEG:HEIGHT_MM:RADIUS_MM:DELTA_C`` to a tuple of floats."""
+    parts = str(text).split(":")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 4:
+        msg = f"--defect must be ANGLE_DEG:HEIGHT_MM:RADIUS_MM:DELTA_C, got {text!r}"
+        raise ValueError(msg)
+    return values
+
+
+def parse_rings(text, n_views=18, distance=340.0):
+    """``"0,35"`` (elevations in degrees; each ring gets n_views) or
+    ``"0:18,45:12"`` (elevation:views)."""
+    rings = []
+    for item in str(text).split(","):
+        item = item.strip()
+        if not item:
+            continue
+        bits = item.split(":")
+        try:
+            elev = float(bits[0])
+            count = int(bits[1]) if len(bits) > 1 else n_views
+        except ValueError as exc:
+            msg = f"--rings must be ELEV[:VIEWS],... in degrees, got {text!r}"
+            raise ValueError(msg) from exc
+        if not -89 <= elev <= 89 or count < 1:
+            msg = f"--rings: elevation must be within ±89° and views >= 1, got {item!r}"
+            raise ValueError(msg)
+        rings.append(RingSpec(elev, distance, count))
+    if not rings:
+        msg = "--rings needs at least one ring"
+        raise ValueError(msg)
+    return rings
+
+
+def make_object(kind="cup", *, defect=None, ambient=22.0):
+    """A simulator object by name. ``defect`` is ``(angle_deg, height_mm, radius_mm,
+    delta_c)``: for the cup, a point on the outer wall; for the others, a point on the
+    surface found by casting a horizontal ray at that angle and height."""
+    if kind == "cup":
+        obj = DeepDrawnCup(ambient=ambient)
+    elif kind == "sphere":
+        obj = Sphere(center=(0.0, 0.0, 50.0), radius=50.0, ambient=ambient)
+    elif kind == "cylinder":
+        obj = capped_cylinder(40.0, 80.0, ambient=ambient)
+    elif kind == "torus":
+        obj = Torus(center=(0.0, 0.0, 20.0), major=50.0, minor=20.0, ambient=ambient)
+    else:
+        msg = f"unknown object {kind!r}; choose one of {OBJECTS}"
+        raise ValueError(msg)
+    if defect is not None:
+        angle, height, radius, delta = defect
+        if isinstance(obj, DeepDrawnCup):
+            if not 0 <= height <= obj.height:
+                msg = f"defect height {height} mm is outside the cup (0..{obj.height} mm)"
+                raise ValueError(msg)
+            center = obj.wall_point(angle, height)
+        else:
+            a = np.deg2rad(angle)
+            direction = -np.array([[np.cos(a), np.sin(a), 0.0]])
+            origin = np.array([[0.0, 0.0, height]]) - 1000.0 * direction
+            s, hit = obj.intersect(origin, direction)
+            if not np.isfinite(s[0]):
+                msg = f"defect at angle {angle}°, height {height} mm misses the {kind}"
+                raise ValueError(msg)
+            center = hit[0]
+        obj.defect = Defect(center, radius, delta)
+    return obj
+
+
+def part_to_world_matrix(kind):
+    """Where the part sits on the turntable: part z becomes world +Y (up), a turn of
+    30° about the axis and a small offset from it, as a real part is never centred."""
+    # part (x, y, z) -> world (x, z, -y) maps part z to world Y and keeps handedness
+    base = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+    turn = axis_angle_matrix([0.0, 1.0, 0.0], np.deg2rad(30.0))
+    M = np.eye(4)
+    M[:3, :3] = turn @ base
+    M[:3, 3] = [2.0, 0.0, -1.5]
+    return M
+
+
+def default_rig(settings, object_height, look_height):
+    """The rig of the simulator: turntable axis world Y through the origin, one camera
+    (focal from the image width unless given), rings at the given elevations looking at
+    the axis at ``look_height``."""
+    w, h = settings.size
+    f = settings.focal if settings.focal is not None else 1.25 * w
+    K = np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
+    step = settings.step_deg
+    rings = []
+    for i, spec in enumerate(settings.rings):
+        e = np.deg2rad(spec.elevation_deg)
+        target = np.array([0.0, look_height, 0.0])
+        eye = target + spec.distance * np.array([0.0, np.sin(e), -np.cos(e)])
+        R, t = look_at(eye, target, up=(0.0, 1.0, 0.0))
+        ring_step = step if step is not None else 360.0 / spec.n_views
+        rings.append(Ring(name=f"ring{i}", R=R, t=t, n_views=spec.n_views, step_deg=ring_step))
+    return TurntableRig(K=K, rings=rings, width=w, height=h)
+
+
+def _render(obj, camera, part_to_world):
+    """Ray cast one view: (hit mask (H, W), part-frame hit points (H*W, 3))."""
+    origins, dirs = camera.pixel_rays()
+    inv = np.linalg.inv(part_to_world)
+    o = origins @ inv[:3, :3].T + inv[:3, 3]
+    d = dirs @ inv[:3, :3].T
+    s, points = obj.intersect(o, d)
+    hit = np.isfinite(s)
+    return hit.reshape(camera.height, camera.width), points
+
+
+def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None, progress=None, write_fea=True):
+    """Write a complete synthetic scan into ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : folder to create (it may exist; its scan files are replaced).
+    kind : ``cup``, ``sphere``, ``cylinder`` or ``torus``, or a ready object from
+        :mod:`thermocarve.acquisition.objects`.
+    defect : ``(angle_deg, height_mm, radius_mm, delta_c)`` or ``None``.
+    settings : :class:`SimulationSettings`.
+    progress : callable ``progress(done, total)``.
+
+    Returns
+    -------
+    Path of ``scan.json``.
+    """
+    settings = settings or SimulationSettings()
+    out = Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    (out / "masks").mkdir(parents=True, exist_ok=True)
+    obj = make_object(kind, defect=defect, ambient=settings.ambient) if isinstance(kind, str) else kind
+    label = kind if isinstance(kind, str) else getattr(obj, "kind", "object")
+    part_to_world = part_to_world_matrix(label)
+    b = obj.bounds()
+    corners = np.array([[x, y, z] for x in b[:2] for y in b[2:4] for z in b[4:]])
+    wc = corners @ part_to_world[:3, :3].T + part_to_world[:3, 3]
+    lo, hi = wc.min(axis=0), wc.max(axis=0)
+    rig = default_rig(settings, hi[1] - lo[1], 0.5 * (lo[1] + hi[1]))
+    rng = np.random.default_rng(settings.seed)
+    views = []
+    cams = rig.cameras()
+    for index, (ring_index, i, cam) in enumerate(cams):
+        view_id = f"r{ring_index}-{i:02d}"
+        time = index * settings.shot_interval
+        hit, points = _render(obj, cam, part_to_world)
+        frame = np.full(hit.shape, settings.ambient, dtype=np.float64)
+        if hit.any():
+            temps = obj.temperature(points[hit.ravel()])
+            if settings.cooling_tau:
+                temps = settings.ambient + (temps - settings.ambient) * np.exp(-time / settings.cooling_tau)
+            frame[hit] = temps
+        if settings.blur and settings.blur > 0:
+            import cv2
+
+            frame = cv2.GaussianBlur(frame, (0, 0), settings.blur)
+        if settings.noise and settings.noise > 0:
+            frame = frame + rng.normal(0.0, settings.noise, frame.shape)
+        write_frame(out / "frames" / f"{view_id}.tiff", frame.astype(np.float32), "thermal")
+        write_mask(out / "masks" / f"{view_id}.png", hit)
+        views.append(View(view_id, f"frames/{view_id}.tiff", "ir", cam.R, cam.t, time, ring_index, f"masks/{view_id}.png"))
+        if progress is not None:
+            progress(index + 1, len(cams))
+    margin = 0.05 * (hi - lo).max()
+    bounds = [lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin, lo[2] - margin, hi[2] + margin]
+    w, h = settings.size
+    scan = Scan(
+        name=name or f"synthetic-{label}",
+        cameras={"ir": Intrinsics("thermal", w, h, rig.K, rig.distortion)},
+        views=views,
+        root=out,
+        bounds=bounds,
+        environment={"ambient": settings.ambient, "reflected": settings.ambient, "emissivity": 0.95},
+        rig={
+            "turntable_axis": {"point": rig.axis_point.tolist(), "direction": rig.axis_direction.tolist()},
+            "step_deg": rig.rings[0].step_deg,
+            "rings": [r.to_dict() for r in rig.rings],
+        },
+    )
+    path = save_scan(scan, out)
+    truth = {
+        "object": obj.to_dict(),
+        "part_to_world": part_to_world.tolist(),
+        "units": {"length": "mm", "temperature": "degC", "time": "s"},
+        "defect": None if obj.defect is None else {**obj.defect.to_dict(), "frame": "part"},
+        "noise_sigma": float(settings.noise or 0.0),
+        "blur_sigma_px": float(settings.blur or 0.0),
+        "cooling": {"tau_s": settings.cooling_tau, "shot_interval_s": settings.shot_interval, "model": "newton"},
+        "ambient": settings.ambient,
+        "seed": settings.seed,
+        "rig": rig.to_dict(),
+    }
+    if write_fea and isinstance(obj, DeepDrawnCup):
+        fea = out / "fea_nominal.vtu"
+        write_fea_vtu(obj, fea)
+        truth["fea_file"] = fea.name
+    with open(out / "truth.json", "w", encoding="utf-8") as fh:
+        json.dump(truth, fh, indent=1)
+    return path
+
+
+def write_fea_vtu(cup, path, *, n_around=120):
+    """Write the defect-free cup as an FEA-like ``.vtu`` in the part's own frame (mm):
+    shell cells of the mid-surface with point arrays ``EffectivePlasticStrain``,
+    ``PredictedTemperature`` (°C) and ``Thickness`` (mm)."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonDataModel import VTK_QUAD, VTK_TRIANGLE, vtkUnstructuredGrid
+    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
+
+    from ..vtk_utils import cell_array, make_points
+
+    points, quads, tris, strain, temperature = cup.fea_mesh(n_around=n_around)
+    grid = vtkUnstructuredGrid()
+    grid.SetPoints(make_points(points))
+    cells = cell_array([*tris, *quads])
+    types = np.concatenate([np.full(len(tris), VTK_TRIANGLE), np.full(len(quads), VTK_QUAD)]).astype(np.uint8)
+    grid.SetCells(numpy_to_vtk(types, deep=True, array_type=3), cells)
+    for name, values in (
+        ("EffectivePlasticStrain", strain),
+        ("PredictedTemperature", temperature),
+        ("Thickness", np.full(len(points), cup.thickness)),
+    ):
+        arr = numpy_to_vtk(np.ascontiguousarray(values, dtype=np.float64), deep=True)
+        arr.SetName(name)
+        grid.GetPointData().AddArray(arr)
+    writer = vtkXMLUnstructuredGridWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(grid)
+    writer.SetDataModeToBinary()
+    if writer.Write() != 1:
+        msg = f"{path}: could not write the FEA file"
+        raise OSError(msg)
+    return Path(path)
+
+
+def camera_for(rig, ring_index, view_index):
+    """Convenience: the :class:`Camera` of one view of a rig."""
+    R, t = rig.view_pose(rig.rings[ring_index], view_index)
+    return Camera(K=rig.K, R=R, t=t, distortion=rig.distortion, width=rig.width, height=rig.height)

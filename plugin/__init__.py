@@ -1,0 +1,1 @@
+"""The ParaView plugin (``ThermoCarve.py``): decorated subclasses of the VTK algorithms."""

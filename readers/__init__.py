@@ -1,0 +1,1 @@
+"""Readers of thermal frames, scans, rigs and FEA results."""

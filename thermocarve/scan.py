@@ -1,0 +1,439 @@
+"""The scan format: ``scan.json`` plus frames, as fixed in ``docs/scan-format.md``.
+
+A scan folder holds ``scan.json`` and the frames it names; every path is relative
+and stays inside the folder. :func:`load_scan` validates everything it reads and
+raises :class:`ScanError` naming the file and the field; :func:`save_scan` writes a
+folder that :func:`load_scan` reads back unchanged.
+"""
+from __future__ import annotations
+
+import copy
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Camera, decompose_projection, is_rotation
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "Intrinsics",
+    "View",
+    "Scan",
+    "ScanError",
+    "load_scan",
+    "save_scan",
+    "read_frame",
+    "write_frame",
+    "read_mask",
+    "write_mask",
+]
+
+FORMAT = "thermocarve.scan"
+VERSION = 1
+MODALITIES = ("thermal", "visual")
+
+
+class ScanError(ValueError):
+    """A scan folder or ``scan.json`` that breaks the format; the message names the
+    file and the field."""
+
+
+@dataclass
+class Intrinsics:
+    """One physical camera: modality, image size, K and distortion."""
+
+    modality: str
+    width: int
+    height: int
+    K: np.ndarray
+    distortion: np.ndarray = field(default_factory=lambda: np.zeros(5))
+
+    def to_dict(self):
+        return {
+            "modality": self.modality,
+            "width": int(self.width),
+            "height": int(self.height),
+            "K": np.asarray(self.K).tolist(),
+            "distortion": np.asarray(self.distortion).tolist(),
+        }
+
+
+@dataclass
+class View:
+    """One shot: the frame, its camera, its pose and capture time."""
+
+    id: str
+    image: str
+    camera: str
+    R: np.ndarray
+    t: np.ndarray
+    time: float = 0.0
+    ring: int = 0
+    mask: str | None = None
+
+    def to_dict(self):
+        return {
+            "id": self.id,
+            "image": self.image,
+            "camera": self.camera,
+            "R": np.asarray(self.R).tolist(),
+            "t": np.asarray(self.t).tolist(),
+            "time": float(self.time),
+            "ring": int(self.ring),
+            "mask": self.mask,
+        }
+
+
+@dataclass
+class Scan:
+    """A loaded scan. ``root`` is the folder its relative paths refer to."""
+
+    name: str
+    cameras: dict
+    views: list
+    root: Path | None = None
+    units: dict = field(default_factory=lambda: {"length": "mm", "temperature": "degC", "time": "s"})
+    bounds: list | None = None
+    environment: dict = field(default_factory=lambda: {"ambient": 22.0, "reflected": 22.0, "emissivity": 0.95})
+    rig: dict | None = None
+    extra: dict = field(default_factory=dict)
+
+    def camera(self, view):
+        """The :class:`~thermocarve.camera.Camera` (intrinsics + pose) of a view
+        (a :class:`View` or its index)."""
+        if not isinstance(view, View):
+            view = self.views[view]
+        intr = self.cameras[view.camera]
+        return Camera(
+            K=intr.K, R=view.R, t=view.t, distortion=intr.distortion, width=intr.width, height=intr.height
+        )
+
+    def modality(self, view):
+        if not isinstance(view, View):
+            view = self.views[view]
+        return self.cameras[view.camera].modality
+
+    def frame(self, view):
+        """The view's frame: float32 °C (H, W) for thermal views, uint8 RGB (H, W, 3)
+        for visual ones."""
+        if not isinstance(view, View):
+            view = self.views[view]
+        return read_frame(self._path(view.image), self.modality(view))
+
+    def mask(self, view):
+        """The view's ready-made silhouette as bool (H, W), or ``None``."""
+        if not isinstance(view, View):
+            view = self.views[view]
+        if view.mask is None:
+            return None
+        return read_mask(self._path(view.mask))
+
+    def _path(self, relative):
+        if self.root is None:
+            msg = "this scan has no folder: load it with load_scan or give root"
+            raise ScanError(msg)
+        return self.root / relative
+
+    def to_dict(self):
+        data = {
+            "format": FORMAT,
+            "version": VERSION,
+            "name": self.name,
+            "units": dict(self.units),
+            "cameras": {k: v.to_dict() for k, v in self.cameras.items()},
+            "views": [v.to_dict() for v in self.views],
+            "bounds": None if self.bounds is None else [float(b) for b in self.bounds],
+            "environment": dict(self.environment),
+            "rig": copy.deepcopy(self.rig),
+        }
+        data.update(copy.deepcopy(self.extra))
+        return data
+
+
+# -- frames ---------------------------------------------------------------------------
+def write_frame(path, array, modality="thermal"):
+    """Write a frame: thermal as float32 TIFF (°C), visual as RGB PNG/TIFF."""
+    import cv2
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    array = np.asarray(array)
+    if modality == "thermal":
+        if array.ndim != 2:
+            msg = f"{path}: a thermal frame must be 2-D (H, W), got shape {array.shape}"
+            raise ValueError(msg)
+        ok = cv2.imwrite(str(path), array.astype(np.float32))
+    else:
+        if array.ndim != 3 or array.shape[2] != 3:
+            msg = f"{path}: a visual frame must be (H, W, 3) RGB, got shape {array.shape}"
+            raise ValueError(msg)
+        ok = cv2.imwrite(str(path), np.ascontiguousarray(array[:, :, ::-1]))
+    if not ok:
+        msg = f"{path}: OpenCV could not write this frame"
+        raise OSError(msg)
+
+
+def read_frame(path, modality="thermal"):
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        msg = f"{path}: frame file is missing"
+        raise ScanError(msg)
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        msg = f"{path}: not an image OpenCV can read"
+        raise ScanError(msg)
+    if modality == "thermal":
+        if image.ndim != 2:
+            msg = f"{path}: a thermal frame must have one channel, got shape {image.shape}"
+            raise ScanError(msg)
+        if image.dtype != np.float32:
+            msg = (
+                f"{path}: a thermal frame in a scan must be float32 degrees Celsius, got {image.dtype} "
+                "(convert radiometric files with 'thermocarve convert')"
+            )
+            raise ScanError(msg)
+        return image
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    return np.ascontiguousarray(image[:, :, 2::-1])
+
+
+def write_mask(path, mask):
+    import cv2
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), np.where(np.asarray(mask, dtype=bool), 255, 0).astype(np.uint8)):
+        msg = f"{path}: OpenCV could not write this mask"
+        raise OSError(msg)
+
+
+def read_mask(path):
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        msg = f"{path}: mask file is missing"
+        raise ScanError(msg)
+    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if image is None:
+        msg = f"{path}: not an image OpenCV can read"
+        raise ScanError(msg)
+    return image > 127
+
+
+# -- validation -------------------------------------------------------------------------
+class _Checker:
+    def __init__(self, file):
+        self.file = file
+
+    def fail(self, where, what):
+        msg = f"{self.file}: {where}: {what}"
+        raise ScanError(msg)
+
+    def matrix(self, value, shape, where):
+        try:
+            array = np.asarray(value, dtype=float)
+        except (TypeError, ValueError):
+            self.fail(where, f"must be a numeric array of shape {list(shape)}")
+        if array.shape != shape:
+            self.fail(where, f"must have shape {list(shape)}, got {list(array.shape)}")
+        if not np.all(np.isfinite(array)):
+            self.fail(where, "must be finite")
+        return array
+
+    def number(self, value, where):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
+            self.fail(where, f"must be a finite number, got {value!r}")
+        return float(value)
+
+    def inside(self, root, relative, where):
+        if not isinstance(relative, str) or not relative:
+            self.fail(where, f"must be a relative path string, got {relative!r}")
+        if os.path.isabs(relative) or relative.startswith(("/", "\\")):
+            self.fail(where, f"path {relative!r} must be relative to the scan folder")
+        full = (root / relative).resolve()
+        if os.path.commonpath([str(full), str(root.resolve())]) != str(root.resolve()):
+            self.fail(where, f"path {relative!r} leaves the scan folder")
+        return full
+
+
+def _parse(data, root, file, *, check_files=True):
+    c = _Checker(file)
+    if not isinstance(data, dict):
+        c.fail("top level", "must be a JSON object")
+    if data.get("format") != FORMAT:
+        c.fail("format", f"must be {FORMAT!r}, got {data.get('format')!r}")
+    version = data.get("version")
+    if version != VERSION:
+        c.fail("version", f"unknown format version {version!r}; this ThermoCarve reads version {VERSION}")
+    units = data.get("units") or {"length": "mm", "temperature": "degC", "time": "s"}
+    if units.get("temperature", "degC") != "degC":
+        c.fail("units.temperature", f"must be 'degC', got {units.get('temperature')!r}")
+    if units.get("length", "mm") not in ("mm", "m", "cm", "in"):
+        c.fail("units.length", f"must be one of mm, m, cm, in; got {units.get('length')!r}")
+
+    cameras = {}
+    raw_cameras = data.get("cameras")
+    if not isinstance(raw_cameras, dict):
+        c.fail("cameras", "must be an object of named cameras")
+    for name, cam in raw_cameras.items():
+        where = f"cameras.{name}"
+        if not isinstance(cam, dict):
+            c.fail(where, "must be an object")
+        modality = cam.get("modality")
+        if modality not in MODALITIES:
+            c.fail(f"{where}.modality", f"must be one of {MODALITIES}, got {modality!r}")
+        size = []
+        for key in ("width", "height"):
+            value = cam.get(key)
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                c.fail(f"{where}.{key}", f"must be a positive integer, got {value!r}")
+            size.append(value)
+        K = c.matrix(cam.get("K"), (3, 3), f"{where}.K")
+        if K[0, 0] <= 0 or K[1, 1] <= 0:
+            c.fail(f"{where}.K", "focal lengths must be positive")
+        dist = np.ravel(np.asarray(cam.get("distortion", [0, 0, 0, 0, 0]), dtype=float))
+        if dist.size != 5:
+            c.fail(f"{where}.distortion", f"must hold 5 numbers (k1 k2 p1 p2 k3), got {dist.size}")
+        cameras[name] = Intrinsics(modality, size[0], size[1], K, dist)
+
+    raw_views = data.get("views")
+    if not isinstance(raw_views, list) or not raw_views:
+        c.fail("views", "must be a non-empty list")
+    views = []
+    seen = set()
+    for i, v in enumerate(raw_views):
+        where = f"views[{i}]"
+        if not isinstance(v, dict):
+            c.fail(where, "must be an object")
+        view_id = str(v.get("id", f"view-{i:03d}"))
+        if view_id in seen:
+            c.fail(f"{where}.id", f"duplicate view id {view_id!r}")
+        seen.add(view_id)
+        if "P" in v:
+            P = c.matrix(v["P"], (3, 4), f"{where}.P")
+            K, R, t = decompose_projection(P)
+            cam_name = v.get("camera") or f"P-{view_id}"
+            if cam_name not in cameras:
+                size = v.get("size")
+                if not (isinstance(size, list) and len(size) == 2):
+                    c.fail(f"{where}.size", "a view given by P with no known camera needs size [width, height]")
+                modality = v.get("modality", "thermal")
+                cameras[cam_name] = Intrinsics(modality, int(size[0]), int(size[1]), K, np.zeros(5))
+        else:
+            cam_name = v.get("camera")
+            if cam_name not in cameras:
+                c.fail(f"{where}.camera", f"unknown camera {cam_name!r}; cameras are {sorted(cameras)}")
+            R = c.matrix(v.get("R"), (3, 3), f"{where}.R")
+            t = c.matrix(v.get("t"), (3,), f"{where}.t")
+            if not is_rotation(R):
+                err = float(np.abs(R.T @ R - np.eye(3)).max())
+                c.fail(f"{where}.R", f"not a rotation matrix (|R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.4g})")
+        time = c.number(v.get("time", 0.0), f"{where}.time")
+        ring = v.get("ring", 0)
+        if isinstance(ring, bool) or not isinstance(ring, int) or ring < 0:
+            c.fail(f"{where}.ring", f"must be a non-negative integer, got {ring!r}")
+        image = v.get("image")
+        full = c.inside(root, image, f"{where}.image")
+        mask = v.get("mask")
+        mask_full = None if mask is None else c.inside(root, mask, f"{where}.mask")
+        if check_files:
+            intr = cameras[cam_name]
+            for label, path in (("image", full), ("mask", mask_full)):
+                if path is None:
+                    continue
+                if not path.is_file():
+                    c.fail(f"{where}.{label}", f"file {path.relative_to(root.resolve())} is missing")
+                shape = _image_size(path)
+                if shape is None:
+                    c.fail(f"{where}.{label}", f"{path.name} is not a readable image")
+                if shape != (intr.height, intr.width):
+                    c.fail(
+                        f"{where}.{label}",
+                        f"{path.name} is {shape[1]}x{shape[0]} but camera {cam_name!r} is {intr.width}x{intr.height}",
+                    )
+        views.append(View(view_id, image, cam_name, R, t, time, ring, mask))
+
+    bounds = data.get("bounds")
+    if bounds is not None:
+        b = c.matrix(bounds, (6,), "bounds")
+        if not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
+            c.fail("bounds", f"must be [xmin, xmax, ymin, ymax, zmin, zmax] with min < max, got {b.tolist()}")
+        bounds = b.tolist()
+    environment = {"ambient": 22.0, "reflected": 22.0, "emissivity": 0.95}
+    environment.update(data.get("environment") or {})
+    for key in ("ambient", "reflected", "emissivity"):
+        c.number(environment[key], f"environment.{key}")
+    known = {"format", "version", "name", "units", "cameras", "views", "bounds", "environment", "rig"}
+    extra = {k: v for k, v in data.items() if k not in known}
+    return Scan(
+        name=str(data.get("name", root.name)),
+        cameras=cameras,
+        views=views,
+        root=root,
+        units=units,
+        bounds=bounds,
+        environment=environment,
+        rig=data.get("rig"),
+        extra=extra,
+    )
+
+
+def _image_size(path):
+    """(height, width) of an image file without decoding more than needed."""
+    import cv2
+
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if image is None:
+        return None
+    return image.shape[:2]
+
+
+def load_scan(path, *, check_files=True):
+    """Read and validate a scan.
+
+    Parameters
+    ----------
+    path : a scan folder or its ``scan.json``.
+    check_files : also check that every frame and mask exists and has its camera's size.
+
+    Raises
+    ------
+    ScanError
+        naming the file and the field that breaks the format.
+    """
+    path = Path(path)
+    file = path / "scan.json" if path.is_dir() else path
+    if not file.is_file():
+        msg = f"{file}: no scan.json here"
+        raise ScanError(msg)
+    try:
+        with open(file, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except json.JSONDecodeError as exc:
+        msg = f"{file}: not valid JSON: {exc}"
+        raise ScanError(msg) from exc
+    return _parse(data, file.parent, file, check_files=check_files)
+
+
+def save_scan(scan, folder=None):
+    """Write ``scan.json`` into ``folder`` (default ``scan.root``); frames must already
+    be there. Returns the path of ``scan.json``."""
+    folder = Path(folder if folder is not None else scan.root)
+    folder.mkdir(parents=True, exist_ok=True)
+    data = scan.to_dict()
+    _parse(data, folder, folder / "scan.json", check_files=False)  # never write a file we would refuse
+    file = folder / "scan.json"
+    tmp = file.with_suffix(".json.tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(data, fh, indent=1)
+    os.replace(tmp, file)
+    scan.root = folder
+    return file
