@@ -302,7 +302,7 @@ class DeepDrawnCup(RevolvedProfile):
         material="DC04",
         ambient=22.0,
         defect=None,
-        arc_segments=24,
+        arc_segments=12,
     ):
         self.diameter, self.height, self.thickness = float(diameter), float(height), float(thickness)
         self.punch_radius, self.die_radius, self.flange_radius = float(punch_radius), float(die_radius), float(flange_radius)

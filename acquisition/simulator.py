@@ -227,7 +227,7 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
         views.append(View(view_id, f"frames/{view_id}.tiff", "ir", cam.R, cam.t, time, ring_index, f"masks/{view_id}.png"))
         if progress is not None:
             progress(index + 1, len(cams))
-    margin = 0.05 * (hi - lo).max()
+    margin = 0.15 * (hi - lo).max()  # room for the visual hull, which overshoots the part
     bounds = [lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin, lo[2] - margin, hi[2] + margin]
     w, h = settings.size
     scan = Scan(

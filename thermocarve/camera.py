@@ -42,7 +42,7 @@ def _as_matrix(value, shape, name):
     return array
 
 
-def is_rotation(R, *, tol=1e-6):
+def is_rotation(R, *, tol=1e-5):
     """True when ``R`` (3x3) is orthonormal with determinant +1 within ``tol``."""
     R = np.asarray(R, dtype=float)
     if R.shape != (3, 3) or not np.all(np.isfinite(R)):

@@ -24,6 +24,9 @@ class Progress:
         filled = int(self.width * done / total)
         if filled == self._last and done != total:
             return
+        interactive = getattr(self.stream, "isatty", lambda: False)()
+        if not interactive and done != total:
+            return  # logs get one line per task, terminals a live bar
         self._last = filled
         bar = "#" * filled + "-" * (self.width - filled)
         elapsed = time.perf_counter() - self.start

@@ -1,0 +1,413 @@
+"""Octree carving of the visual hull (core, no VTK).
+
+Szeliski (1993), "Rapid octree construction from image sequences", as used in the
+thesis (section 3.5, Fig. 3.10): a root cube around the part is projected into every
+view and classified as (1) outside the silhouette, (2) inside it, or (3) ambiguous;
+ambiguous cubes are split into eight, level by level, down to ``max_level``.
+
+Implementation notes (why it is fast in numpy):
+
+* all cubes of a level are classified together, one view at a time;
+* a cube's projection lies inside the bounding box of its eight projected corners,
+  so a summed-area table of the mask answers "no silhouette pixel in the box"
+  (outside) and "only silhouette pixels" (inside) in O(1) per cube;
+* a view in which a cube is already inside is not tested again for its children
+  (``pending`` views per cube), and a cube that enough views call outside is dropped
+  at once;
+* at ``max_level`` the remaining views decide by the cube centre's pixel, so the
+  result equals dense centre-test carving of the same grid voxel for voxel.
+
+The grid: the root cube has the side of the bounds' largest extent and is centred on
+the bounds' centre; level ``L`` has ``2**L`` cells a side. Only voxels whose centre lies
+within the bounds are kept (:func:`carve_grid`).
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["CarveResult", "CarvingError", "CarvingWarning", "carve_grid", "octree_carve", "bounds_from_cameras", "OUTSIDE_IMAGE"]
+
+OUTSIDE_IMAGE = ("auto", "carve", "keep")
+
+
+class CarvingError(ValueError):
+    """Carving cannot give a hull: no views, bad masks, nothing left."""
+
+
+class CarvingWarning(UserWarning):
+    """The hull touches the bounds, or a view carves nothing."""
+
+
+@dataclass
+class CarveResult:
+    """Occupancy of the carved hull.
+
+    ``occupancy[i, j, k]`` is the voxel whose centre is ``origin + (i, j, k) * spacing``
+    (x, y, z); it is the crop ``offset .. offset + shape`` of the full
+    ``grid_size**3`` grid of level ``level``.
+    """
+
+    occupancy: np.ndarray
+    origin: np.ndarray
+    spacing: float
+    level: int
+    offset: np.ndarray
+    grid_size: int
+    stats: list = field(default_factory=list)
+    bounds: list | None = None
+    touches_bounds: bool = False
+
+    @property
+    def volume(self):
+        return float(self.occupancy.sum()) * self.spacing**3
+
+    def full_occupancy(self):
+        out = np.zeros((self.grid_size,) * 3, dtype=bool)
+        i, j, k = self.offset
+        a, b, c = self.occupancy.shape
+        out[i : i + a, j : j + b, k : k + c] = self.occupancy
+        return out
+
+
+def carve_grid(bounds, level):
+    """``(cube_origin (3,), cube_side, n)`` of the carving grid of ``bounds`` at ``level``:
+    voxel ``(i, j, k)`` has its centre at ``cube_origin + ((i, j, k) + 0.5) * cube_side / n``."""
+    b = np.asarray(bounds, dtype=float).reshape(3, 2)
+    side = float((b[:, 1] - b[:, 0]).max())
+    centre = b.mean(axis=1)
+    return centre - side / 2.0, side, 2**level
+
+
+def _integral(mask):
+    """Summed-area table (H+1, W+1) int32 of a bool mask."""
+    import cv2
+
+    return cv2.integral(mask.astype(np.uint8), sdepth=cv2.CV_32S)
+
+
+def _box_sums(sat, u0, v0, u1, v1):
+    return sat[v1 + 1, u1 + 1] - sat[v0, u1 + 1] - sat[v1 + 1, u0] + sat[v0, u0]
+
+
+class _View:
+    def __init__(self, mask, camera, keep_outside):
+        self.mask = np.ascontiguousarray(mask, dtype=bool)
+        self.H, self.W = self.mask.shape
+        self.sat = _integral(self.mask)
+        self.P = camera.P
+        self.M = self.P[:, :3].copy()
+        self.p4 = self.P[:, 3].copy()
+        self.camera = camera
+        self.distorted = camera.has_distortion
+        self.keep_outside = keep_outside
+
+    def project_h(self, X):
+        """Homogeneous image coordinates (n, 3) of world points (n, 3)."""
+        return X @ self.M.T + self.p4
+
+    def pixels(self, hom):
+        """Continuous pixel coordinates (u, v) and depth z of homogeneous points (..., 3)."""
+        z = hom[..., 2]
+        safe = np.where(z > 1e-12, z, 1.0)
+        if not self.distorted:
+            return hom[..., 0] / safe, hom[..., 1] / safe, z
+        K = self.camera.K
+        Kinv = np.linalg.inv(K)
+        xn = (Kinv[0, 0] * hom[..., 0] + Kinv[0, 1] * hom[..., 1] + Kinv[0, 2] * z) / safe
+        yn = (Kinv[1, 1] * hom[..., 1] + Kinv[1, 2] * z) / safe
+        xd, yd = self.camera.distort_normalized(xn, yn)
+        return K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2], z
+
+    def classify_boxes(self, centres, half):
+        """Per cube: 0 ambiguous, 1 outside, 2 inside."""
+        n = len(centres)
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        off = half * signs @ self.M.T  # (8, 3)
+        hc = self.project_h(centres)  # (n, 3)
+        # corners laid out (8, n) so that the reductions run over the first axis
+        hom = np.empty((3, 8, n))
+        for a in range(3):
+            hom[a] = hc[:, a][None, :] + off[:, a][:, None]
+        u, v, z = self.pixels(np.moveaxis(hom, 0, -1)) if self.distorted else (None, None, hom[2])
+        if not self.distorted:
+            safe = np.where(z > 1e-12, z, 1.0)
+            u, v = hom[0] / safe, hom[1] / safe
+        eps = 1e-6 + (1.0 if self.distorted else 0.0)
+        umin = np.clip(u.min(axis=0) - eps, -1e7, 1e7)
+        umax = np.clip(u.max(axis=0) + eps, -1e7, 1e7)
+        vmin = np.clip(v.min(axis=0) - eps, -1e7, 1e7)
+        vmax = np.clip(v.max(axis=0) + eps, -1e7, 1e7)
+        front = z.min(axis=0) > 1e-9
+        iu0 = np.floor(umin + 0.5).astype(np.int64)
+        iu1 = np.floor(umax + 0.5).astype(np.int64)
+        iv0 = np.floor(vmin + 0.5).astype(np.int64)
+        iv1 = np.floor(vmax + 0.5).astype(np.int64)
+        total = (iu1 - iu0 + 1) * (iv1 - iv0 + 1)
+        visible = (iu1 >= 0) & (iu0 <= self.W - 1) & (iv1 >= 0) & (iv0 <= self.H - 1)
+        cu0, cu1 = np.clip(iu0, 0, self.W - 1), np.clip(iu1, 0, self.W - 1)
+        cv0, cv1 = np.clip(iv0, 0, self.H - 1), np.clip(iv1, 0, self.H - 1)
+        s = np.where(visible, _box_sums(self.sat, cu0, cv0, cu1, cv1), 0)
+        if self.keep_outside:
+            area_in = np.where(visible, (cu1 - cu0 + 1) * (cv1 - cv0 + 1), 0)
+            s = s + (total - area_in)
+        out = np.zeros(n, dtype=np.int8)
+        out[front & (s == 0)] = 1
+        out[front & (s == total)] = 2
+        return out
+
+    def centre_outside(self, centres):
+        """Per point: True where this view says outside (the centre test)."""
+        u, v, z = self.pixels(self.project_h(centres))
+        iu = np.floor(np.clip(u, -1e7, 1e7) + 0.5).astype(np.int64)
+        iv = np.floor(np.clip(v, -1e7, 1e7) + 0.5).astype(np.int64)
+        inside_image = (z > 1e-9) & (iu >= 0) & (iu < self.W) & (iv >= 0) & (iv < self.H)
+        out = np.full(len(centres), not self.keep_outside)
+        idx = np.nonzero(inside_image)[0]
+        out[idx] = ~self.mask[iv[idx], iu[idx]]
+        return out
+
+
+def bounds_from_cameras(cameras, masks, *, level=5, margin_cells=2, refinements=3):
+    """Bounds derived from the silhouettes' viewing cones: a coarse, conservative carve (a
+    cube goes only when it lies wholly outside a silhouette) of a box around the camera
+    centres; its occupied region plus ``margin_cells`` is carved again, ``refinements``
+    times, each time with smaller cells. Returns ``[xmin, xmax, ymin, ymax, zmin, zmax]``."""
+    centres = np.array([c.center for c in cameras])
+    lo, hi = centres.min(axis=0), centres.max(axis=0)
+    side = (hi - lo).max()
+    mid = 0.5 * (lo + hi)
+    box = np.column_stack([mid - side / 2, mid + side / 2]).ravel()
+    for _ in range(1 + refinements):
+        coarse = octree_carve(masks, cameras, box, max_level=level, _check_bounds=False, _conservative_leaves=True)
+        idx = np.argwhere(coarse.occupancy)
+        i0 = idx.min(axis=0) - margin_cells
+        i1 = idx.max(axis=0) + margin_cells
+        lo = coarse.origin + (i0 - 0.5) * coarse.spacing
+        hi = coarse.origin + (i1 + 0.5) * coarse.spacing
+        box = np.column_stack([lo, hi]).ravel()
+    return box.tolist()
+
+
+def octree_carve(
+    masks,
+    cameras,
+    bounds,
+    *,
+    max_level=8,
+    tolerance=1,
+    outside_image="auto",
+    border_views=None,
+    start_level=3,
+    progress=None,
+    _check_bounds=True,
+    _conservative_leaves=False,
+):
+    """Carve the visual hull of ``masks`` seen by ``cameras`` inside ``bounds``.
+
+    Parameters
+    ----------
+    masks : sequence of V bool arrays (H_i, W_i), the silhouettes.
+    cameras : sequence of V :class:`~thermocarve.camera.Camera` with matching sizes.
+    bounds : ``[xmin, xmax, ymin, ymax, zmin, zmax]`` (world units) containing the part.
+    max_level : octree depth; the grid has ``2**max_level`` voxels a side (1..10).
+    tolerance : a cube is removed only when at least this many views say outside
+        (``k``; 1 is the strict visual hull; larger values forgive imperfect masks).
+    outside_image : what a view says about parts of a cube that project outside its
+        image: ``carve`` (outside), ``keep`` (cannot see it, keeps it) or ``auto``
+        (``keep`` for views whose silhouette touches the border, ``carve`` otherwise).
+    border_views : optional V bools overriding "touches the border" for ``auto``.
+    progress : callable ``progress(level_done, max_level)``.
+
+    Returns
+    -------
+    :class:`CarveResult`; ``stats`` holds per level the number of cubes ``tested``,
+    ``outside``, ``inside`` and ``ambiguous``.
+
+    Raises
+    ------
+    CarvingError
+        no views, masks and cameras that do not match, all silhouettes empty, or
+        nothing left after carving.
+    """
+    masks = [np.asarray(m, dtype=bool) for m in masks]
+    cameras = list(cameras)
+    if len(masks) == 0:
+        msg = "carving needs at least one view; got none"
+        raise CarvingError(msg)
+    if len(masks) != len(cameras):
+        msg = f"got {len(masks)} masks but {len(cameras)} cameras"
+        raise CarvingError(msg)
+    if not 1 <= int(max_level) <= 10:
+        msg = f"max_level must be within 1..10, got {max_level}"
+        raise CarvingError(msg)
+    max_level = int(max_level)
+    if int(tolerance) != tolerance or not 1 <= tolerance <= len(masks):
+        msg = f"tolerance must be an integer within 1..{len(masks)} (the number of views), got {tolerance}"
+        raise CarvingError(msg)
+    if outside_image not in OUTSIDE_IMAGE:
+        msg = f"outside_image must be one of {OUTSIDE_IMAGE}, got {outside_image!r}"
+        raise CarvingError(msg)
+    for i, (m, c) in enumerate(zip(masks, cameras)):
+        if m.ndim != 2:
+            msg = f"mask {i} must be 2-D, got shape {m.shape}"
+            raise CarvingError(msg)
+        if c.width is not None and (m.shape[1], m.shape[0]) != (c.width, c.height):
+            msg = f"mask {i} is {m.shape[1]}x{m.shape[0]} but its camera's image is {c.width}x{c.height}"
+            raise CarvingError(msg)
+    if all(not m.any() for m in masks):
+        msg = "every silhouette is empty: nothing to carve (check the silhouette method and threshold)"
+        raise CarvingError(msg)
+    b = np.asarray(bounds, dtype=float).reshape(3, 2)
+    if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
+        msg = f"bounds must be finite [xmin, xmax, ymin, ymax, zmin, zmax] with min < max, got {np.ravel(bounds).tolist()}"
+        raise CarvingError(msg)
+    if border_views is None:
+        border_views = [bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in masks]
+    keep = [outside_image == "keep" or (outside_image == "auto" and bv) for bv in border_views]
+    views = [_View(m, c, k) for m, c, k in zip(masks, cameras, keep)]
+    V = len(views)
+    k_out = int(tolerance)
+
+    cube_origin, side, _ = carve_grid(bounds, max_level)
+    bmin, bmax = b[:, 0], b[:, 1]
+    s0 = min(int(start_level), max_level)
+    n0 = 2**s0
+    g = np.arange(n0, dtype=np.int32)
+    ijk = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
+    pending = np.ones((V, len(ijk)), dtype=bool)
+    outs = np.zeros(len(ijk), dtype=np.int16)
+    children = np.array([[a, b_, c] for a in (0, 1) for b_ in (0, 1) for c in (0, 1)], dtype=np.int32)
+    full = []  # (level, ijk) of kept cubes
+    stats = []
+    for level in range(s0, max_level + 1):
+        h = side / 2**level
+        centres = cube_origin + (ijk + 0.5) * h
+        tested = len(ijk)
+        if level < max_level:
+            # cubes with no voxel centre inside the bounds go; cubes only partly inside stay ambiguous
+            alive = np.ones(tested, dtype=bool)
+            partial = np.zeros(tested, dtype=bool)
+            for a in range(3):
+                lo_a = centres[:, a] - 0.5 * h
+                hi_a = centres[:, a] + 0.5 * h
+                alive &= (hi_a > bmin[a]) & (lo_a < bmax[a])
+                partial |= (lo_a < bmin[a]) | (hi_a > bmax[a])
+            for vi, view in enumerate(views):
+                idx = np.nonzero(pending[vi] & alive)[0]
+                if idx.size == 0:
+                    continue
+                cls = view.classify_boxes(centres[idx], 0.5 * h)
+                decided = idx[cls != 0]
+                pending[vi, decided] = False
+                out_idx = idx[cls == 1]
+                outs[out_idx] += 1
+                alive[out_idx[outs[out_idx] >= k_out]] = False
+            ambiguous = alive & (pending.any(axis=0) | partial)
+            inside = alive & ~ambiguous
+            full.append((level, ijk[inside]))
+            stats.append({"level": level, "tested": tested, "outside": int(tested - alive.sum()), "inside": int(inside.sum()), "ambiguous": int(ambiguous.sum())})
+            sel = np.nonzero(ambiguous)[0]
+            ijk = ((2 * ijk[sel])[:, None, :] + children[None]).reshape(-1, 3)
+            pending = np.repeat(pending[:, sel], 8, axis=1)
+            outs = np.repeat(outs[sel], 8)
+        else:
+            alive = np.ones(tested, dtype=bool)
+            for a in range(3):
+                alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
+            for vi, view in enumerate(views):
+                idx = np.nonzero(pending[vi] & alive)[0]
+                if idx.size == 0:
+                    continue
+                # conservative leaves (for bounds): only a whole cube outside a silhouette goes
+                o = (view.classify_boxes(centres[idx], 0.5 * h) == 1) if _conservative_leaves else view.centre_outside(centres[idx])
+                out_idx = idx[o]
+                outs[out_idx] += 1
+                alive[out_idx[outs[out_idx] >= k_out]] = False
+            full.append((level, ijk[alive]))
+            stats.append({"level": level, "tested": tested, "outside": int(tested - alive.sum()), "inside": int(alive.sum()), "ambiguous": 0})
+        if progress is not None:
+            progress(level, max_level)
+        if len(ijk) == 0 and level < max_level:
+            break
+
+    total_kept = sum(len(x) for _, x in full)
+    if total_kept == 0:
+        msg = (
+            "every voxel was carved away: the silhouettes have no common region inside the bounds "
+            "(check the cameras' poses, the masks and the bounds)"
+        )
+        raise CarvingError(msg)
+
+    # dense occupancy of the occupied region only: kept cubes of every level, expanded
+    n = 2**max_level
+    lo_idx = np.full(3, n, dtype=np.int64)
+    hi_idx = np.zeros(3, dtype=np.int64)
+    for level, cubes in full:
+        if len(cubes):
+            scale = 2 ** (max_level - level)
+            lo_idx = np.minimum(lo_idx, cubes.min(axis=0).astype(np.int64) * scale)
+            hi_idx = np.maximum(hi_idx, (cubes.max(axis=0).astype(np.int64) + 1) * scale)
+    pad = 1
+    off = np.maximum(lo_idx - pad, 0)
+    end = np.minimum(hi_idx + pad, n)
+    occ = np.zeros(tuple(end - off), dtype=bool)
+    for level, cubes in full:
+        if not len(cubes):
+            continue
+        scale = 2 ** (max_level - level)
+        starts = cubes.astype(np.int64) * scale - off
+        if scale == 1:
+            occ[starts[:, 0], starts[:, 1], starts[:, 2]] = True
+            continue
+        if scale >= 4 and len(cubes) <= 100_000:  # few large blocks: slices are cheapest
+            for s in starts:
+                occ[s[0] : s[0] + scale, s[1] : s[1] + scale, s[2] : s[2] + scale] = True
+            continue
+        # many small blocks: offsets within the block, vectorised over cubes
+        r = np.arange(scale)
+        if len(cubes) * scale**3 <= 50_000_000:
+            block = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+            for chunk in range(0, len(starts), max(1, 2_000_000 // scale**3)):
+                s = starts[chunk : chunk + max(1, 2_000_000 // scale**3)]
+                p = (s[:, None, :] + block[None]).reshape(-1, 3)
+                occ[p[:, 0], p[:, 1], p[:, 2]] = True
+        else:  # pragma: no cover - very coarse cubes in huge grids
+            for s in starts:
+                occ[s[0] : s[0] + scale, s[1] : s[1] + scale, s[2] : s[2] + scale] = True
+
+    spacing = side / n
+    origin = cube_origin + (off + 0.5) * spacing
+    result = CarveResult(occ, origin, spacing, max_level, off, n, stats, b.ravel().tolist())
+    if _check_bounds:
+        idx_lo = np.ceil((bmin - cube_origin) / spacing - 0.5).astype(int)
+        idx_hi = np.floor((bmax - cube_origin) / spacing - 0.5).astype(int)
+        full_lo = off
+        full_hi = off + np.array(occ.shape) - 1
+        touching = []
+        for axis in range(3):
+            sl_lo = idx_lo[axis] - full_lo[axis]
+            sl_hi = idx_hi[axis] - full_lo[axis]
+            for face, s in (("min", sl_lo), ("max", sl_hi)):
+                if 0 <= s < occ.shape[axis] and full_lo[axis] <= s + full_lo[axis] <= full_hi[axis]:
+                    if np.take(occ, s, axis=axis).any():
+                        touching.append(f"{'xyz'[axis]}{face}")
+        if touching:
+            result.touches_bounds = True
+            warnings.warn(
+                f"the carved hull touches the bounds at {', '.join(touching)}: the part may extend beyond "
+                "them (enlarge the scan's bounds)",
+                CarvingWarning,
+                stacklevel=2,
+            )
+    return result
+
+
+def level_for_resolution(bounds, voxel_size):
+    """The smallest level whose voxels are at most ``voxel_size``."""
+    b = np.asarray(bounds, dtype=float).reshape(3, 2)
+    side = (b[:, 1] - b[:, 0]).max()
+    return max(1, math.ceil(math.log2(side / voxel_size)))

@@ -1,0 +1,178 @@
+"""The whole reconstruction as one VTK pipeline, and :func:`reconstruct` that runs it:
+scan -> silhouettes -> octree carving -> surface -> fusion."""
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
+
+from ..scan import Scan, load_scan
+from ..views import scan_multiblock
+from .algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
+from .surface import mesh_volume_area
+
+__all__ = ["ReconstructionPipeline", "reconstruct", "reconstruct_to_file", "write_polydata"]
+
+
+@dataclass
+class ReconstructionPipeline:
+    """The connected VTK algorithms of one reconstruction (inspect or change any stage)."""
+
+    source: object
+    silhouettes: SilhouetteFilter
+    carving: OctreeCarvingFilter
+    surface: SurfaceFilter
+    fusion: FusionFilter
+    stages: list = field(default_factory=list)
+
+    @classmethod
+    def build(cls, source, *, level=8, tolerance=1, outside_image="auto", silhouette_method="auto", silhouette_options=None,
+              smoothing_iterations=20, cleanup=False, face_budget=0, min_cosine=0.1, border_margin=2.0, silhouette_margin=1.5,
+              depth_tolerance=0.0, bounds=None):
+        sil = SilhouetteFilter()
+        sil.SetInputConnection(source.GetOutputPort())
+        sil.SetMethod(silhouette_method)
+        for key, value in (silhouette_options or {}).items():
+            setattr(sil, key, value)
+        carve = OctreeCarvingFilter()
+        carve.SetInputConnection(sil.GetOutputPort())
+        carve.SetMaxLevel(level)
+        carve.SetTolerance(tolerance)
+        carve.SetOutsideImage(outside_image)
+        if bounds is not None:
+            carve.SetBounds(*bounds)
+        surf = SurfaceFilter()
+        surf.SetInputConnection(carve.GetOutputPort())
+        surf.SetSmoothingIterations(smoothing_iterations)
+        surf.SetCleanup(cleanup)
+        surf.SetFaceBudget(face_budget)
+        fus = FusionFilter()
+        fus.SetInputConnection(0, surf.GetOutputPort())
+        fus.SetInputConnection(1, sil.GetOutputPort())
+        fus.SetMinCosine(min_cosine)
+        fus.SetBorderMargin(border_margin)
+        fus.SetSilhouetteMargin(silhouette_margin)
+        fus.SetDepthTolerance(depth_tolerance)
+        return cls(source, sil, carve, surf, fus, [("silhouettes", sil), ("carving", carve), ("surface", surf), ("fusion", fus)])
+
+
+def _run(alg):
+    alg.quiet = True
+    alg.Update()
+    if alg.last_error is not None:
+        raise alg.last_error
+    import warnings
+
+    for w in getattr(alg, "caught_warnings", []):
+        warnings.warn(w, type(w) if isinstance(w, Warning) else UserWarning, stacklevel=3)
+
+
+def reconstruct(scan, *, level=8, progress=None, **options):
+    """Reconstruct a scan: silhouettes, octree carving, surface, vertex fusion.
+
+    Parameters
+    ----------
+    scan : a :class:`~thermocarve.scan.Scan` or a scan folder / ``scan.json``.
+    level : octree depth (``2**level`` voxels along the bounds' longest side).
+    progress : callable ``progress(stage_index, 4)``.
+    options : passed to :meth:`ReconstructionPipeline.build` (``tolerance``,
+        ``outside_image``, ``silhouette_method``, ``min_cosine``, ...).
+
+    Returns
+    -------
+    ``(mesh, summary)``: the fused vtkPolyData and a dict with ``timings`` (seconds:
+    silhouettes, carving, surface, fusion, total), ``volume``, ``area``, ``n_points``,
+    ``observed_fraction``, ``level``, ``views`` (per-view silhouette statistics) and
+    ``carving_stats``.
+    """
+    t_start = time.perf_counter()
+    if not isinstance(scan, Scan):
+        scan = load_scan(scan)
+    if not scan.views:
+        msg = "the scan has no views"
+        raise ValueError(msg)
+    t0 = time.perf_counter()
+    mb = scan_multiblock(scan)
+    t_read = time.perf_counter() - t0
+    source = vtkTrivialProducer()
+    source.SetOutput(mb)
+    pipe = ReconstructionPipeline.build(source, level=level, **options)
+    timings = {"read": t_read}
+    stages = pipe.stages
+    thermal = any(scan.modality(v) == "thermal" for v in scan.views)
+    if not thermal:
+        import warnings
+
+        warnings.warn("the scan has no thermal views: the mesh is reconstructed without temperatures", UserWarning, stacklevel=2)
+        stages = stages[:3]
+        timings["fusion"] = 0.0
+    for i, (name, alg) in enumerate(stages):
+        t0 = time.perf_counter()
+        _run(alg)
+        timings[name] = time.perf_counter() - t0
+        if progress is not None:
+            progress(i + 1, len(pipe.stages))
+    timings["total"] = time.perf_counter() - t_start
+    timings = {k: timings[k] for k in ("read", "silhouettes", "carving", "surface", "fusion", "total")}
+    mesh = stages[-1][1].GetOutputDataObject(0)
+    volume, area = mesh_volume_area(mesh)
+    if thermal:
+        observed = vtk_to_numpy(mesh.GetPointData().GetArray("Observed")).astype(bool)
+        temps = vtk_to_numpy(mesh.GetPointData().GetArray("Temperature"))
+    else:
+        observed = np.zeros(mesh.GetNumberOfPoints(), dtype=bool)
+        temps = np.full(mesh.GetNumberOfPoints(), np.nan)
+    summary = {
+        "scan": scan.name,
+        "timings": timings,
+        "volume": volume,
+        "area": area,
+        "n_points": int(mesh.GetNumberOfPoints()),
+        "n_triangles": int(mesh.GetNumberOfCells()),
+        "observed_fraction": float(observed.mean()) if observed.size else 0.0,
+        "temperature": {
+            "min": float(np.nanmin(temps)) if observed.any() else None,
+            "max": float(np.nanmax(temps)) if observed.any() else None,
+            "mean": float(np.nanmean(temps)) if observed.any() else None,
+        },
+        "level": int(level),
+        "voxel_size": float(pipe.carving.result.spacing),
+        "carved_volume": float(pipe.carving.result.volume),
+        "length_unit": scan.units.get("length", "mm"),
+        "views": pipe.silhouettes.stats,
+        "carving_stats": pipe.carving.result.stats,
+    }
+    result_mesh = type(mesh)()
+    result_mesh.ShallowCopy(mesh)
+    return result_mesh, summary
+
+
+def write_polydata(mesh, path):
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    writer = vtkXMLPolyDataWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(mesh)
+    writer.SetDataModeToBinary()
+    if writer.Write() != 1:
+        msg = f"{path}: could not write the mesh"
+        raise OSError(msg)
+    return path
+
+
+def reconstruct_to_file(scan, out_path, *, summary_path=None, progress=None, **options):
+    """Run :func:`reconstruct` and write the fused mesh (``.vtp``) and the summary JSON."""
+    mesh, summary = reconstruct(scan, progress=progress, **options)
+    write_polydata(mesh, out_path)
+    summary["output"] = str(out_path)
+    if summary_path is not None:
+        with open(summary_path, "w", encoding="utf-8") as fh:
+            json.dump(summary, fh, indent=1)
+    return summary

@@ -1,0 +1,136 @@
+"""Vertex thermal fusion (thesis eq. 13) against known fields and known occlusion."""
+import json
+
+import numpy as np
+import pytest
+from vtkmodules.util.numpy_support import vtk_to_numpy
+
+from thermocarve.acquisition.objects import Sphere
+from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.camera import Camera, look_at
+from thermocarve.filters.fusion import FusionView, depth_buffer, fuse_temperatures
+from thermocarve.filters.pipeline import reconstruct
+
+
+def _sphere_truth(folder, pts):
+    truth = json.loads((folder / "truth.json").read_text())
+    M = np.array(truth["part_to_world"])
+    sphere = Sphere(center=truth["object"]["center"], radius=truth["object"]["radius"], ambient=truth["ambient"])
+    pp = (pts - M[:3, 3]) @ M[:3, :3]
+    # the true field at the nearest point of the true surface (radial projection)
+    q = sphere.center + (pp - sphere.center) / np.linalg.norm(pp - sphere.center, axis=1, keepdims=True) * sphere.radius
+    return sphere.temperature(q)
+
+
+@pytest.mark.parametrize(("noise", "limit"), [(0.0, 0.05), (0.1, 0.1)])
+def test_fused_temperature_rmse(tmp_path, noise, limit):
+    rings = [RingSpec(0.0, 340.0, 18), RingSpec(45.0, 340.0, 9)]
+    simulate_scan(tmp_path, kind="sphere", settings=SimulationSettings(size=(320, 240), rings=rings, noise=noise, seed=11))
+    mesh, summary = reconstruct(tmp_path, level=7)
+    pts = vtk_to_numpy(mesh.GetPoints().GetData()).astype(float)
+    T = vtk_to_numpy(mesh.GetPointData().GetArray("Temperature"))
+    observed = vtk_to_numpy(mesh.GetPointData().GetArray("Observed")).astype(bool)
+    truth = _sphere_truth(tmp_path, pts)
+    assert observed.mean() > 0.9
+    rmse = np.sqrt(np.mean((T[observed] - truth[observed]) ** 2))
+    assert rmse <= limit
+    assert np.all(np.isnan(T[~observed]))
+    count = vtk_to_numpy(mesh.GetPointData().GetArray("ViewCount"))
+    assert np.all(count[observed] >= 1) and np.all(count[~observed] == 0)
+    mean_time = vtk_to_numpy(mesh.GetPointData().GetArray("MeanTime"))
+    assert np.all((mean_time[observed] >= 0) & (mean_time[observed] <= 26 * 20.0))
+    assert summary["observed_fraction"] == pytest.approx(observed.mean())
+
+
+def test_unseen_vertices_are_nan(tmp_path):
+    # one horizontal ring: the poles are seen only at grazing angles, which fusion drops
+    simulate_scan(tmp_path, kind="sphere", settings=SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 12)], noise=0.0))
+    mesh, _ = reconstruct(tmp_path, level=6, min_cosine=0.3)
+    normals = vtk_to_numpy(mesh.GetPointData().GetNormals())
+    T = vtk_to_numpy(mesh.GetPointData().GetArray("Temperature"))
+    polar = np.abs(normals[:, 1]) > 0.97  # world Y is the turntable axis
+    assert polar.sum() > 10
+    assert np.all(np.isnan(T[polar]))
+
+
+def _sphere_mesh(centre, radius, res=40):
+    from vtkmodules.vtkFiltersSources import vtkSphereSource
+
+    src = vtkSphereSource()
+    src.SetCenter(*centre)
+    src.SetRadius(radius)
+    src.SetThetaResolution(res)
+    src.SetPhiResolution(res)
+    src.Update()
+    poly = src.GetOutput()
+    pts = vtk_to_numpy(poly.GetPoints().GetData()).astype(float)
+    tris = vtk_to_numpy(poly.GetPolys().GetConnectivityArray()).reshape(-1, 3)
+    normals = (pts - centre) / radius
+    return pts, tris, normals
+
+
+def test_hidden_vertices_take_nothing_from_the_occluding_view():
+    # sphere A in front of sphere B for camera 1; camera 2 sees both from the side
+    a_pts, a_tris, a_n = _sphere_mesh(np.array([0.0, 0.0, 0.0]), 20.0)
+    b_pts, b_tris, b_n = _sphere_mesh(np.array([0.0, 0.0, 80.0]), 30.0)
+    pts = np.vstack([a_pts, b_pts])
+    tris = np.vstack([a_tris, b_tris + len(a_pts)])
+    normals = np.vstack([a_n, b_n])
+    K = np.array([[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]])
+    R1, t1 = look_at([0, 0, -300], [0, 0, 40])
+    R2, t2 = look_at([300, 0, 40], [0, 0, 40])
+    cam1 = Camera(K=K, R=R1, t=t1, width=320, height=240)
+    cam2 = Camera(K=K, R=R2, t=t2, width=320, height=240)
+    views = [FusionView(np.full((240, 320), 100.0), cam1, 0.0), FusionView(np.full((240, 320), 0.0), cam2, 20.0)]
+    out = fuse_temperatures(pts, tris, normals, views, silhouette_margin=0)
+    # which vertices of B does A hide from camera 1? the segment camera->vertex meets sphere A
+    c = cam1.center
+    d = b_pts - c
+    length = np.linalg.norm(d, axis=1)
+    d /= length[:, None]
+    oc = c - np.array([0.0, 0.0, 0.0])
+    bq = d @ oc
+    disc = bq * bq - (oc @ oc - 20.0**2)
+    s = -bq - np.sqrt(np.maximum(disc, 0))
+    hidden = (disc > 0) & (s > 0) & (s < length)
+    facing1 = np.einsum("ij,ij->i", b_n, -d) > 0.2
+    hidden_facing = hidden & facing1
+    assert hidden_facing.sum() > 50
+    T = out["Temperature"][len(a_pts):]
+    count = out["ViewCount"][len(a_pts):]
+    seen_by_2 = count[hidden_facing] > 0
+    # hidden from view 1: only view 2 (frame value 0) contributed, or nothing at all
+    assert np.all(T[hidden_facing][seen_by_2] == 0.0)
+    assert np.all(np.isnan(T[hidden_facing][~seen_by_2]))
+    # visible from view 1 and facing it, away from A's shadow: view 1 contributed
+    free = ~hidden & facing1 & (np.abs(b_pts[:, 0]) < 5)
+    assert free.sum() > 5
+    assert np.all(T[free] > 0.0)
+
+
+def test_depth_buffer_of_a_square_is_its_plane():
+    # a square at depth 100 filling pixels 10..19: depth exactly 100 there, inf elsewhere
+    u = np.array([9.5, 19.5, 19.5, 9.5])
+    v = np.array([9.5, 9.5, 19.5, 19.5])
+    z = np.full(4, 100.0)
+    zbuf = depth_buffer(u, v, z, np.array([[0, 1, 2], [0, 2, 3]]), 32, 32)
+    assert np.allclose(zbuf[10:20, 10:20], 100.0, rtol=1e-12, atol=0)
+    assert np.isinf(zbuf[:10]).all() and np.isinf(zbuf[20:]).all()
+    assert np.isinf(zbuf[:, :10]).all() and np.isinf(zbuf[:, 20:]).all()
+
+
+def test_fusion_invalid_input():
+    pts = np.zeros((3, 3))
+    tris = np.array([[0, 1, 2]])
+    cam = Camera(K=np.diag([100.0, 100.0, 1.0]), width=10, height=10)
+    view = FusionView(np.zeros((10, 10)), cam)
+    cases = [
+        ((pts[:, :2], tris, pts, [view]), "points must be"),
+        ((pts, tris, pts[:2], [view]), "normals must match"),
+        ((pts, np.array([[0, 1, 5]]), pts, [view]), "indices into points"),
+        ((pts, tris, pts, []), "at least one view"),
+        ((pts, tris, pts, [FusionView(np.zeros((9, 10)), cam)]), "camera's image is 10x10"),
+    ]
+    for args, message in cases:
+        with pytest.raises(ValueError, match=message):
+            fuse_temperatures(*args)

@@ -1,0 +1,91 @@
+"""Silhouette extraction on frames with known outlines."""
+import numpy as np
+import pytest
+
+from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.filters.silhouettes import SilhouetteWarning, evaluate_expression, extract_silhouette, silhouette_stats
+from thermocarve.scan import load_scan
+
+
+@pytest.fixture(scope="module")
+def cup(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cup")
+    simulate_scan(out, kind="cup", settings=SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 3)], noise=0.1))
+    return load_scan(out)
+
+
+def iou(a, b):
+    return (a & b).sum() / (a | b).sum()
+
+
+@pytest.fixture(scope="module")
+def sphere(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sphere")
+    simulate_scan(out, kind="sphere", settings=SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 3)], noise=0.1))
+    return load_scan(out)
+
+
+@pytest.mark.parametrize(("method", "part"), [("otsu", "sphere"), ("threshold", "cup"), ("threshold", "sphere"), ("auto-no-mask", "cup")])
+def test_thermal_silhouette_matches_exact_mask(request, method, part):
+    scan = request.getfixturevalue(part)
+    for view in scan.views:
+        if method == "auto-no-mask":  # auto without a ready mask: threshold above the known ambient
+            mask, stats = extract_silhouette(scan.frame(view), method="auto", ambient=22.0)
+            exact = scan.mask(view)
+            assert iou(mask, exact) > 0.98
+            continue
+        mask, stats = extract_silhouette(scan.frame(view), method=method, ambient=22.0, margin=0.8)
+        exact = scan.mask(view)
+        assert iou(mask, exact) > 0.98
+        assert stats.area == mask.sum() and not stats.touches_border
+
+
+def test_background_subtraction_and_colour(cup):
+    frame = cup.frame(0).astype(float)
+    background = np.full_like(frame, 22.0) + np.random.default_rng(1).normal(0, 0.1, frame.shape)
+    mask, _ = extract_silhouette(frame, method="background", background=background, margin=0.8)
+    assert iou(mask, cup.mask(0)) > 0.98
+    rgb = np.zeros(frame.shape + (3,), np.uint8)
+    rgb[cup.mask(0)] = (200, 180, 40)
+    mask, _ = extract_silhouette(rgb, method="color", modality="visual", background_color=(0, 0, 0), opening=0, closing=0)
+    assert np.array_equal(mask, cup.mask(0))
+    assert np.array_equal(evaluate_expression("(r > 0.5) & (b < 0.5)", rgb), cup.mask(0))
+
+
+def test_clean_up_fills_holes_and_keeps_the_largest():
+    frame = np.full((60, 80), 20.0)
+    frame[10:50, 10:50] = 40.0
+    frame[25:30, 25:30] = 20.0  # a hole inside
+    frame[5:8, 70:73] = 40.0  # a speck of 9 px away from it
+    mask, stats = extract_silhouette(frame, method="threshold", threshold=30.0, opening=0, closing=0, keep_largest=True)
+    assert mask[10:50, 10:50].all() and mask.sum() == 1600
+    mask2, _ = extract_silhouette(frame, method="threshold", threshold=30.0, opening=0, closing=0, fill_holes=False)
+    assert mask2.sum() == 1600 - 25 + 9
+    assert stats.bbox == (10, 10, 49, 49)
+
+
+def test_border_empty_and_full():
+    frame = np.full((40, 40), 20.0)
+    frame[:, :10] = 50.0
+    assert silhouette_stats(frame > 30).touches_border
+    with pytest.warns(SilhouetteWarning, match="empty"):
+        extract_silhouette(np.full((40, 40), 20.0), method="threshold", threshold=30.0)
+    with pytest.warns(SilhouetteWarning, match="fills the whole image"):
+        extract_silhouette(np.full((40, 40), 50.0), method="threshold", threshold=30.0)
+
+
+def test_invalid_input():
+    frame = np.zeros((10, 10))
+    cases = [
+        (dict(method="nope"), "method must be one of"),
+        (dict(method="threshold"), "needs threshold or ambient"),
+        (dict(method="mask"), "needs a ready-made mask"),
+        (dict(method="mask", mask=np.zeros((5, 5), bool)), "mask is 5x5"),
+        (dict(method="expression", expression="import os"), "does not parse"),
+        (dict(method="expression", expression="__import__('os')"), "not allowed"),
+        (dict(method="expression", expression="q > 1"), "unknown name"),
+        (dict(method="background", background=np.zeros((3, 3))), "differs"),
+    ]
+    for kwargs, message in cases:
+        with pytest.raises(ValueError, match=message):
+            extract_silhouette(frame, **kwargs)
