@@ -57,8 +57,19 @@ test-paraview: setup-paraview
 
 test: test-pypi test-paraview
 
-benchmark: $(VENV)/.installed
-	$(VENV)/bin/python benchmarks/bench_reconstruction.py
+# Benchmarks run in their own environment: Open3D (a baseline) brings packages that
+# must not reach the test environment.
+BENCHVENV := .venv-bench
+$(BENCHVENV)/.installed: requirements/pypi.txt requirements/bench.txt
+	@if [ "$$(id -u)" = 0 ] && ! dpkg -s libusb-1.0-0 >/dev/null 2>&1; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 libgomp1 >/dev/null; fi
+	$(PYTHON) -m venv $(BENCHVENV)
+	$(BENCHVENV)/bin/pip install -q --upgrade pip
+	$(BENCHVENV)/bin/pip install -q -r requirements/pypi.txt -r requirements/bench.txt -c requirements/pypi.txt
+	$(BENCHVENV)/bin/pip install -q --no-deps -e .
+	touch $@
+
+benchmark: $(BENCHVENV)/.installed
+	$(BENCHVENV)/bin/python benchmarks/bench_reconstruction.py
 
 clean:
 	rm -rf $(VENV) $(PVVENV) $(DEMO_OUT) build *.egg-info

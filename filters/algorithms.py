@@ -362,12 +362,20 @@ class FusionFilter(ThermoCarveAlgorithm):
         if not thermal:
             msg = "fusion needs thermal views (Temperature arrays); the input has none"
             raise ValueError(msg)
-        tri = vtkTriangleFilter()
-        tri.SetInputData(mesh)
-        tri.PassLinesOff()
-        tri.PassVertsOff()
-        tri.Update()
-        work = tri.GetOutput()
+        polys = mesh.GetPolys()
+        only_triangles = (
+            mesh.GetNumberOfCells() == polys.GetNumberOfCells()
+            and polys.GetNumberOfConnectivityIds() == 3 * polys.GetNumberOfCells()
+        )
+        if only_triangles:
+            work = mesh
+        else:
+            tri = vtkTriangleFilter()
+            tri.SetInputData(mesh)
+            tri.PassLinesOff()
+            tri.PassVertsOff()
+            tri.Update()
+            work = tri.GetOutput()
         if work.GetPointData().GetNormals() is None:
             normals = vtkPolyDataNormals()
             normals.SetInputData(work)

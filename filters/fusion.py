@@ -30,15 +30,15 @@ class FusionView:
     mask: np.ndarray | None = None
 
 
-def depth_buffer(u, v, z, triangles, width, height, *, cull_backfaces=False, camera_points=None, max_pixels_per_triangle=4096):
+def depth_buffer(u, v, z, triangles, width, height, *, cull_backfaces=False, max_pixels_per_triangle=4096):
     """Rasterise triangles into a depth buffer.
 
     Parameters
     ----------
     u, v : (N,) pixel coordinates of the vertices; z : (N,) camera depth.
     triangles : (M, 3) vertex ids.
-    cull_backfaces : skip triangles facing away from the camera (needs ``camera_points``
-        (N, 3), the vertices in camera coordinates, and outward-oriented triangles).
+    cull_backfaces : skip triangles facing away from the camera (outward-oriented
+        triangles: they wind negatively in the image).
 
     Returns
     -------
@@ -52,13 +52,9 @@ def depth_buffer(u, v, z, triangles, width, height, *, cull_backfaces=False, cam
     ua, ub, uc = u[t0], u[t1], u[t2]
     va, vb, vc = v[t0], v[t1], v[t2]
     keep &= np.isfinite(ua) & np.isfinite(ub) & np.isfinite(uc)
-    if cull_backfaces and camera_points is not None:
-        P = camera_points
-        ax_, ay_, az_ = P[t0, 0], P[t0, 1], P[t0, 2]
-        e1x, e1y, e1z = P[t1, 0] - ax_, P[t1, 1] - ay_, P[t1, 2] - az_
-        e2x, e2y, e2z = P[t2, 0] - ax_, P[t2, 1] - ay_, P[t2, 2] - az_
-        facing = (e1y * e2z - e1z * e2y) * ax_ + (e1z * e2x - e1x * e2z) * ay_ + (e1x * e2y - e1y * e2x) * az_
-        keep &= facing < 0
+    if cull_backfaces:
+        # a triangle that faces the camera winds negatively in the image (u right, v down)
+        keep &= (ub - ua) * (vc - va) - (vb - va) * (uc - ua) < 0
     sel = np.nonzero(keep)[0]
     zbuf = np.full(height * width, np.inf)
     if len(sel) == 0:
@@ -218,13 +214,11 @@ def fuse_temperatures(
         if cam.width is not None and (W, H) != (cam.width, cam.height):
             msg = f"view {index}: frame is {W}x{H} but the camera's image is {cam.width}x{cam.height}"
             raise ValueError(msg)
-        pc = cam.to_camera(points)
-        uv = cam.project(points)
-        u, v, z = uv[:, 0], uv[:, 1], pc[:, 2]
-        zbuf = depth_buffer(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces, camera_points=pc)
+        uv, z = cam.project(points, return_depth=True)
+        u, v = uv[:, 0], uv[:, 1]
+        zbuf = depth_buffer(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
         direction = points - cam.center
-        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-        cosine = -np.einsum("ij,ij->i", normals, direction)
+        cosine = -np.einsum("ij,ij->i", normals, direction) / np.sqrt(np.einsum("ij,ij->i", direction, direction))
         m = float(border_margin)
         ok = (z > 0) & np.isfinite(u) & (u >= m) & (u <= W - 1 - m) & (v >= m) & (v <= H - 1 - m) & (cosine >= max(min_cosine, 1e-6))
         idx = np.nonzero(ok)[0]

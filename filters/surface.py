@@ -85,13 +85,34 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     normals.ComputePointNormalsOn()
     normals.ComputeCellNormalsOff()
     normals.SplittingOff()
-    normals.ConsistencyOn()
-    normals.AutoOrientNormalsOn()
+    # flying edges already orients every triangle consistently (outwards for a solid whose
+    # inside is above the iso-value); the signed volume checks it instead of the far
+    # costlier consistency traversal
+    normals.ConsistencyOff()
+    normals.AutoOrientNormalsOff()
     normals.Update()
     out = normals.GetOutput()
+    if out.GetNumberOfPoints() and _signed_volume(out) < 0:
+        from vtkmodules.vtkFiltersCore import vtkReverseSense
+
+        rev = vtkReverseSense()
+        rev.SetInputData(out)
+        rev.ReverseCellsOn()
+        rev.ReverseNormalsOn()
+        rev.Update()
+        out = rev.GetOutput()
     result = type(out)()
     result.ShallowCopy(out)
     return result
+
+
+def _signed_volume(poly):
+    """Signed volume of a closed triangle mesh: positive when its triangles wind outwards."""
+    from thermocarve.vtk_utils import polydata_arrays
+
+    pts, tris = polydata_arrays(poly)
+    a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
+    return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 
 
 def clean_mesh(points, triangles, *, min_component_fraction=0.01, close_holes=True, face_budget=None):

@@ -1,0 +1,115 @@
+"""Reconstruction benchmark: octree carving against dense numpy centre-test carving and
+Open3D's VoxelGrid.carve_silhouette on the same grid, and the whole reconstruct.
+
+Case (issue: reconstruction): sphere and torus, 18 views 640x480, level 8 (and level 9
+for carving). All timings come from this one run on this machine; the ratios are what
+the targets are about. Prints a table and writes benchmarks/results/reconstruction.json.
+
+    python benchmarks/bench_reconstruction.py [--quick] [--no-open3d] [--no-level9]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import tempfile
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from dense_carving import dense_centre_carve  # noqa: E402
+from open3d_carving import available as open3d_available  # noqa: E402
+from open3d_carving import open3d_carve  # noqa: E402
+
+from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan  # noqa: E402
+from thermocarve.filters.carving import carve_grid, octree_carve  # noqa: E402
+from thermocarve.filters.pipeline import reconstruct  # noqa: E402
+from thermocarve.scan import load_scan  # noqa: E402
+
+
+def best_of(fn, repeat):
+    times, out = [], None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t)
+    return min(times), out
+
+
+def run_case(kind, folder, *, size, views, level, repeat, with_open3d, with_level9):
+    simulate_scan(folder, kind=kind, settings=SimulationSettings(size=size, rings=[RingSpec(0.0, 340.0, views)], noise=0.0))
+    scan = load_scan(folder)
+    masks = [scan.mask(v) for v in scan.views]
+    cams = [scan.camera(v) for v in scan.views]
+    row = {"case": kind, "views": views, "size": f"{size[0]}x{size[1]}", "level": level}
+    t_oct, result = best_of(lambda: octree_carve(masks, cams, scan.bounds, max_level=level), repeat)
+    origin, side, n = carve_grid(scan.bounds, level)
+    t_dense, dense = best_of(lambda: dense_centre_carve(masks, cams, origin, side, n, scan.bounds), 1)
+    row.update(octree_s=t_oct, dense_s=t_dense, speedup_vs_dense=t_dense / t_oct, identical_to_dense=bool(np.array_equal(result.full_occupancy(), dense)))
+    del dense
+    if with_open3d:
+        t_o3d, _ = best_of(lambda: open3d_carve(masks, cams, origin, side, n), 1)
+        row.update(open3d_s=t_o3d, speedup_vs_open3d=t_o3d / t_oct)
+    t_rec, (mesh, summary) = best_of(lambda: reconstruct(scan, level=level), repeat)
+    row.update(
+        reconstruct_s=t_rec,
+        reconstruct_fraction_of_dense=t_rec / t_dense,
+        reconstruct_stages={k: summary["timings"][k] for k in ("carving", "surface", "fusion")},
+        n_points=summary["n_points"],
+    )
+    if with_level9:
+        t9, r9 = best_of(lambda: octree_carve(masks, cams, scan.bounds, max_level=level + 1), repeat)
+        tracemalloc.start()  # a separate run: tracing slows numpy's allocations down
+        octree_carve(masks, cams, scan.bounds, max_level=level + 1)
+        _, peak = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        o9, s9, n9 = carve_grid(scan.bounds, level + 1)
+        t9_dense, d9 = best_of(lambda: dense_centre_carve(masks, cams, o9, s9, n9, scan.bounds), 1)
+        row.update(level9_octree_s=t9, level9_dense_s=t9_dense, level9_speedup=t9_dense / t9, level9_peak_memory_mb=peak / 2**20,
+                   level9_identical=bool(np.array_equal(r9.full_occupancy(), d9)))
+        del d9
+    return row
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="320x240 and level 7 (a smoke run, not the target case)")
+    ap.add_argument("--no-open3d", action="store_true")
+    ap.add_argument("--no-level9", action="store_true")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--out", default=str(HERE / "results" / "reconstruction.json"))
+    args = ap.parse_args(argv)
+    size, level = ((320, 240), 7) if args.quick else ((640, 480), 8)
+    with_o3d = not args.no_open3d and open3d_available()
+    if not args.no_open3d and not with_o3d:
+        print("open3d is not installed (pip install -r requirements/bench.txt): its column is left out")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for kind in ("sphere", "torus"):
+            rows.append(run_case(kind, Path(tmp) / kind, size=size, views=18, level=level, repeat=args.repeat, with_open3d=with_o3d, with_level9=not args.no_level9))
+    header = f"{'case':8} {'octree s':>9} {'dense s':>8} {'x dense':>8} {'open3d s':>9} {'x o3d':>7} {'recon s':>8} {'recon/dense':>11} {'L9 oct s':>9} {'L9 x dense':>10} {'L9 MB':>7}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        print(
+            f"{r['case']:8} {r['octree_s']:9.3f} {r['dense_s']:8.2f} {r['speedup_vs_dense']:8.1f} "
+            f"{r.get('open3d_s', float('nan')):9.2f} {r.get('speedup_vs_open3d', float('nan')):7.1f} "
+            f"{r['reconstruct_s']:8.3f} {r['reconstruct_fraction_of_dense']:11.3f} "
+            f"{r.get('level9_octree_s', float('nan')):9.3f} {r.get('level9_speedup', float('nan')):10.1f} {r.get('level9_peak_memory_mb', float('nan')):7.0f}"
+        )
+    targets = {"speedup_vs_dense": ">= 30", "speedup_vs_open3d": ">= 50", "reconstruct_fraction_of_dense": "< 1/6", "level9_speedup": ">= 60", "level9_peak_memory_mb": "< 1536"}
+    out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "cpu_count": __import__("os").cpu_count()},
+           "targets": targets, "quick": args.quick, "rows": rows}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(out, indent=1))
+    print(f"written: {args.out}")
+
+
+if __name__ == "__main__":
+    main()
