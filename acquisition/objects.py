@@ -402,13 +402,16 @@ class DeepDrawnCup(RevolvedProfile):
             **self.base_dict(),
         }
 
-    def fea_mesh(self, *, n_around=120):
+    def fea_mesh(self, *, n_around=120, spacing=2.0):
         """The defect-free cup's mid-surface as an FEA-like shell mesh.
 
         Returns ``points (N, 3)``, ``quads (M, 4)``, ``strain (N,)``, ``temperature (N,)``
         where temperature is ambient + eq. (5).
         """
-        mid = self.mid_profile
+        # resample the mid profile at about `spacing` mm along its arc length
+        total = self.mid_arclength[-1]
+        s_new = np.unique(np.concatenate([np.linspace(0.0, total, int(np.ceil(total / spacing)) + 1), self.mid_arclength]))
+        mid = np.column_stack([np.interp(s_new, self.mid_arclength, self.mid_profile[:, 0]), np.interp(s_new, self.mid_arclength, self.mid_profile[:, 1])])
         n_prof = len(mid)
         theta = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)
         r, z = mid[:, 0], mid[:, 1]
@@ -426,7 +429,7 @@ class DeepDrawnCup(RevolvedProfile):
         for j in range(1, n_prof - 1):
             quads.append(np.column_stack([ring(j) + cur, ring(j + 1) + cur, ring(j + 1) + nxt, ring(j) + nxt]))
         quads = np.vstack(quads)
-        s = np.concatenate([[0.0], np.repeat(self.mid_arclength[1:], n_around)])
+        s = np.concatenate([[0.0], np.repeat(s_new[1:], n_around)])
         strain = self.strain_at_arclength(s)
         temperature = self.ambient + adiabatic_temperature_rise(strain, self.material)
         return points, quads, fan[:, :3], strain, temperature

@@ -133,15 +133,17 @@ def make_object(kind="cup", *, defect=None, ambient=22.0):
     return obj
 
 
-def part_to_world_matrix(kind):
-    """Where the part sits on the turntable: part z becomes world +Y (up), a turn of
-    30° about the axis and a small offset from it, as a real part is never centred."""
+def part_to_world_matrix(kind, *, nominal=False):
+    """Where the part sits on the turntable: part z becomes world +Y (up), turned about
+    the axis and a little off it, as a real part never sits exactly where the fixture
+    says. ``nominal=True`` gives the fixture's placement (30°, centred), which a scan
+    records as ``part_placement``; the truth is 30.5° and (2, 0, -1.5) mm off."""
     # part (x, y, z) -> world (x, z, -y) maps part z to world Y and keeps handedness
     base = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-    turn = axis_angle_matrix([0.0, 1.0, 0.0], np.deg2rad(30.0))
+    turn = axis_angle_matrix([0.0, 1.0, 0.0], np.deg2rad(30.0 if nominal else 30.5))
     M = np.eye(4)
     M[:3, :3] = turn @ base
-    M[:3, 3] = [2.0, 0.0, -1.5]
+    M[:3, 3] = [0.0, 0.0, 0.0] if nominal else [2.0, 0.0, -1.5]
     return M
 
 
@@ -242,6 +244,8 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
             "step_deg": rig.rings[0].step_deg,
             "rings": [r.to_dict() for r in rig.rings],
         },
+        extra={"part_placement": {"to_world": part_to_world_matrix(label, nominal=True).tolist(),
+                                  "note": "nominal placement of the part's own frame on the turntable (the fixture's)"}},
     )
     path = save_scan(scan, out)
     truth = {

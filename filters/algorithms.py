@@ -357,7 +357,8 @@ class FusionFilter(ThermoCarveAlgorithm):
         from ..vtk_utils import polydata_arrays
 
         mesh = _input(inInfo, 0)
-        views = multiblock_views(_input(inInfo, 1))
+        views_mb = _input(inInfo, 1)
+        views = multiblock_views(views_mb)
         thermal = [v for v in views if v.modality == "thermal"]
         if not thermal:
             msg = "fusion needs thermal views (Temperature arrays); the input has none"
@@ -398,3 +399,8 @@ class FusionFilter(ThermoCarveAlgorithm):
             arr.SetName(name)
             pd.AddArray(arr)
         pd.SetActiveScalars("Temperature")
+        fd = views_mb.GetFieldData() if views_mb is not None else None
+        for name in ("Ambient", "PartPlacement", "LengthUnit"):
+            arr = None if fd is None else fd.GetAbstractArray(name)
+            if arr is not None:
+                output.GetFieldData().AddArray(arr)

@@ -151,6 +151,7 @@ def fuse_temperatures(
     silhouette_margin=1.5,
     depth_tolerance=None,
     cull_backfaces=False,
+    two_sided=False,
     progress=None,
 ):
     """Fuse thermal frames onto a triangle mesh's vertices (thesis eq. 13).
@@ -168,6 +169,7 @@ def fuse_temperatures(
         still count as visible; default ``2 x`` the median edge length plus 1.5 pixel
         footprints divided by the cosine (a slanted surface's depth changes across a pixel).
     cull_backfaces : skip back faces when rasterising (outward-oriented closed meshes).
+    two_sided : a shell (an FEA mid-surface) seen from either side: ``ω = |n·v|``.
     progress : callable ``progress(done, total)``.
 
     Returns
@@ -219,6 +221,8 @@ def fuse_temperatures(
         zbuf = depth_buffer(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
         direction = points - cam.center
         cosine = -np.einsum("ij,ij->i", normals, direction) / np.sqrt(np.einsum("ij,ij->i", direction, direction))
+        if two_sided:
+            cosine = np.abs(cosine)
         m = float(border_margin)
         ok = (z > 0) & np.isfinite(u) & (u >= m) & (u <= W - 1 - m) & (v >= m) & (v <= H - 1 - m) & (cosine >= max(min_cosine, 1e-6))
         idx = np.nonzero(ok)[0]

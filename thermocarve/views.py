@@ -145,6 +145,9 @@ def scan_multiblock(scan, *, progress=None):
         set_field(mb.GetFieldData(), "Bounds", scan.bounds)
     set_field(mb.GetFieldData(), "Ambient", [ambient])
     set_field(mb.GetFieldData(), "LengthUnit", str(scan.units.get("length", "mm")))
+    placement = (scan.extra.get("part_placement") or {}).get("to_world")
+    if placement is not None:
+        set_field(mb.GetFieldData(), "PartPlacement", np.asarray(placement, dtype=float).reshape(4, 4))
     return mb
 
 

@@ -1,0 +1,117 @@
+"""``thermocarve compare``: reconstruct when needed, register, difference, diagnose, and
+write the report."""
+from __future__ import annotations
+
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .._version import __version__
+
+__all__ = ["run_compare", "report_cameras"]
+
+
+def report_cameras(points, axis, axis_point, angle_deg=0.0):
+    """Two cameras around the part: from the side, a little above, facing ``angle_deg``;
+    and from above-inclined on the opposite side."""
+    from .diagnosis import part_angle  # noqa: F401 - same angle convention
+
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = ref - axis * (ref @ axis)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    centre = points.mean(axis=0)
+    size = np.linalg.norm(np.ptp(points, axis=0))
+    a = np.deg2rad(angle_deg)
+    side = np.cos(a) * e1 + np.sin(a) * e2
+    return [
+        (tuple(centre + 2.0 * size * (side + 0.35 * axis)), tuple(centre), tuple(axis)),
+        (tuple(centre + 2.0 * size * (-side + 1.2 * axis)), tuple(centre), tuple(axis)),
+    ]
+
+
+def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None):
+    """Compare ``measured`` (a fused ``.vtp`` or a scan folder) with an FEA file and write
+    ``report.html`` and ``summary.json`` into ``out_dir``. Returns the summary."""
+    import vtkmodules
+
+    from ..readers.fea import read_fea, read_vtk_dataset
+    from ..scan import load_scan
+    from ..views import multiblock_views, scan_multiblock
+    from .compare import compare_meshes
+    from .pipeline import reconstruct, write_polydata
+    from .report import render_fields, write_plots, write_report
+
+    t0 = time.perf_counter()
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    measured = Path(measured)
+    views = None
+    timings = {}
+    length_unit = "mm"
+    if measured.is_dir() or measured.name == "scan.json":
+        scan = load_scan(measured)
+        length_unit = scan.units.get("length", "mm")
+        mesh, rsummary = reconstruct(scan, level=level)
+        write_polydata(mesh, out / "measured-fused.vtp")
+        views = multiblock_views(scan_multiblock(scan))
+        timings["reconstruct"] = rsummary["timings"]["total"]
+    else:
+        mesh = read_vtk_dataset(measured)
+        from vtkmodules.vtkCommonDataModel import vtkPolyData
+
+        if not isinstance(mesh, vtkPolyData):
+            msg = f"{measured}: the measured mesh must be a .vtp surface (the output of 'thermocarve reconstruct')"
+            raise ValueError(msg)
+    if progress:
+        progress(1, 4)
+    fea = read_fea(fea_path)
+    t = time.perf_counter()
+    result = compare_meshes(mesh, fea, material=material, tolerance=tolerance, min_region_area=min_region_area, initial_transform=initial_transform, views=views)
+    timings["compare"] = time.perf_counter() - t
+    if progress:
+        progress(2, 4)
+    s = result.summary
+    write_polydata(result.fea, out / "fea-compared.vtp")
+    write_polydata(result.measured, out / "measured-in-fea-frame.vtp")
+    pd = result.fea.GetPointData()
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    meas = vtk_to_numpy(pd.GetArray("MeasuredTemperature"))
+    pred = vtk_to_numpy(pd.GetArray("PredictedTemperature"))
+    diff = vtk_to_numpy(pd.GetArray("TemperatureDifference"))
+    both = np.concatenate([meas[np.isfinite(meas)], pred[np.isfinite(pred)]])
+    lo, hi = (float(both.min()), float(both.max())) if both.size else (0.0, 1.0)
+    dmax = float(np.nanmax(np.abs(diff))) if np.isfinite(diff).any() else 1.0
+    ranges = {"MeasuredTemperature": (lo, hi), "PredictedTemperature": (lo, hi), "TemperatureDifference": (-dmax, dmax)}
+    titles = {"MeasuredTemperature": "measured (°C)", "PredictedTemperature": "predicted (°C)", "TemperatureDifference": "measured - predicted (°C)"}
+    reg = s["registration"]
+    pts = vtk_to_numpy(result.fea.GetPoints().GetData())
+    angle = s["regions"][0]["angle_deg"] if s["regions"] and "angle_deg" in s["regions"][0] else 0.0
+    cams = report_cameras(pts, reg["axis"], reg["axis_point"], angle)
+    figures = out / "figures"
+    t = time.perf_counter()
+    renders = render_fields(result.fea, list(ranges), figures, ranges=ranges, titles=titles, camera_positions=cams, regions=s["regions"])
+    plots = write_plots(result.fea, figures, axis=np.array(reg["axis"]), axis_point=np.array(reg["axis_point"]))
+    timings["report"] = time.perf_counter() - t
+    if progress:
+        progress(3, 4)
+    import cv2
+    import scipy
+
+    s["units"] = {"length": length_unit, "temperature": "degC"}
+    s["inputs"] = {"measured": str(measured), "fea": str(fea_path)}
+    s["settings"] = {"material": material, "tolerance": tolerance, "min_region_area": min_region_area, "level": level,
+                     "initial_transform": None if initial_transform is None else np.asarray(initial_transform).tolist()}
+    s["versions"] = {"thermocarve": __version__, "vtk": vtkmodules.__version__ if hasattr(vtkmodules, "__version__") else "", "numpy": np.__version__,
+                     "scipy": scipy.__version__, "opencv": cv2.__version__, "python": platform.python_version()}
+    s["outputs"] = {"fea": "fea-compared.vtp", "measured": "measured-in-fea-frame.vtp", "figures": sorted(str(p.relative_to(out)) for p in list(renders.values()) + list(plots.values()))}
+    timings["total"] = time.perf_counter() - t0
+    s["timings"] = timings
+    write_report(out, s, renders, plots)
+    if progress:
+        progress(4, 4)
+    return s

@@ -1,0 +1,177 @@
+"""Diagnosis (core, no VTK): hot and cold spots, symmetry deviation and abnormal
+regions on a triangle mesh (thesis 2.1, Fig. 2.2).
+
+Regions are connected sets of vertices (edges of the triangles) where a condition
+holds; each is described by its area (a third of each adjacent triangle's area per
+vertex), peak and mean value, area-weighted centroid and angle around the part's axis.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["vertex_areas", "connected_regions", "describe_regions", "abnormal_regions", "hot_spots", "symmetry_deviation", "part_angle"]
+
+
+def vertex_areas(points, triangles):
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
+    out = np.zeros(len(points))
+    for k in range(3):
+        np.add.at(out, triangles[:, k], area / 3.0)
+    return out
+
+
+def connected_regions(selected, triangles):
+    """Labels (N,) of the connected components of the selected vertices (-1 elsewhere)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    selected = np.asarray(selected, dtype=bool)
+    n = len(selected)
+    labels = np.full(n, -1, dtype=np.int64)
+    if not selected.any():
+        return labels
+    e = np.vstack([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    keep = selected[e[:, 0]] & selected[e[:, 1]]
+    e = e[keep]
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    idx = np.nonzero(selected)[0]
+    _, relabel = np.unique(comp[idx], return_inverse=True)
+    labels[idx] = relabel
+    return labels
+
+
+def part_angle(points, axis_point, axis):
+    """Angle (degrees, 0..360) of points around the axis, measured from the FEA frame's
+    x axis projected onto the plane normal to the axis (or y when x is the axis)."""
+    axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+    ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = ref - axis * (ref @ axis)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(axis, e1)
+    q = np.asarray(points, dtype=float) - axis_point
+    return np.degrees(np.arctan2(q @ e2, q @ e1)) % 360.0
+
+
+def describe_regions(labels, values, points, areas, *, axis_point=None, axis=None, min_area=0.0, sign=1.0, kind=None):
+    """A list of region dicts (``area``, ``peak``, ``mean``, ``centroid``, ``angle_deg``,
+    ``n_points``, ``id``) for labels >= 0, largest |peak| first; smaller than
+    ``min_area`` are dropped."""
+    out = []
+    for lab in range(labels.max() + 1 if labels.size and labels.max() >= 0 else 0):
+        sel = labels == lab
+        area = float(areas[sel].sum())
+        if area < min_area:
+            continue
+        v = values[sel]
+        w = areas[sel]
+        centroid = (points[sel] * w[:, None]).sum(axis=0) / max(w.sum(), 1e-300)
+        peak = float(v.max() if sign > 0 else v.min())
+        region = {
+            "label": int(lab),
+            "n_points": int(sel.sum()),
+            "area": area,
+            "peak": peak,
+            "mean": float(np.average(v, weights=w)) if w.sum() > 0 else float(v.mean()),
+            "centroid": centroid.tolist(),
+        }
+        if axis is not None:
+            region["angle_deg"] = float(part_angle(centroid[None], axis_point, axis)[0])
+        if kind is not None:
+            region["class"] = kind
+        out.append(region)
+    out.sort(key=lambda r: -abs(r["peak"]))
+    return out
+
+
+def abnormal_regions(points, triangles, difference, *, tolerance=3.0, min_area=20.0, remove_offset=True, axis_point=None, axis=None):
+    """Regions where measured and predicted differ by more than ``tolerance`` (°C).
+
+    ``difference`` is measured - predicted (NaN where undefined). With ``remove_offset``
+    the median difference (a global level from cooling or ambient) is removed first.
+    Returns ``(regions, region_id (N,) int, -1 outside any region, offset)``; each region
+    has ``class`` "hotter" (more deformation or friction than designed) or "colder"
+    (less), ``mean_difference`` and ``peak_difference``.
+    """
+    d = np.asarray(difference, dtype=float)
+    ok = np.isfinite(d)
+    offset = float(np.median(d[ok])) if remove_offset and ok.any() else 0.0
+    dd = np.where(ok, d - offset, 0.0)
+    areas = vertex_areas(points, triangles)
+    region_id = np.full(len(d), -1, dtype=np.int64)
+    regions = []
+    for kind, sel, sign in (("hotter", ok & (dd > tolerance), 1.0), ("colder", ok & (dd < -tolerance), -1.0)):
+        labels = connected_regions(sel, triangles)
+        found = describe_regions(labels, dd, points, areas, axis_point=axis_point, axis=axis, min_area=min_area, sign=sign, kind=kind)
+        for r in found:
+            r["peak_difference"] = r.pop("peak")
+            r["mean_difference"] = r.pop("mean")
+            r["id"] = len(regions)
+            region_id[labels == r.pop("label")] = r["id"]
+            regions.append(r)
+    return regions, region_id, offset
+
+
+def hot_spots(points, triangles, values, *, threshold=None, quantile=0.97, min_area=20.0, cold=False, axis_point=None, axis=None):
+    """Extreme-temperature regions: connected regions above ``threshold`` (default: the
+    ``quantile`` of the observed values), or below it with ``cold``."""
+    v = np.asarray(values, dtype=float)
+    ok = np.isfinite(v)
+    if not ok.any():
+        return []
+    if threshold is None:
+        threshold = float(np.quantile(v[ok], 1.0 - quantile if cold else quantile))
+    sel = ok & ((v < threshold) if cold else (v > threshold))
+    labels = connected_regions(sel, triangles)
+    areas = vertex_areas(points, triangles)
+    found = describe_regions(labels, np.where(ok, v, 0.0), points, areas, axis_point=axis_point, axis=axis, min_area=min_area,
+                             sign=-1.0 if cold else 1.0, kind="cold" if cold else "hot")
+    for r in found:
+        r.pop("label")
+        r["threshold"] = threshold
+    return found
+
+
+def symmetry_deviation(points, values, *, mode="axial", axis_point=None, axis=None, plane_normal=None, bin_size=2.0):
+    """Each point against its symmetric counterparts.
+
+    ``axial``: the deviation from the median of all points at the same distance from the
+    axis and height along it (bins of ``bin_size``); ``mirror``: the difference from the
+    value at the nearest point of the mirror image across the plane through
+    ``axis_point`` with ``plane_normal``. NaN where there is no counterpart.
+    """
+    v = np.asarray(values, dtype=float)
+    p = np.asarray(points, dtype=float)
+    out = np.full(len(v), np.nan)
+    if mode == "axial":
+        axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
+        q = p - axis_point
+        h = q @ axis
+        r = np.linalg.norm(q - np.outer(h, axis), axis=1)
+        keys = np.column_stack([np.round(r / bin_size), np.round(h / bin_size)]).astype(np.int64)
+        ok = np.isfinite(v)
+        _, inverse = np.unique(keys, axis=0, return_inverse=True)
+        inverse = inverse.ravel()
+        order = np.argsort(inverse, kind="stable")
+        groups = np.split(order, np.flatnonzero(np.diff(inverse[order])) + 1)
+        for g in groups:
+            gv = g[ok[g]]
+            if len(gv) >= 3:
+                out[gv] = v[gv] - np.median(v[gv])
+        return out
+    if mode == "mirror":
+        from scipy.spatial import cKDTree
+
+        n = np.asarray(plane_normal, dtype=float) / np.linalg.norm(plane_normal)
+        mirrored = p - 2.0 * np.outer((p - axis_point) @ n, n)
+        ok = np.isfinite(v)
+        tree = cKDTree(p[ok])
+        dist, j = tree.query(mirrored)
+        counterpart = v[ok][j]
+        spacing = np.median(tree.query(p[ok], k=2)[0][:, 1])
+        good = ok & (dist < 3 * spacing)
+        out[good] = v[good] - counterpart[good]
+        return out
+    msg = f"mode must be 'axial' or 'mirror', got {mode!r}"
+    raise ValueError(msg)

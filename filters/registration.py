@@ -1,0 +1,253 @@
+"""Registration of the measured mesh onto the FEA mesh: unit detection, an automatic
+initial alignment (centroids, principal axes, their sign flips and, for round parts,
+turns about the symmetry axis) and VTK's ICP, keeping the start with the smallest
+residual.
+
+The result maps measured (scan) coordinates into the FEA file's frame and length
+unit: ``x_fea = T @ [x_measured, 1]`` with ``T`` a 4x4 similarity (rotation, the unit
+scale, translation).
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..camera import axis_angle_matrix
+
+__all__ = ["RegistrationResult", "register_meshes", "detect_unit_scale", "closest_point_distances", "RegistrationWarning"]
+
+
+class RegistrationWarning(UserWarning):
+    """The registration is ambiguous (a round part's turn) or its residual is large."""
+
+
+@dataclass
+class RegistrationResult:
+    transform: np.ndarray  # 4x4, measured -> FEA
+    rms: float  # RMS closest-point distance after ICP, FEA units
+    scale: float  # unit scale measured -> FEA (1, 1000, 0.001, ...)
+    starts: int  # initial alignments tried
+    round_part: bool  # two principal moments nearly equal: the turn about the axis is not fixed by geometry
+    axis: np.ndarray = field(default_factory=lambda: np.zeros(3))  # the part's symmetry axis in the FEA frame
+    axis_point: np.ndarray = field(default_factory=lambda: np.zeros(3))
+
+    def to_dict(self):
+        return {
+            "transform": self.transform.tolist(),
+            "rms": self.rms,
+            "unit_scale": self.scale,
+            "starts": self.starts,
+            "round_part": self.round_part,
+            "axis": self.axis.tolist(),
+            "axis_point": self.axis_point.tolist(),
+            "rms_all_points": getattr(self, "rms_all", self.rms),
+            "inlier_fraction": getattr(self, "inlier_fraction", 1.0),
+        }
+
+
+def detect_unit_scale(source_points, target_points):
+    """The power of ten (1e-3 .. 1e3) that brings the source's size to the target's, when
+    their sizes differ by more than a factor 3 (e.g. a scan in mm, an FEA in m)."""
+    s = np.linalg.norm(np.ptp(source_points, axis=0))
+    t = np.linalg.norm(np.ptp(target_points, axis=0))
+    if not (s > 0 and t > 0):
+        msg = "cannot register an empty or degenerate mesh"
+        raise ValueError(msg)
+    ratio = t / s
+    if 1 / 3 <= ratio <= 3:
+        return 1.0
+    exponent = round(np.log10(ratio))
+    if exponent == 0 or abs(exponent) > 3:
+        return 1.0
+    return float(10.0**exponent)
+
+
+def _principal_axes(points):
+    centre = points.mean(axis=0)
+    cov = np.cov((points - centre).T)
+    values, vectors = np.linalg.eigh(cov)
+    order = np.argsort(values)[::-1]
+    vectors = vectors[:, order]
+    if np.linalg.det(vectors) < 0:
+        vectors[:, 2] *= -1
+    return centre, values[order], vectors
+
+
+def _polydata(points, triangles=None):
+    from ..vtk_utils import polydata
+
+    if triangles is None:
+        poly = polydata(points)
+        from ..vtk_utils import cell_array
+
+        poly.SetVerts(cell_array(np.arange(len(points))[:, None]))
+        return poly
+    return polydata(points, triangles)
+
+
+def closest_point_distances(points, target_points, target_triangles, *, locator=None):
+    """Distances (N,), closest points (N, 3) and cell ids (N,) from points to a triangle mesh."""
+    from vtkmodules.vtkCommonCore import mutable
+    from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
+
+    if locator is None:
+        locator = vtkStaticCellLocator()
+        locator.SetDataSet(_polydata(target_points, target_triangles))
+        locator.BuildLocator()
+    n = len(points)
+    dist = np.empty(n)
+    closest = np.empty((n, 3))
+    cells = np.empty(n, dtype=np.int64)
+    c = [0.0, 0.0, 0.0]
+    cell_id, sub_id, d2 = mutable(0), mutable(0), mutable(0.0)
+    for i, p in enumerate(np.asarray(points, dtype=float)):
+        locator.FindClosestPoint(p.tolist(), c, cell_id, sub_id, d2)
+        dist[i] = np.sqrt(float(d2))
+        closest[i] = c
+        cells[i] = int(cell_id)
+    return dist, closest, cells
+
+
+def _icp(source_points, target_poly, initial, iterations):
+    from vtkmodules.vtkCommonMath import vtkMatrix4x4
+    from vtkmodules.vtkCommonDataModel import vtkIterativeClosestPointTransform
+
+    moved = source_points @ initial[:3, :3].T + initial[:3, 3]
+    icp = vtkIterativeClosestPointTransform()
+    icp.SetSource(_polydata(moved))
+    icp.SetTarget(target_poly)
+    icp.GetLandmarkTransform().SetModeToRigidBody()
+    icp.SetMaximumNumberOfIterations(int(iterations))
+    icp.SetMaximumNumberOfLandmarks(min(len(moved), 2000))
+    icp.StartByMatchingCentroidsOff()
+    icp.CheckMeanDistanceOn()
+    icp.SetMeanDistanceModeToRMS()
+    icp.SetMaximumMeanDistance(1e-7)
+    icp.Modified()
+    icp.Update()
+    m = vtkMatrix4x4()
+    icp.GetMatrix(m)
+    T = np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+    return T @ initial
+
+
+def register_meshes(
+    source_points,
+    target_points,
+    target_triangles,
+    *,
+    initial=None,
+    scale=None,
+    round_steps=12,
+    iterations=60,
+    max_points=4000,
+    seed=0,
+    trim_rounds=3,
+    trim_factor=2.5,
+    lock_axial=False,
+):
+    """Register measured points onto the FEA surface.
+
+    Parameters
+    ----------
+    source_points : (N, 3) measured vertices (use the observed ones: a visual hull's
+        unobserved parts have no FEA counterpart).
+    target_points, target_triangles : the FEA surface (M, 3), (K, 3).
+    initial : optional 4x4 measured -> FEA start (then only ICP refines it).
+    scale : unit scale measured -> FEA; detected when None.
+    round_steps : turns about the symmetry axis tried for round parts.
+    trim_rounds, trim_factor : rounds of trimmed ICP that drop points farther than
+        ``trim_factor`` x the median distance (``rms`` is over the kept points).
+    lock_axial : keep the ``initial`` position along a round part's axis (a part resting
+        on the turntable: its height is known, while silhouettes of a cylindrical wall
+        do not fix it).
+
+    Returns
+    -------
+    :class:`RegistrationResult`. Warns :class:`RegistrationWarning` for a round part
+    with no ``initial`` (its turn about the axis is not fixed by its shape).
+    """
+    from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
+
+    src = np.asarray(source_points, dtype=float)
+    tgt = np.asarray(target_points, dtype=float)
+    if len(src) < 10 or len(tgt) < 3:
+        msg = f"registration needs at least 10 source points and a target mesh; got {len(src)} and {len(tgt)}"
+        raise ValueError(msg)
+    rng = np.random.default_rng(seed)
+    if len(src) > max_points:
+        src = src[rng.choice(len(src), max_points, replace=False)]
+    if scale is None:
+        scale = detect_unit_scale(src, tgt) if initial is None else 1.0
+    target_poly = _polydata(tgt, target_triangles)
+    locator = vtkStaticCellLocator()
+    locator.SetDataSet(target_poly)
+    locator.BuildLocator()
+    tc, tvals, tvecs = _principal_axes(tgt)
+    # a round part: two of three principal moments (nearly) equal; the odd one is its axis
+    rel = np.abs(np.diff(tvals)) / max(tvals.max(), 1e-300)
+    round_part = bool(min(rel) < 0.05)
+    axis_index = 2 if rel[0] <= rel[1] else 0
+    axis = tvecs[:, axis_index]
+    S = np.eye(4)
+    S[:3, :3] *= scale
+    starts = []
+    if initial is not None:
+        starts.append(np.asarray(initial, dtype=float))
+    else:
+        sc, _, svecs = _principal_axes(src * scale)
+        flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
+        turns = [np.deg2rad(360.0 * k / round_steps) for k in range(round_steps)] if round_part else [0.0]
+        for F in flips:
+            for a in turns:
+                R = axis_angle_matrix(axis, a) @ tvecs @ F @ svecs.T
+                T = np.eye(4)
+                T[:3, :3] = R
+                T[:3, 3] = tc - R @ sc
+                starts.append(T @ S)
+    best = None
+    for T0 in starts:
+        T = _icp(src, target_poly, T0, iterations)
+        moved = src @ T[:3, :3].T + T[:3, 3]
+        d, _, _ = closest_point_distances(moved[:: max(1, len(moved) // 1000)], None, None, locator=locator)
+        rms = float(np.sqrt(np.mean(d**2)))
+        if best is None or rms < best[0]:
+            best = (rms, T)
+    # trimmed refinement: points far from the target (a visual hull's fill of concavities,
+    # parts the FEA does not model) are dropped and ICP runs again on the rest
+    T = best[1]
+    inliers = np.ones(len(src), dtype=bool)
+    for _ in range(trim_rounds):
+        moved = src @ T[:3, :3].T + T[:3, 3]
+        d, _, _ = closest_point_distances(moved, None, None, locator=locator)
+        limit = max(trim_factor * float(np.median(d)), 1e-12)
+        inliers = d <= limit
+        if inliers.sum() < 10:
+            break
+        T = _icp(src[inliers], target_poly, T, iterations)
+    if lock_axial and initial is not None and round_part:
+        # undo the correction's shift along the axis, measured at the axis point
+        C = T @ np.linalg.inv(starts[0])
+        shift = C[:3, :3] @ tc + C[:3, 3] - tc
+        L = np.eye(4)
+        L[:3, 3] = -axis * float(shift @ axis)
+        T = L @ T
+    moved = src @ T[:3, :3].T + T[:3, 3]
+    d, _, _ = closest_point_distances(moved, None, None, locator=locator)
+    limit = max(trim_factor * float(np.median(d)), 1e-12)
+    inliers = d <= limit
+    rms = float(np.sqrt(np.mean(d[inliers] ** 2)))
+    rms_all = float(np.sqrt(np.mean(d**2)))
+    if round_part and initial is None:
+        warnings.warn(
+            "the part is round: its turn about the symmetry axis is not fixed by its shape; "
+            "give the part's placement (an initial transform) for angles that mean something",
+            RegistrationWarning,
+            stacklevel=2,
+        )
+    result = RegistrationResult(T, rms, float(scale), len(starts), round_part, axis, tc)
+    result.rms_all = rms_all
+    result.inlier_fraction = float(inliers.mean())
+    return result
