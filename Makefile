@@ -21,14 +21,21 @@ $(VENV)/.installed: pyproject.toml requirements/pypi.txt
 
 setup: $(VENV)/.installed
 
-# Debian's ParaView 5.11, its Python and xvfb: installed when missing (needs root).
+# Debian's ParaView 5.11, its Python, xvfb (renders run under a virtual X server) and
+# chromium (the report test opens the HTML): installed when missing (needs root).
+SYSTEM_PACKAGES := paraview python3-paraview xvfb xauth chromium
 paraview-system:
-	@if ! command -v pvpython >/dev/null || ! command -v xvfb-run >/dev/null || [ ! -d /usr/lib/python3/dist-packages/paraview ]; then \
+	@missing=""; \
+	command -v pvpython >/dev/null || missing="$$missing paraview"; \
+	[ -d /usr/lib/python3/dist-packages/paraview ] || missing="$$missing python3-paraview"; \
+	command -v xvfb-run >/dev/null || missing="$$missing xvfb xauth"; \
+	command -v chromium >/dev/null || missing="$$missing chromium"; \
+	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
-	    echo "installing Debian's paraview, python3-paraview and xvfb ..."; \
-	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq paraview python3-paraview xvfb >/dev/null; \
+	    echo "installing Debian packages:$$missing ..."; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
 	  else \
-	    echo "ParaView is missing: run 'sudo apt-get install paraview python3-paraview xvfb'" >&2; exit 1; \
+	    echo "missing Debian packages:$$missing; run 'sudo apt-get install$$missing'" >&2; exit 1; \
 	  fi; \
 	fi
 
@@ -47,13 +54,13 @@ setup-paraview: paraview-system $(PVVENV)/.installed
 demo: $(VENV)/.installed
 	$(VENV)/bin/thermocarve demo $(DEMO_OUT)
 
-test-pypi: $(VENV)/.installed
+test-pypi: $(VENV)/.installed paraview-system
 	@echo "== PyPI world: $$($(VENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	$(VENV)/bin/python -m pytest -q
+	xvfb-run -a $(VENV)/bin/python -m pytest -q
 
 test-paraview: setup-paraview
 	@echo "== ParaView world: $$($(PVVENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	PYTHONPATH=$(PV_SITE) $(PVVENV)/bin/python -m pytest -q
+	PYTHONPATH=$(PV_SITE) xvfb-run -a $(PVVENV)/bin/python -m pytest -q
 
 test: test-pypi test-paraview
 

@@ -120,6 +120,29 @@ def _raster_one(zbuf, ut, vt, zt, u0, u1, v0, v1, width):
     np.minimum.at(zbuf, pix, depth[inside])
 
 
+def _depth_edges(zbuf, focal, radius, jump=8.0):
+    """Pixels within ``radius`` of a depth step: neighbours whose depths differ by more than
+    ``jump`` pixel footprints, or of which one is empty."""
+    import cv2
+
+    finite = np.isfinite(zbuf)
+    z = np.where(finite, zbuf, 0.0)
+    edges = np.zeros(zbuf.shape, dtype=bool)
+    for a, b, fa, fb in ((z[:, 1:], z[:, :-1], finite[:, 1:], finite[:, :-1]), (z[1:, :], z[:-1, :], finite[1:, :], finite[:-1, :])):
+        both = fa & fb
+        step = (fa != fb) | (both & (np.abs(a - b) > jump * np.minimum(a, b) / focal))
+        if a.shape[1] != zbuf.shape[1]:
+            edges[:, 1:] |= step
+            edges[:, :-1] |= step
+        else:
+            edges[1:, :] |= step
+            edges[:-1, :] |= step
+    if radius > 0:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        edges = cv2.dilate(edges.astype(np.uint8), k).astype(bool)
+    return edges
+
+
 def _bilinear(image, u, v):
     H, W = image.shape
     x0 = np.clip(np.floor(u).astype(np.int64), 0, W - 2)
@@ -152,6 +175,7 @@ def fuse_temperatures(
     depth_tolerance=None,
     cull_backfaces=False,
     two_sided=False,
+    occlusion_margin=1.5,
     progress=None,
 ):
     """Fuse thermal frames onto a triangle mesh's vertices (thesis eq. 13).
@@ -170,6 +194,8 @@ def fuse_temperatures(
         footprints divided by the cosine (a slanted surface's depth changes across a pixel).
     cull_backfaces : skip back faces when rasterising (outward-oriented closed meshes).
     two_sided : a shell (an FEA mid-surface) seen from either side: ``ω = |n·v|``.
+    occlusion_margin : also drop vertices within this many pixels of a depth step of the
+        depth buffer (an occluding rim or the mesh's outline), where pixels mix surfaces.
     progress : callable ``progress(done, total)``.
 
     Returns
@@ -231,6 +257,11 @@ def fuse_temperatures(
         footprint = z[idx] / cam.K[0, 0]
         tol = depth_tolerance if depth_tolerance is not None else 2.0 * edge + 1.5 * footprint / np.maximum(cosine[idx], 0.1)
         visible = z[idx] <= zbuf[iv, iu] + tol
+        if occlusion_margin and occlusion_margin > 0:
+            # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
+            # outline) mix two surfaces: a vertex that samples them is not used
+            edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin)))
+            visible &= ~edges[iv, iu]
         if view.mask is not None and silhouette_margin and silhouette_margin > 0:
             dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3)
             visible &= dist[iv, iu] > silhouette_margin

@@ -120,7 +120,7 @@ def _icp(source_points, target_poly, initial, iterations):
     icp.SetTarget(target_poly)
     icp.GetLandmarkTransform().SetModeToRigidBody()
     icp.SetMaximumNumberOfIterations(int(iterations))
-    icp.SetMaximumNumberOfLandmarks(min(len(moved), 2000))
+    icp.SetMaximumNumberOfLandmarks(min(len(moved), 1000))
     icp.StartByMatchingCentroidsOff()
     icp.CheckMeanDistanceOn()
     icp.SetMeanDistanceModeToRMS()
@@ -147,6 +147,7 @@ def register_meshes(
     trim_rounds=3,
     trim_factor=2.5,
     lock_axial=False,
+    keep_starts=4,
 ):
     """Register measured points onto the FEA surface.
 
@@ -158,6 +159,8 @@ def register_meshes(
     initial : optional 4x4 measured -> FEA start (then only ICP refines it).
     scale : unit scale measured -> FEA; detected when None.
     round_steps : turns about the symmetry axis tried for round parts.
+    keep_starts : how many of the initial alignments (ranked by their starting residual)
+        ICP refines.
     trim_rounds, trim_factor : rounds of trimmed ICP that drop points farther than
         ``trim_factor`` x the median distance (``rms`` is over the kept points).
     lock_axial : keep the ``initial`` position along a round part's axis (a part resting
@@ -199,6 +202,8 @@ def register_meshes(
     else:
         sc, _, svecs = _principal_axes(src * scale)
         flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
+        if round_part:  # in-plane flips of a round part are turns about its axis
+            flips = [flips[0], flips[3]] if axis_index == 0 else [flips[0], flips[2]]
         turns = [np.deg2rad(360.0 * k / round_steps) for k in range(round_steps)] if round_part else [0.0]
         for F in flips:
             for a in turns:
@@ -207,8 +212,19 @@ def register_meshes(
                 T[:3, :3] = R
                 T[:3, 3] = tc - R @ sc
                 starts.append(T @ S)
+    if len(starts) > keep_starts:
+        # rank the starts by the residual they begin with; ICP refines the best few
+        probe = src[rng.choice(len(src), min(300, len(src)), replace=False)]
+        scores = []
+        for T0 in starts:
+            d, _, _ = closest_point_distances(probe @ T0[:3, :3].T + T0[:3, 3], None, None, locator=locator)
+            scores.append(float(np.mean(d**2)))
+        order = np.argsort(scores)[:keep_starts]
+        candidates = [starts[i] for i in order]
+    else:
+        candidates = starts
     best = None
-    for T0 in starts:
+    for T0 in candidates:
         T = _icp(src, target_poly, T0, iterations)
         moved = src @ T[:3, :3].T + T[:3, 3]
         d, _, _ = closest_point_distances(moved[:: max(1, len(moved) // 1000)], None, None, locator=locator)

@@ -70,36 +70,29 @@ DEMO_DEFECT = (40.0, 45.0, 12.0, 6.0)
 
 def cmd_demo(args):
     from .acquisition.simulator import SimulationSettings, simulate_scan
+    from .filters.cli_commands import _print_regions
+    from .filters.compare_run import run_compare
 
     out = Path(args.out_dir)
     t0 = time.perf_counter()
     scan_dir = out / "scan"
-    print(f"ThermoCarve demo: a deep-drawn cup (Ø120 mm) with a hot spot of {DEMO_DEFECT[3]} °C at {DEMO_DEFECT[0]}° around the axis, {DEMO_DEFECT[1]} mm up the wall")
+    angle, height, radius, delta = DEMO_DEFECT
+    print(f"ThermoCarve demo: a deep-drawn cup (Ø120 mm, DC04) with a hot spot of {delta:g} °C injected at {angle:g}° around its axis, "
+          f"{height:g} mm up the wall (radius {radius:g} mm), 18 infrared views, 0.1 °C noise")
     settings = SimulationSettings(noise=0.1)
     path = simulate_scan(scan_dir, kind="cup", defect=DEMO_DEFECT, settings=settings, name="demo-cup", progress=Progress("simulating"))
+    t_sim = time.perf_counter() - t0
+    fea = scan_dir / "fea_nominal.vtu"
+    summary = run_compare(scan_dir, fea, out / "report", progress=Progress("comparing"))
+    total = time.perf_counter() - t0
     print(f"scan:        {path}")
-    print(f"nominal FEA: {scan_dir / 'fea_nominal.vtu'}")
-    summary = {"scan": str(path), "fea": str(scan_dir / "fea_nominal.vtu"), "timings": {"simulate": time.perf_counter() - t0}}
-    recon = _demo_reconstruct(scan_dir, out, summary)
-    summary["timings"]["total"] = time.perf_counter() - t0
-    with open(out / "demo-summary.json", "w", encoding="utf-8") as fh:
-        json.dump(summary, fh, indent=1)
-    if recon:
-        print(f"fused mesh:  {recon}")
-    print(f"summary:     {out / 'demo-summary.json'}  ({summary['timings']['total']:.1f} s)")
+    print(f"nominal FEA: {fea}")
+    print(f"fused mesh:  {out / 'report' / 'measured-fused.vtp'}")
+    print(f"report:      {out / 'report' / 'report.html'}")
+    print(f"summary:     {out / 'report' / 'summary.json'}")
+    _print_regions(summary)
+    print(f"done in {total:.1f} s (simulation {t_sim:.1f} s, reconstruction {summary['timings'].get('reconstruct', 0.0):.1f} s, comparison and report {total - t_sim - summary['timings'].get('reconstruct', 0.0):.1f} s)")
     return 0
-
-
-def _demo_reconstruct(scan_dir, out, summary):
-    try:
-        from .filters.pipeline import reconstruct_to_file
-    except ImportError:
-        return None
-    t = time.perf_counter()
-    result = reconstruct_to_file(scan_dir, out / "cup-fused.vtp", summary_path=out / "reconstruct-summary.json", progress=Progress("reconstructing"))
-    summary["timings"]["reconstruct"] = time.perf_counter() - t
-    summary["reconstruction"] = {k: result[k] for k in ("volume", "area", "n_points", "observed_fraction")}
-    return out / "cup-fused.vtp"
 
 
 def _add_simulation_options(p):

@@ -1,0 +1,95 @@
+"""Registration recovers known transforms and aligns the carved cup with its FEA."""
+import numpy as np
+import pytest
+
+from thermocarve.camera import axis_angle_matrix
+from thermocarve.filters.compare import fea_surface
+from thermocarve.filters.registration import RegistrationWarning, closest_point_distances, detect_unit_scale, register_meshes
+from thermocarve.readers.fea import read_fea
+from thermocarve.vtk_utils import polydata_arrays
+
+from .conftest import shared_data
+
+
+@pytest.fixture(scope="module")
+def can_surface():
+    surface = fea_surface(read_fea(shared_data("fea", "vtkdata_samples", "can.vtu")))
+    return polydata_arrays(surface)
+
+
+def rotation_error_deg(R1, R2):
+    c = (np.trace(R1 @ R2.T) - 1) / 2
+    return np.degrees(np.arccos(np.clip(c, -1, 1)))
+
+
+@pytest.mark.parametrize("unit", [1.0, 1e-3])
+def test_recovers_a_known_rigid_transform(can_surface, unit):
+    pts, tris = can_surface
+    rng = np.random.default_rng(4)
+    R = axis_angle_matrix(rng.normal(size=3), np.deg2rad(35.0))
+    t = np.array([12.0, -7.0, 30.0])
+    # the measured copy: moved (and possibly in metres when the FEA is in mm), with a little noise
+    moved = (pts @ R.T + t) * unit + rng.normal(0, 0.01 * unit, pts.shape)
+    result = register_meshes(moved, pts, tris)
+    assert result.scale == pytest.approx(1.0 / unit)
+    T = result.transform
+    # T maps the copy back: expected (x / unit - t) R
+    expected_R = R.T
+    assert rotation_error_deg(T[:3, :3] / result.scale, expected_R) <= 0.1
+    back = moved @ T[:3, :3].T + T[:3, 3]
+    assert np.sqrt(np.mean(np.sum((back - pts) ** 2, axis=1))) <= 0.1
+    assert result.rms < 0.1
+
+
+def test_unit_detection():
+    a = np.random.default_rng(0).uniform(0, 100, (100, 3))
+    assert detect_unit_scale(a, a) == 1.0
+    assert detect_unit_scale(a / 1000, a) == 1000.0
+    assert detect_unit_scale(a, a / 1000) == 0.001
+    assert detect_unit_scale(a, a * 2) == 1.0
+
+
+def test_round_part_warns_without_placement(tmp_path):
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    from thermocarve.acquisition.objects import DeepDrawnCup
+
+    pts, quads, fan, _, _ = DeepDrawnCup().fea_mesh()
+    tris = np.vstack([fan, quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    moved = pts + np.array([1.0, 2.0, 3.0])
+    with pytest.warns(RegistrationWarning, match="round"):
+        result = register_meshes(moved, pts, tris)
+    assert result.round_part
+    assert np.allclose(np.abs(result.axis), [0, 0, 1], atol=1e-3)
+    _ = vtk_to_numpy
+
+
+def test_carved_cup_aligns_with_its_fea(tmp_path):
+    import json
+
+    from thermocarve.acquisition.simulator import SimulationSettings, simulate_scan
+    from thermocarve.filters.compare import compare_meshes
+    from thermocarve.filters.pipeline import reconstruct
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    simulate_scan(tmp_path, kind="cup", settings=SimulationSettings(noise=0.1))
+    mesh, _ = reconstruct(tmp_path, level=8)
+    fea = read_fea(tmp_path / "fea_nominal.vtu")
+    result = compare_meshes(mesh, fea)
+    T = np.array(result.summary["registration"]["transform"])
+    # outer-wall vertices of the hull (observed, 10..45 mm up the wall) against the FEA surface
+    m_pts = vtk_to_numpy(mesh.GetPoints().GetData()).astype(float)
+    observed = vtk_to_numpy(mesh.GetPointData().GetArray("Observed")).astype(bool)
+    in_fea = m_pts @ T[:3, :3].T + T[:3, 3]
+    r = np.hypot(in_fea[:, 0], in_fea[:, 1])
+    wall = observed & (in_fea[:, 2] > 10) & (in_fea[:, 2] < 45) & (r > 55)
+    assert wall.sum() > 500
+    f_pts, f_tris = polydata_arrays(fea_surface(fea))
+    d, _, _ = closest_point_distances(in_fea[wall], f_pts, f_tris)
+    assert np.sqrt(np.mean(d**2)) <= 1.0
+    # against the simulator's truth: the recovered pose is within a millimetre
+    truth = json.loads((tmp_path / "truth.json").read_text())
+    expected = np.linalg.inv(np.array(truth["part_to_world"]))
+    probe = m_pts[wall][:200]
+    err = np.linalg.norm((probe @ T[:3, :3].T + T[:3, 3]) - (probe @ expected[:3, :3].T + expected[:3, 3]), axis=1)
+    assert err.max() < 1.0
