@@ -193,7 +193,9 @@ def register_meshes(
     rel = np.abs(np.diff(tvals)) / max(tvals.max(), 1e-300)
     round_part = bool(min(rel) < 0.05)
     axis_index = 2 if rel[0] <= rel[1] else 0
-    axis = tvecs[:, axis_index]
+    axis = tvecs[:, axis_index].copy()
+    if axis[np.argmax(np.abs(axis))] < 0:  # a fixed sign: angles about it must not depend on LAPACK
+        axis = -axis
     S = np.eye(4)
     S[:3, :3] *= scale
     starts = []
