@@ -41,9 +41,10 @@ paraview-system:
 
 # The ParaView world: Debian's Python with system site-packages (ParaView's VTK,
 # Debian's numpy 1.24), never the PyPI vtk wheel.
-$(PVVENV)/.installed: pyproject.toml requirements/paraview.txt requirements/paraview-constraints.txt | paraview-system
+$(PVVENV)/.installed: pyproject.toml requirements/paraview.txt requirements/paraview-constraints.txt requirements/paraview-nodeps.txt | paraview-system
 	/usr/bin/python3 -m venv --system-site-packages $(PVVENV)
 	$(PVVENV)/bin/pip install -q -c requirements/paraview-constraints.txt -r requirements/paraview.txt
+	$(PVVENV)/bin/pip install -q --no-deps -r requirements/paraview-nodeps.txt
 	$(PVVENV)/bin/pip install -q --no-deps -e .
 	cp tools/paraview_site/sitecustomize.py $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.py
 	echo "import thermocarve_paraview_fix" > $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.pth

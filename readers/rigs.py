@@ -1,8 +1,17 @@
 """Camera-rig importers: other tools' calibration files to a ThermoCarve scan folder.
 
 ``import_rig(format, file, images_dir, out_dir)`` writes ``scan.json`` and copies the
-images into ``out_dir/frames``. Formats: ``middlebury`` (``*_par.txt``: a count line,
-then ``name k11..k33 r11..r33 t1 t2 t3`` per image).
+images into ``out_dir/frames``. Formats:
+
+* ``middlebury``: ``*_par.txt``, a count line then ``name k11..k33 r11..r33 t1 t2 t3``;
+* ``pmatrices``: a text file of stacked 3x4 projection matrices (optionally each
+  preceded by a line naming its image; else the images in sorted order), decomposed
+  into K, R, t;
+* ``opencv``: an OpenCV FileStorage YAML/XML with ``camera_matrix``,
+  ``distortion_coefficients`` and ``rvecs``/``tvecs`` (N x 3), optionally
+  ``image_names``;
+* ``colmap``: COLMAP's text model (``cameras.txt`` and ``images.txt`` side by side; give
+  either file).
 """
 from __future__ import annotations
 
@@ -13,12 +22,9 @@ import numpy as np
 
 from ..camera import is_rotation
 from ..scan import Intrinsics, Scan, View, save_scan
+from .errors import ReadError
 
-__all__ = ["ReadError", "read_middlebury_par", "import_rig", "RIG_FORMATS"]
-
-
-class ReadError(ValueError):
-    """A file that cannot be read; the message names the path and what is wrong."""
+__all__ = ["ReadError", "read_middlebury_par", "read_pmatrices", "read_opencv_storage", "read_colmap", "import_rig", "RIG_FORMATS"]
 
 
 def read_middlebury_par(path):
@@ -88,7 +94,9 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
     if fmt not in RIG_FORMATS:
         msg = f"unknown rig format {fmt!r}; known: {sorted(RIG_FORMATS)}"
         raise ValueError(msg)
-    entries = RIG_FORMATS[fmt](file)
+    reader = RIG_FORMATS[fmt]
+    entries = reader(file) if fmt == "middlebury" else reader(file, images_dir)
+    entries = [e if len(e) == 5 else (*e, np.zeros(5)) for e in entries]
     if views is not None:
         wanted = set(views)
         entries = [e for e in entries if e[0] in wanted]
@@ -98,23 +106,243 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
     images_dir, out = Path(images_dir), Path(out_dir)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     cameras, scan_views = {}, []
-    for index, (image, K, R, t) in enumerate(entries):
+    for index, (image, K, R, t, dist) in enumerate(entries):
         src = images_dir / image
         w, h = _image_size(src)
         key = None
         for cname, intr in cameras.items():
-            if intr.width == w and intr.height == h and np.allclose(intr.K, K):
+            if intr.width == w and intr.height == h and np.allclose(intr.K, K) and np.allclose(intr.distortion, dist):
                 key = cname
         if key is None:
             key = f"cam{len(cameras)}"
-            cameras[key] = Intrinsics(modality, w, h, K, np.zeros(5))
-        dst = out / "frames" / Path(image).name
-        shutil.copyfile(src, dst)
+            cameras[key] = Intrinsics(modality, w, h, K, np.asarray(dist, dtype=float))
+        if modality == "thermal":
+            from ..scan import write_frame
+            from .thermal import read_thermal
+
+            dst = out / "frames" / (Path(image).stem + ".tiff")
+            write_frame(dst, read_thermal(src).temperature, "thermal")
+        else:
+            dst = out / "frames" / Path(image).name
+            shutil.copyfile(src, dst)
+        if not is_rotation(R):
+            msg = f"{file}: the pose of {image} is not a rotation"
+            raise ReadError(msg)
         scan_views.append(View(Path(image).stem, f"frames/{dst.name}", key, R, t, float(index), 0, None))
-    unit = length_unit or {"middlebury": "m"}.get(fmt, "mm")
+    unit = length_unit or {"middlebury": "m", "colmap": "m"}.get(fmt, "mm")
     scan = Scan(name=name or Path(file).stem, cameras=cameras, views=scan_views, root=out,
                 units={"length": unit, "temperature": "degC", "time": "s"})
     return save_scan(scan, out)
 
 
-RIG_FORMATS = {"middlebury": read_middlebury_par}
+def _image_list(images_dir, count, path):
+    exts = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".pgm", ".fff"}
+    names = sorted(p.name for p in Path(images_dir).iterdir() if p.suffix.lower() in exts) if Path(images_dir).is_dir() else []
+    if len(names) < count:
+        msg = f"{path}: {count} cameras but only {len(names)} images in {images_dir}"
+        raise ReadError(msg)
+    return names[:count]
+
+
+def read_pmatrices(path, images_dir=None):
+    """Stacked 3x4 P matrices (12 numbers each, any whitespace); a line that is not numeric
+    names the next matrix's image."""
+    from ..camera import decompose_projection
+
+    path = Path(path)
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        msg = f"{path}: cannot read: {exc}"
+        raise ReadError(msg) from exc
+    names, mats, numbers, pending = [], [], [], None
+    for n, line in enumerate(lines, start=1):
+        line = line.split("#", 1)[0].strip()
+        if not line:
+            continue
+        try:
+            numbers.extend(float(x) for x in line.replace(",", " ").split())
+        except ValueError:
+            if numbers:
+                msg = f"{path}: line {n}: an image name inside a matrix"
+                raise ReadError(msg) from None
+            pending = line
+            continue
+        if len(numbers) >= 12:
+            if len(numbers) > 12:
+                msg = f"{path}: line {n}: a matrix has more than 12 numbers"
+                raise ReadError(msg)
+            mats.append(np.array(numbers).reshape(3, 4))
+            names.append(pending)
+            numbers, pending = [], None
+    if numbers:
+        msg = f"{path}: the last matrix has {len(numbers)} of its 12 numbers"
+        raise ReadError(msg)
+    if not mats:
+        msg = f"{path}: no 3x4 matrix found"
+        raise ReadError(msg)
+    if any(nm is None for nm in names):
+        if images_dir is None:
+            msg = f"{path}: matrices without image names need the images folder"
+            raise ReadError(msg)
+        names = _image_list(images_dir, len(mats), path)
+    out = []
+    for name, P in zip(names, mats):
+        if not np.all(np.isfinite(P)):
+            msg = f"{path}: matrix for {name} is not finite"
+            raise ReadError(msg)
+        try:
+            K, R, t = decompose_projection(P)
+        except ValueError as exc:
+            msg = f"{path}: matrix for {name}: {exc}"
+            raise ReadError(msg) from exc
+        out.append((name, K, R, t))
+    return out
+
+
+def read_opencv_storage(path, images_dir=None):
+    """OpenCV FileStorage (YAML/XML) with camera_matrix, distortion_coefficients, rvecs, tvecs."""
+    import cv2
+
+    path = Path(path)
+    if not path.is_file():
+        msg = f"{path}: no such file"
+        raise ReadError(msg)
+    try:
+        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    except cv2.error as exc:
+        msg = f"{path}: not an OpenCV FileStorage file: {exc}"
+        raise ReadError(msg) from exc
+    if not fs.isOpened():
+        msg = f"{path}: not an OpenCV FileStorage file"
+        raise ReadError(msg)
+    try:
+        def mat(*names):
+            for name in names:
+                node = fs.getNode(name)
+                if not node.empty():
+                    m = node.mat()
+                    if m is not None:
+                        return np.asarray(m, dtype=np.float64)
+            return None
+
+        K = mat("camera_matrix", "cameraMatrix", "K")
+        dist = mat("distortion_coefficients", "dist_coeffs", "distCoeffs", "D")
+        rvecs = mat("rvecs", "extrinsic_rvecs")
+        tvecs = mat("tvecs", "extrinsic_tvecs")
+        extr = mat("extrinsic_parameters")
+        names_node = fs.getNode("image_names")
+        names = [names_node.at(i).string() for i in range(names_node.size())] if not names_node.empty() else None
+    finally:
+        fs.release()
+    if K is None or K.shape != (3, 3):
+        msg = f"{path}: no 3x3 camera_matrix"
+        raise ReadError(msg)
+    if rvecs is None and extr is not None and extr.shape[1] == 6:  # OpenCV's calibration sample layout
+        rvecs, tvecs = extr[:, :3], extr[:, 3:]
+    if rvecs is None or tvecs is None:
+        msg = f"{path}: no rvecs/tvecs (one pose per image)"
+        raise ReadError(msg)
+    rvecs, tvecs = rvecs.reshape(-1, 3), tvecs.reshape(-1, 3)
+    if len(rvecs) != len(tvecs):
+        msg = f"{path}: {len(rvecs)} rvecs but {len(tvecs)} tvecs"
+        raise ReadError(msg)
+    if names is None:
+        if images_dir is None:
+            msg = f"{path}: no image_names; give the images folder"
+            raise ReadError(msg)
+        names = _image_list(images_dir, len(rvecs), path)
+    d = np.zeros(5)
+    if dist is not None:
+        flat = dist.ravel()[:5]
+        d[: flat.size] = flat
+    out = []
+    for name, r, t in zip(names, rvecs, tvecs):
+        R, _ = cv2.Rodrigues(r.reshape(3, 1))
+        out.append((name, K, R, t, d))
+    return out
+
+
+def _quat_to_matrix(qw, qx, qy, qz):
+    q = np.array([qw, qx, qy, qz], dtype=float)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def read_colmap(path, images_dir=None):
+    """COLMAP text model: cameras.txt (PINHOLE, SIMPLE_PINHOLE, SIMPLE_RADIAL, RADIAL,
+    OPENCV) and images.txt (IMAGE_ID QW QX QY QZ TX TY TZ CAMERA_ID NAME, then a line of
+    2-D points)."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    cams_file, imgs_file = folder / "cameras.txt", folder / "images.txt"
+    for f in (cams_file, imgs_file):
+        if not f.is_file():
+            msg = f"{f}: missing (a COLMAP text model needs cameras.txt and images.txt)"
+            raise ReadError(msg)
+    cameras = {}
+    for n, line in enumerate(cams_file.read_text(encoding="utf-8").splitlines(), start=1):
+        if not line.strip() or line.startswith("#"):
+            continue
+        parts = line.split()
+        try:
+            cid, model, w, h = int(parts[0]), parts[1], int(parts[2]), int(parts[3])
+            p = [float(x) for x in parts[4:]]
+        except (ValueError, IndexError) as exc:
+            msg = f"{cams_file}: line {n}: not a camera line"
+            raise ReadError(msg) from exc
+        d = np.zeros(5)
+        if model == "SIMPLE_PINHOLE" and len(p) == 3:
+            fx = fy = p[0]
+            cx, cy = p[1], p[2]
+        elif model == "PINHOLE" and len(p) == 4:
+            fx, fy, cx, cy = p
+        elif model == "SIMPLE_RADIAL" and len(p) == 4:
+            fx = fy = p[0]
+            cx, cy, d[0] = p[1], p[2], p[3]
+        elif model == "RADIAL" and len(p) == 5:
+            fx = fy = p[0]
+            cx, cy, d[0], d[1] = p[1], p[2], p[3], p[4]
+        elif model == "OPENCV" and len(p) == 8:
+            fx, fy, cx, cy = p[:4]
+            d[:4] = p[4:8]
+        else:
+            msg = f"{cams_file}: line {n}: camera model {model} with {len(p)} parameters is not supported"
+            raise ReadError(msg)
+        # COLMAP's pixel (0, 0) is the top-left corner of the top-left pixel: shift by half a pixel
+        K = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])
+        cameras[cid] = (K, d, w, h)
+    out = []
+    lines = [ln for ln in imgs_file.read_text(encoding="utf-8").splitlines() if not ln.startswith("#")]
+    i = 0
+    while i < len(lines):
+        line = lines[i].strip()
+        i += 1
+        if not line:
+            continue
+        parts = line.split()
+        try:
+            qw, qx, qy, qz, tx, ty, tz = (float(x) for x in parts[1:8])
+            cid = int(parts[8])
+            name = " ".join(parts[9:])
+        except (ValueError, IndexError) as exc:
+            msg = f"{imgs_file}: not an image line: {line[:60]!r}"
+            raise ReadError(msg) from exc
+        i += 1  # the POINTS2D line
+        if cid not in cameras:
+            msg = f"{imgs_file}: image {name} refers to the unknown camera {cid}"
+            raise ReadError(msg)
+        K, d, _, _ = cameras[cid]
+        out.append((name, K, _quat_to_matrix(qw, qx, qy, qz), np.array([tx, ty, tz]), d))
+    if not out:
+        msg = f"{imgs_file}: no images"
+        raise ReadError(msg)
+    return out
+
+
+RIG_FORMATS = {"middlebury": read_middlebury_par, "pmatrices": read_pmatrices, "opencv": read_opencv_storage, "colmap": read_colmap}

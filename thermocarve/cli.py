@@ -130,12 +130,12 @@ def build_parser():
 
 
 def _register_more(sub):
-    """Subcommands of the later stages register here when their modules exist."""
-    try:
-        from .filters import cli_commands
-    except ImportError:
-        return
-    cli_commands.register(sub)
+    """Subcommands of the stages: reconstruction and comparison, readers."""
+    from .filters import cli_commands as filter_commands
+    from .readers import cli_commands as reader_commands
+
+    filter_commands.register(sub)
+    reader_commands.register(sub)
 
 
 def main(argv=None):
