@@ -212,3 +212,54 @@ def test_report_renders_html_and_numbers(defect_report):
     assert "Uncaught" not in proc.stderr and "CONSOLE" not in proc.stderr
     page_img = cv2.imread(str(shot))
     assert page_img is not None and np.ptp(page_img) > 100
+
+
+def test_comparison_vtk_algorithms(defect_report):
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+    from thermocarve.filters.compare_algorithms import DiagnosisFilter, DifferenceFilter, ReferenceFusionFilter, RegistrationFilter, ThermalFromStrainFilter
+    from thermocarve.readers.algorithms import FeaReader
+    from thermocarve.readers.scan_reader import ScanReader
+
+    folder, summary = defect_report
+    fea = FeaReader()
+    fea.SetFileName(str(folder / "scan" / "fea_nominal.vtu"))
+    thermal = ThermalFromStrainFilter()
+    thermal.SetInputConnection(fea.GetOutputPort())
+    thermal.SetAmbient(22.0)
+    thermal.Update()
+    out = thermal.GetOutputDataObject(0)
+    # the FEA file's own prediction was made by eq. (5) with DC04 at 22 °C: the filter agrees
+    a = vtk_to_numpy(out.GetPointData().GetArray("PredictedTemperature"))
+    b = vtk_to_numpy(fea.GetOutputDataObject(0).GetPointData().GetArray("PredictedTemperature"))
+    assert np.allclose(a, b, rtol=1e-12)
+    measured = vtkXMLPolyDataReader()
+    measured.SetFileName(str(folder / "report" / "measured-fused.vtp"))
+    reg = RegistrationFilter()
+    reg.SetInputConnection(0, measured.GetOutputPort())
+    reg.SetInputConnection(1, fea.GetOutputPort())
+    reg.Update()
+    T = vtk_to_numpy(reg.GetOutputDataObject(0).GetFieldData().GetArray("RegistrationTransform")).reshape(4, 4)
+    assert np.allclose(T, np.array(summary["registration"]["transform"]), atol=0.05)
+    diff = DifferenceFilter()
+    diff.SetInputConnection(0, measured.GetOutputPort())
+    diff.SetInputConnection(1, fea.GetOutputPort())
+    diag = DiagnosisFilter()
+    diag.SetInputConnection(diff.GetOutputPort())
+    diag.Update()
+    assert diag.GetOutputDataObject(0).GetPointData().GetArray("RegionId") is not None
+    hotter = [r for r in diag.regions if r["class"] == "hotter"]
+    truth = json.loads((folder / "scan" / "truth.json").read_text())
+    assert any(np.linalg.norm(np.array(r["centroid"]) - np.array(truth["defect"]["center"])) < 6.0 for r in hotter)
+    # fusion onto the reference: the FEA surface carrying the registration (scan -> FEA)
+    views = ScanReader()
+    views.SetFileName(str(folder / "scan"))
+    fusion = ReferenceFusionFilter()
+    fusion.SetInputConnection(0, diff.GetOutputPort())
+    fusion.SetInputConnection(1, views.GetOutputPort())
+    fusion.Update()
+    fused = vtk_to_numpy(fusion.GetOutputDataObject(0).GetPointData().GetArray("Temperature"))
+    pred = vtk_to_numpy(diff.GetOutputDataObject(0).GetPointData().GetArray("PredictedTemperature"))
+    ok = np.isfinite(fused)
+    assert ok.mean() > 0.4
+    assert np.median(np.abs(fused[ok] - pred[ok])) < 0.3

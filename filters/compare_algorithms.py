@@ -1,0 +1,250 @@
+"""The comparison stages as VTK algorithms: thermal from strain, registration, the
+same-grid difference, fusion onto a reference mesh, and diagnosis. Options as the core
+functions; results in point arrays and field data (``ComparisonSummary`` holds the
+summary as JSON text)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.vtkCommonCore import vtkStringArray
+
+from ..views import multiblock_views
+from .algorithms import ThermoCarveAlgorithm, _input
+
+__all__ = ["ThermalFromStrainFilter", "RegistrationFilter", "DifferenceFilter", "ReferenceFusionFilter", "DiagnosisFilter"]
+
+
+def _put_json(fd, name, data):
+    arr = vtkStringArray()
+    arr.SetName(name)
+    arr.InsertNextValue(json.dumps(data))
+    fd.AddArray(arr)
+
+
+def _transform_field(data):
+    arr = data.GetFieldData().GetArray("RegistrationTransform")
+    return None if arr is None else vtk_to_numpy(arr).reshape(4, 4).astype(float)
+
+
+class ThermalFromStrainFilter(ThermoCarveAlgorithm):
+    """Adds ``PredictedTemperature`` = ambient + eq. (5) of the selected strain array
+    (default ``EffectivePlasticStrain``, point or cell data)."""
+
+    def __init__(self):
+        super().__init__(inputType="vtkDataSet", outputType="vtkDataSet")
+        self.material = "DC04"
+        self.ambient = 22.0
+        self.strain_array = "EffectivePlasticStrain"
+        self.constants = {}
+
+    def SetMaterial(self, value):
+        self._set("material", str(value))
+
+    def SetAmbient(self, value):
+        self._set("ambient", float(value))
+
+    def SetStrainArray(self, value):
+        self._set("strain_array", str(value))
+
+    def SetConstant(self, key, value):
+        if key not in ("rho", "c", "K", "n", "eta"):
+            msg = f"unknown material constant {key!r} (rho, c, K, n, eta)"
+            raise ValueError(msg)
+        value = None if value is None or value <= 0 and key != "n" else float(value)
+        if self.constants.get(key) != value:
+            self.constants[key] = value
+            self.Modified()
+
+    def RequestDataObject(self, request, inInfo, outInfo):
+        from vtkmodules.vtkCommonDataModel import vtkDataObject
+
+        inp = inInfo[0].GetInformationObject(0).Get(vtkDataObject.DATA_OBJECT())
+        out = outInfo.GetInformationObject(0).Get(vtkDataObject.DATA_OBJECT())
+        if inp is not None and (out is None or not out.IsA(inp.GetClassName())):
+            outInfo.GetInformationObject(0).Set(vtkDataObject.DATA_OBJECT(), inp.NewInstance())
+        return 1
+
+    def execute(self, inInfo, output):
+        from .thermal import material_from_options, predicted_temperature
+
+        data = _input(inInfo)
+        output.ShallowCopy(data)
+        arr = data.GetPointData().GetArray(self.strain_array)
+        if arr is None and data.GetCellData().GetArray(self.strain_array) is not None:
+            from vtkmodules.vtkFiltersCore import vtkCellDataToPointData
+
+            c2p = vtkCellDataToPointData()
+            c2p.SetInputData(data)
+            c2p.Update()
+            arr = c2p.GetOutput().GetPointData().GetArray(self.strain_array)
+        if arr is None:
+            msg = f"the input has no array {self.strain_array!r} (point or cell data)"
+            raise ValueError(msg)
+        material = material_from_options(self.material, **{k: v for k, v in self.constants.items() if v is not None})
+        strain = vtk_to_numpy(arr).astype(np.float64)
+        temp = predicted_temperature(np.clip(strain, 0.0, None), material=material, ambient=self.ambient)
+        out = numpy_to_vtk(np.ascontiguousarray(temp), deep=True)
+        out.SetName("PredictedTemperature")
+        output.GetPointData().AddArray(out)
+        _put_json(output.GetFieldData(), "ThermalMaterial", material.to_dict())
+
+
+class RegistrationFilter(ThermoCarveAlgorithm):
+    """Measured mesh (port 0) onto the FEA mesh (port 1, ``Reference``): the measured mesh
+    moved into the FEA frame, with ``RegistrationTransform`` (16) and ``RegistrationRMS``."""
+
+    def __init__(self):
+        super().__init__(nInputPorts=2, inputType="vtkDataSet", outputType="vtkPolyData")
+        self.use_placement = True
+
+    def SetUsePlacement(self, value):
+        self._set("use_placement", bool(value))
+
+    def execute(self, inInfo, output):
+        from ..vtk_utils import add_array, polydata_arrays
+        from .compare import _placement, fea_surface
+        from .comparison import apply_transform
+        from .registration import register_meshes
+
+        measured = fea_surface(_input(inInfo, 0))
+        fea = fea_surface(_input(inInfo, 1))
+        m_pts, _ = polydata_arrays(measured)
+        f_pts, f_tris = polydata_arrays(fea)
+        obs = measured.GetPointData().GetArray("Observed")
+        keep = np.ones(len(m_pts), bool) if obs is None else vtk_to_numpy(obs).astype(bool)
+        placement = _placement(measured) if self.use_placement else None
+        initial = None if placement is None else np.linalg.inv(placement)
+        reg = register_meshes(m_pts[keep], f_pts, f_tris, initial=initial, lock_axial=initial is not None)
+        output.ShallowCopy(measured)
+        from ..vtk_utils import make_points
+
+        output.SetPoints(make_points(apply_transform(m_pts, reg.transform)))
+        add_array(output.GetFieldData(), "RegistrationTransform", reg.transform.ravel())
+        add_array(output.GetFieldData(), "RegistrationRMS", [reg.rms])
+        _put_json(output.GetFieldData(), "Registration", reg.to_dict())
+
+
+class DifferenceFilter(ThermoCarveAlgorithm):
+    """Fused measured mesh (port 0) and FEA (port 1, ``Reference``) -> the FEA surface with
+    ``MeasuredTemperature``, ``PredictedTemperature``, ``TemperatureDifference``,
+    ``NormalizedDifference``, ``Valid``, ``RegionId``, ``SymmetryDeviation``; the summary in
+    ``ComparisonSummary``. Registration, mapping and diagnosis as ``thermocarve compare``."""
+
+    def __init__(self):
+        super().__init__(nInputPorts=2, inputType="vtkDataSet", outputType="vtkPolyData")
+        self.material = "DC04"
+        self.tolerance = 3.0
+        self.min_region_area = 20.0
+
+    def SetMaterial(self, value):
+        self._set("material", str(value))
+
+    def SetTolerance(self, value):
+        self._set("tolerance", float(value))
+
+    def SetMinRegionArea(self, value):
+        self._set("min_region_area", float(value))
+
+    def execute(self, inInfo, output):
+        from .compare import compare_meshes, fea_surface
+
+        measured = fea_surface(_input(inInfo, 0))
+        fea = _input(inInfo, 1)
+        result = compare_meshes(measured, fea, material=self.material, tolerance=self.tolerance, min_region_area=self.min_region_area)
+        output.ShallowCopy(result.fea)
+        self.summary = result.summary
+        _put_json(output.GetFieldData(), "ComparisonSummary", result.summary)
+
+
+class ReferenceFusionFilter(ThermoCarveAlgorithm):
+    """Reference surface (port 0: FEA or CAD) + views (port 1) -> the reference with the
+    fused ``Temperature`` arrays, treated as a two-sided shell. A ``RegistrationTransform``
+    in the reference's field data (scan -> reference frame) is applied; otherwise the
+    reference must already be in the scan's frame."""
+
+    def __init__(self):
+        super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkPolyData")
+        self.min_cosine = 0.25
+
+    def SetMinCosine(self, value):
+        self._set("min_cosine", float(value))
+
+    def FillInputPortInformation(self, port, info):
+        info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet" if port == 0 else "vtkMultiBlockDataSet")
+        return 1
+
+    def execute(self, inInfo, output):
+        from ..vtk_utils import add_array, polydata_arrays
+        from .compare import fea_surface, fuse_onto_reference
+
+        reference = _input(inInfo, 0)
+        T = _transform_field(reference)
+        surface = fea_surface(reference)
+        pts, tris = polydata_arrays(surface)
+        views = multiblock_views(_input(inInfo, 1))
+        temperature, arrays = fuse_onto_reference(pts, tris, np.eye(4) if T is None else T, views, min_cosine=self.min_cosine)
+        output.ShallowCopy(surface)
+        for name, values in arrays.items():
+            add_array(output.GetPointData(), name, values)
+        output.GetPointData().SetActiveScalars("Temperature")
+
+
+class DiagnosisFilter(ThermoCarveAlgorithm):
+    """Abnormal regions (``RegionId``) of the selected difference array (default
+    ``TemperatureDifference``), hot spots of ``MeasuredTemperature`` and the symmetry
+    deviation about a given axis (default z through the centroid); the regions are in
+    the field data ``Diagnosis`` (JSON)."""
+
+    def __init__(self):
+        super().__init__(inputType="vtkDataSet", outputType="vtkPolyData")
+        self.difference_array = "TemperatureDifference"
+        self.temperature_array = "MeasuredTemperature"
+        self.tolerance = 3.0
+        self.min_region_area = 20.0
+        self.axis = (0.0, 0.0, 1.0)
+
+    def SetDifferenceArray(self, value):
+        self._set("difference_array", str(value))
+
+    def SetTemperatureArray(self, value):
+        self._set("temperature_array", str(value))
+
+    def SetTolerance(self, value):
+        self._set("tolerance", float(value))
+
+    def SetMinRegionArea(self, value):
+        self._set("min_region_area", float(value))
+
+    def SetAxis(self, x, y, z):
+        self._set("axis", (float(x), float(y), float(z)))
+
+    def execute(self, inInfo, output):
+        from ..vtk_utils import add_array, polydata_arrays
+        from .compare import fea_surface
+        from .diagnosis import abnormal_regions, hot_spots, symmetry_deviation
+
+        surface = fea_surface(_input(inInfo))
+        pts, tris = polydata_arrays(surface)
+        pd = surface.GetPointData()
+        diff = pd.GetArray(self.difference_array)
+        if diff is None:
+            msg = f"the input has no point array {self.difference_array!r}"
+            raise ValueError(msg)
+        d = vtk_to_numpy(diff).astype(np.float64)
+        axis = np.asarray(self.axis, dtype=float)
+        if not np.linalg.norm(axis) > 0:
+            msg = "the axis must be non-zero"
+            raise ValueError(msg)
+        centre = pts.mean(axis=0)
+        regions, region_id, offset = abnormal_regions(pts, tris, d, tolerance=self.tolerance, min_area=self.min_region_area, axis_point=centre, axis=axis)
+        temp = pd.GetArray(self.temperature_array)
+        values = d if temp is None else vtk_to_numpy(temp).astype(np.float64)
+        spots = hot_spots(pts, tris, values, min_area=self.min_region_area, axis_point=centre, axis=axis)
+        sym = symmetry_deviation(pts, values, mode="axial", axis_point=centre, axis=axis)
+        output.ShallowCopy(surface)
+        add_array(output.GetPointData(), "RegionId", region_id)
+        add_array(output.GetPointData(), "SymmetryDeviation", sym)
+        _put_json(output.GetFieldData(), "Diagnosis", {"regions": regions, "hot_spots": spots, "offset_removed": offset})
+        self.regions = regions
