@@ -5,7 +5,7 @@ SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
 PVVENV := .venv-pv
-PV_SITE := $(CURDIR)/tools/paraview_site
+PV_SITE := $(CURDIR)/thermocarve/_paraview_site
 DEMO_OUT ?= demo-output
 
 .PHONY: all demo test test-pypi test-paraview setup setup-paraview paraview-system benchmark clean
@@ -46,7 +46,7 @@ $(PVVENV)/.installed: pyproject.toml requirements/paraview.txt requirements/para
 	$(PVVENV)/bin/pip install -q -c requirements/paraview-constraints.txt -r requirements/paraview.txt
 	$(PVVENV)/bin/pip install -q --no-deps -r requirements/paraview-nodeps.txt
 	$(PVVENV)/bin/pip install -q --no-deps -e .
-	cp tools/paraview_site/sitecustomize.py $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.py
+	cp thermocarve/_paraview_site/sitecustomize.py $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.py
 	echo "import thermocarve_paraview_fix" > $(PVVENV)/lib/python3.11/site-packages/thermocarve_paraview_fix.pth
 	touch $@
 
@@ -55,13 +55,13 @@ setup-paraview: paraview-system $(PVVENV)/.installed
 demo: $(VENV)/.installed
 	$(VENV)/bin/thermocarve demo $(DEMO_OUT)
 
-test-pypi: $(VENV)/.installed paraview-system
+test-pypi: $(VENV)/.installed setup-paraview
 	@echo "== PyPI world: $$($(VENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	xvfb-run -a $(VENV)/bin/python -m pytest -q
+	THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages xvfb-run -a $(VENV)/bin/python -m pytest -q
 
 test-paraview: setup-paraview
 	@echo "== ParaView world: $$($(PVVENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	PYTHONPATH=$(PV_SITE) xvfb-run -a $(PVVENV)/bin/python -m pytest -q
+	PYTHONPATH=$(PV_SITE) THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages xvfb-run -a $(PVVENV)/bin/python -m pytest -q
 
 test: test-pypi test-paraview
 

@@ -92,6 +92,17 @@ class FeaReader(_Reader):
         self._times = None
         super().SetFileName(name)
 
+    def GetTimestepValues(self):
+        """The file's steps (for ParaView's time controls)."""
+        if self._times is None and self.filename:
+            try:
+                from .fea import read_fea_result
+
+                self._times = read_fea_result(self.filename, **self.options).metadata.get("time_steps") or []
+            except Exception:  # noqa: BLE001 - reported by RequestData
+                self._times = []
+        return list(self._times or [])
+
     def RequestInformation(self, request, inInfo, outInfo):
         info = outInfo.GetInformationObject(0)
         info.Remove(vtkStreamingDemandDrivenPipeline.TIME_STEPS())

@@ -177,11 +177,15 @@ def _read_lsdyna(path, step):
     families). Coordinates are the deformed ones of the chosen state; the effective
     plastic strain of an element is the largest over its integration points (the worst
     through the thickness; cell data ``EffPlastStrn``), then averaged onto the nodes."""
+    import sys
+
     try:
+        if "paraview" in sys.modules:
+            # inside ParaView, h5py (which lasso needs) clashes with ParaView's own HDF5
+            raise ImportError("h5py cannot load inside ParaView")
         from lasso.dyna import ArrayType, D3plot
-    except ImportError as exc:
-        msg = f"{path}: reading LS-DYNA d3plot needs lasso-python (pip install lasso-python)"
-        raise ReadError(msg) from exc
+    except (ImportError, ValueError):
+        return _read_lsdyna_vtk(path, step)
     from vtkmodules.util.numpy_support import numpy_to_vtk
     from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
 
@@ -249,6 +253,33 @@ def _read_lsdyna(path, step):
         arr.SetName("Temperature")
         grid.GetPointData().AddArray(arr)
     return grid, times, index
+
+
+def _read_lsdyna_vtk(path, step):
+    """A d3plot family through VTK's LS-DYNA reader (used inside ParaView, where lasso's
+    h5py cannot load; that reader fails on some families that lasso reads)."""
+    from vtkmodules.vtkIOLSDyna import vtkLSDynaReader
+
+    reader = vtkLSDynaReader()
+    if not reader.CanReadFile(str(path)):
+        msg = f"{path}: not an LS-DYNA d3plot (or its family is incomplete)"
+        raise ReadError(msg)
+    reader.SetFileName(str(path))
+    reader.UpdateInformation()
+    for i in range(reader.GetNumberOfPointArrays()):
+        reader.SetPointArrayStatus(i, 1)
+    for ctype in range(8):
+        for i in range(reader.GetNumberOfCellArrays(ctype)):
+            name = reader.GetCellArrayName(ctype, i)
+            reader.SetCellArrayStatus(ctype, i, 1 if name in ("EffPlastStrn", "Thickness") else 0)
+    times = [float(reader.GetTimeValue(i)) for i in range(reader.GetNumberOfTimeSteps())]
+    index = _step_index(step, times, path)
+    reader.SetTimeStep(index)
+    out = _merge(_quiet_update(reader, path))
+    if out is None:
+        msg = f"{path}: no parts could be read"
+        raise ReadError(msg)
+    return out, times, index
 
 
 def _step_index(step, times, path):

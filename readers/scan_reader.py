@@ -40,6 +40,13 @@ class ScanReader(VTKPythonAlgorithmBase):
             self._scan = load_scan(self.filename)
         return self._scan
 
+    def GetTimestepValues(self):
+        """The views' capture times (for ParaView's time controls)."""
+        try:
+            return sorted({float(v.time) for v in self.scan().views})
+        except Exception:  # noqa: BLE001 - reported by RequestData
+            return []
+
     def RequestInformation(self, request, inInfo, outInfo):
         info = outInfo.GetInformationObject(0)
         try:

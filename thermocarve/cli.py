@@ -134,8 +134,11 @@ def _register_more(sub):
     from .filters import cli_commands as filter_commands
     from .readers import cli_commands as reader_commands
 
+    from . import paraview_env
+
     filter_commands.register(sub)
     reader_commands.register(sub)
+    paraview_env.register(sub)
 
 
 def main(argv=None):
@@ -143,7 +146,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ValueError, OSError, KeyError) as exc:
+    except (ValueError, OSError, KeyError, RuntimeError) as exc:
         print(f"thermocarve {args.command}: error: {exc}", file=sys.stderr)
         return 2
 

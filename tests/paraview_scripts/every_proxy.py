@@ -1,0 +1,61 @@
+"""pvpython: create every ThermoCarve filter and reader with default properties on a small
+input, then feed bad input; print one JSON line with what happened."""
+import json
+import sys
+
+from paraview.simple import *  # noqa: F403
+
+scan_dir, fea_file, frame_file, d3plot_file = sys.argv[1:5]
+out = {}
+
+
+def n_points(proxy):
+    proxy.UpdatePipeline()
+    return proxy.GetDataInformation().GetNumberOfPoints()
+
+
+scan = ThermoCarveScan(FileName=scan_dir + "/scan.json")  # noqa: F405
+out["ThermoCarveScan"] = n_points(scan)
+out["ThermoCarveScan_times"] = len(scan.TimestepValues)
+sil = ThermoCarveSilhouettes(Input=scan)  # noqa: F405
+out["ThermoCarveSilhouettes"] = n_points(sil)
+carve = ThermoCarveOctreeCarving(Input=sil)  # noqa: F405
+carve.MaxLevel = 5
+out["ThermoCarveOctreeCarving"] = n_points(carve)
+surf = ThermoCarveSurface(Input=carve)  # noqa: F405
+out["ThermoCarveSurface"] = n_points(surf)
+fus = ThermoCarveFusion(Input=surf, Views=sil)  # noqa: F405
+out["ThermoCarveFusion"] = n_points(fus)
+fea = ThermoCarveFEAResult(FileName=fea_file)  # noqa: F405
+out["ThermoCarveFEAResult"] = n_points(fea)
+thermal = ThermoCarveThermalFromStrain(Input=fea)  # noqa: F405
+out["ThermoCarveThermalFromStrain"] = n_points(thermal)
+reg = ThermoCarveRegistration(Input=fus, Reference=fea)  # noqa: F405
+out["ThermoCarveRegistration"] = n_points(reg)
+diff = ThermoCarveDifference(Input=fus, Reference=fea)  # noqa: F405
+out["ThermoCarveDifference"] = n_points(diff)
+diag = ThermoCarveDiagnosis(Input=diff)  # noqa: F405
+out["ThermoCarveDiagnosis"] = n_points(diag)
+ref = ThermoCarveFusionOntoReference(Input=diff, Views=sil)  # noqa: F405
+out["ThermoCarveFusionOntoReference"] = n_points(ref)
+frame = ThermoCarveThermalFrame(FileName=frame_file)  # noqa: F405
+out["ThermoCarveThermalFrame"] = n_points(frame)
+d3 = ThermoCarveLSDYNAd3plot(FileName=d3plot_file)  # noqa: F405
+out["ThermoCarveLSDYNAd3plot"] = n_points(d3)
+out["ThermoCarveLSDYNAd3plot_times"] = len(d3.TimestepValues)
+
+# bad input: an error is reported and the output is empty, never stale
+bad = {}
+scan.FileName = scan_dir + "/missing/scan.json"
+bad["scan"] = n_points(scan)
+bad["silhouettes_after_bad_scan"] = n_points(sil)
+carve2 = ThermoCarveOctreeCarving(Input=ThermoCarveSilhouettes(Input=ThermoCarveScan(FileName=scan_dir + "/scan.json")))  # noqa: F405
+carve2.MaxLevel = 5
+good = n_points(carve2)
+carve2.Tolerance = 99  # more than the number of views: refused
+bad["carving_good_then_bad"] = [good, n_points(carve2)]
+fea.FileName = fea_file + ".missing.vtu"
+bad["fea"] = n_points(fea)
+frame.FileName = frame_file + ".nothere.fff"
+bad["frame"] = n_points(frame)
+print("RESULT " + json.dumps({"created": out, "bad": bad}), flush=True)

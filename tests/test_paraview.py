@@ -1,0 +1,179 @@
+"""The ParaView plugin in real ParaView: pvpython, the GUI, and client/server.
+
+ParaView must be installed (make test installs Debian's); CI sets
+THERMOCARVE_REQUIRE_PARAVIEW=1 so that a missing ParaView fails instead of skipping.
+"""
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.paraview_env import paraview_environment, paraview_site, plugin_folder
+
+from .conftest import ROOT, shared_data
+
+SCRIPTS = Path(__file__).parent / "paraview_scripts"
+LEVEL = 7
+
+
+def _require_paraview():
+    if shutil.which("pvpython") and shutil.which("xvfb-run"):
+        return
+    if os.environ.get("THERMOCARVE_REQUIRE_PARAVIEW"):
+        pytest.fail("ParaView (pvpython) and xvfb-run are required here (THERMOCARVE_REQUIRE_PARAVIEW is set)")
+    pytest.skip("ParaView is not installed")
+
+
+def pv(program, args, timeout=600, env=None):
+    _require_paraview()
+    cmd = ["xvfb-run", "-a", program, *map(str, args)]
+    return subprocess.run(cmd, env=env or paraview_environment(), capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def _result(proc):
+    for line in proc.stdout.splitlines():
+        if line.startswith("RESULT "):
+            return json.loads(line[7:])
+    pytest.fail(f"no result from ParaView (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+
+
+@pytest.fixture(scope="module")
+def cup(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pvcup")
+    simulate_scan(out, kind="cup", defect=(40.0, 45.0, 12.0, 6.0), settings=SimulationSettings(size=(320, 240), rings=[RingSpec(0.0, 340.0, 18)], noise=0.1))
+    return out
+
+
+def _plain_python_numbers(scan_dir):
+    """The plain-Python pipeline's numbers, computed on ParaView's own VTK (the plugin's)."""
+    pv_python = Path(paraview_site()).parents[2] / "bin" / "python"
+    code = (
+        "import json,sys,numpy as np\n"
+        "from thermocarve.filters.pipeline import reconstruct\n"
+        f"mesh, s = reconstruct(sys.argv[1], level={LEVEL})\n"
+        "from vtkmodules.util.numpy_support import vtk_to_numpy\n"
+        "t = vtk_to_numpy(mesh.GetPointData().GetArray('Temperature'))\n"
+        "print('RESULT ' + json.dumps({'volume': s['volume'], 'n_points': s['n_points'], 'temperature': "
+        "{'min': float(np.nanmin(t)), 'max': float(np.nanmax(t)), 'mean': float(np.nanmean(t))}}))\n"
+    )
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    proc = subprocess.run([str(pv_python), "-c", code, str(scan_dir)], capture_output=True, text=True, timeout=600, check=False, env=env)
+    return _result(proc)
+
+
+def _same(a, b, rel=1e-6):
+    assert a["n_points"] == b["n_points"]
+    assert a["volume"] == pytest.approx(b["volume"], rel=rel)
+    for k in ("min", "max", "mean"):
+        assert a["temperature"][k] == pytest.approx(b["temperature"][k], rel=rel)
+
+
+def _check_screenshot(path):
+    import cv2
+
+    img = cv2.imread(str(path))
+    assert img is not None, path
+    img = img[:, :, ::-1].astype(int)
+    H, W, _ = img.shape
+    non_white = np.any(img < 235, axis=2)
+    assert 0.03 < non_white.mean() < 0.8, "blank or filled"
+    rows, cols = np.nonzero(non_white[: int(0.8 * H)])
+    assert rows.min() > 2 and cols.min() > 2 and cols.max() < W - 3, "the part leaves the frame"
+    legend = img[int(0.82 * H):, int(0.2 * W):int(0.8 * W)]
+    assert (np.ptp(legend, axis=2) > 60).mean() > 0.01, "no colour legend"
+
+
+def test_pvpython_example_pipeline_equals_plain_python(cup, tmp_path):
+    out = tmp_path / "pipeline"
+    proc = pv("pvpython", [ROOT / "docs" / "examples" / "pipeline.py", cup, cup / "fea_nominal.vtu", out, LEVEL])
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    numbers = json.loads((out / "numbers.json").read_text())
+    _same(numbers, _plain_python_numbers(cup))
+    assert any(r["class"] == "hotter" for r in numbers["regions"])
+    for name in ("fused.png", "difference.png"):
+        _check_screenshot(out / name)
+
+
+def test_every_filter_and_reader_and_bad_input(cup):
+    proc = pv("pvpython", [SCRIPTS / "every_proxy.py", cup, cup / "fea_nominal.vtu", shared_data("thermal", "flirpy_samples", "frame_000000_le.fff"),
+                           shared_data("fea", "lsdyna_d3plot_lasso", "d3plot_node_temperature", "d3plot")])
+    result = _result(proc)
+    created = result["created"]
+    for name, count in created.items():
+        if not name.endswith("_times"):
+            assert count > 0, name
+    assert created["ThermoCarveScan_times"] == 18
+    assert created["ThermoCarveLSDYNAd3plot_times"] == 23
+    assert created["ThermoCarveThermalFrame"] == 320 * 240
+    bad = result["bad"]
+    assert bad["scan"] == 0 and bad["silhouettes_after_bad_scan"] == 0
+    assert bad["carving_good_then_bad"][0] > 0 and bad["carving_good_then_bad"][1] == 0  # empty, never stale
+    assert bad["fea"] == 0 and bad["frame"] == 0
+    assert "tolerance must be an integer" in proc.stdout + proc.stderr  # the message reaches ParaView's output
+
+
+def test_gui_loads_the_plugin_with_its_menu(tmp_path):
+    out = tmp_path / "gui.json"
+    env = paraview_environment()
+    env["THERMOCARVE_GUI_OUT"] = str(out)
+    env["HOME"] = str(tmp_path)  # a clean settings folder
+    proc = pv("paraview", ["--dr", f"--script={SCRIPTS / 'gui_check.py'}"], timeout=300, env=env)
+    assert out.exists(), f"the GUI did not run the script (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
+    found = json.loads(out.read_text())
+    filters = ["ThermoCarveSilhouettes", "ThermoCarveOctreeCarving", "ThermoCarveSurface", "ThermoCarveFusion", "ThermoCarveThermalFromStrain",
+               "ThermoCarveRegistration", "ThermoCarveDifference", "ThermoCarveDiagnosis", "ThermoCarveReferenceFusion"]
+    for name in filters:
+        assert found.get(name, {}).get("menu") == "ThermoCarve", name
+    for name in ("ThermoCarveScanReader", "ThermoCarveThermalFrameReader", "ThermoCarveFEAReader", "ThermoCarveLSDynaReader"):
+        assert name in found, name
+
+
+def _free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_client_server_equals_the_local_run(cup):
+    _require_paraview()
+    port = _free_port()
+    env = paraview_environment()
+    env.pop("PV_PLUGIN_PATH")  # the client loads the plugin onto the server, as a user would
+    server = subprocess.Popen(["xvfb-run", "-a", "pvserver", f"--server-port={port}", "--timeout=10"], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            with socket.socket() as s:
+                if s.connect_ex(("127.0.0.1", port)) == 0:
+                    break
+            time.sleep(0.5)
+        else:
+            pytest.fail("pvserver did not start")
+        proc = pv("pvpython", [SCRIPTS / "client_server.py", port, plugin_folder() / "ThermoCarve.py", cup, LEVEL])
+        remote = _result(proc)
+    finally:
+        server.terminate()
+        try:
+            server.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            server.kill()
+    assert remote["remote"] is True
+    _same(remote, _plain_python_numbers(cup))
+
+
+def test_launcher_says_what_is_missing(tmp_path):
+    env = dict(os.environ)
+    env["PATH"] = str(tmp_path)  # no ParaView on this PATH
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "pvpython", "x.py"], env=env, capture_output=True, text=True, check=False)
+    assert proc.returncode == 2
+    assert "pvpython" in proc.stderr and "apt-get install paraview" in proc.stderr

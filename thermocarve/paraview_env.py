@@ -1,0 +1,122 @@
+"""Starting ParaView with ThermoCarve: the environment that ``thermocarve paraview`` and
+``thermocarve pvpython`` (and the tests) give ParaView's own Python.
+
+* ``PV_PLUGIN_PATH`` -> the plugin folder (ParaView loads ``ThermoCarve.py`` at start);
+* ``PYTHONPATH`` starts with ``thermocarve/_paraview_site`` whose ``sitecustomize`` fixes
+  ParaView 5.11 on Python 3.11 and adds ``THERMOCARVE_PV_SITE``;
+* ``THERMOCARVE_PV_SITE`` -> the site-packages that hold ThermoCarve for ParaView: an
+  environment made from ParaView's Python (never one with the PyPI ``vtk`` wheel).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+__all__ = ["ParaViewMissing", "plugin_folder", "paraview_site", "paraview_environment", "find_executable", "run"]
+
+INSTALL_HINT = "install ParaView (Debian/Ubuntu: sudo apt-get install paraview python3-paraview xvfb), then run 'make setup-paraview' in a ThermoCarve checkout"
+
+
+class ParaViewMissing(RuntimeError):
+    """ParaView, or a ThermoCarve installation its Python can import, is missing."""
+
+
+def plugin_folder():
+    from . import plugin
+
+    return Path(plugin.__file__).resolve().parent
+
+
+def _shim_folder():
+    return Path(__file__).resolve().parent / "_paraview_site"
+
+
+def _has_vtk_wheel(site_dir):
+    return any(Path(site_dir).glob("vtk-*.dist-info"))
+
+
+def paraview_site():
+    """The site-packages folder(s) that hold ThermoCarve for ParaView's Python."""
+    env = os.environ.get("THERMOCARVE_PV_SITE")
+    if env:
+        return env
+    here = sysconfig.get_paths()["purelib"]
+    try:
+        import paraview  # noqa: F401 - this interpreter is ParaView's (e.g. the .venv-pv)
+
+        if not _has_vtk_wheel(here):
+            return here
+    except ImportError:
+        pass
+    checkout = Path(__file__).resolve().parents[1]
+    for candidate in sorted(checkout.glob(".venv-pv/lib/python3*/site-packages")):
+        return str(candidate)
+    msg = (
+        "ThermoCarve is not installed where ParaView's Python can import it (this Python has the PyPI vtk wheel, "
+        "which must not reach ParaView). Create it with 'make setup-paraview', or set THERMOCARVE_PV_SITE to the "
+        "site-packages of an environment made with ParaView's Python"
+    )
+    raise ParaViewMissing(msg)
+
+
+def paraview_environment(base=None):
+    env = dict(os.environ if base is None else base)
+    env["PV_PLUGIN_PATH"] = os.pathsep.join(filter(None, [str(plugin_folder()), env.get("PV_PLUGIN_PATH", "")]))
+    env["THERMOCARVE_PV_SITE"] = paraview_site()
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(_shim_folder()), env.get("PYTHONPATH", "")]))
+    return env
+
+
+def find_executable(name):
+    path = shutil.which(name)
+    if path is None:
+        msg = f"'{name}' is not on PATH: {INSTALL_HINT}"
+        raise ParaViewMissing(msg)
+    return path
+
+
+def run(program, args, *, virtual_display=None):
+    """Run ``pvpython``, ``pvbatch``, ``pvserver`` or ``paraview`` with ThermoCarve's
+    environment; without a display (no ``DISPLAY``) it runs under ``xvfb-run`` when that
+    exists (this ParaView renders through GLX only). Returns the exit code."""
+    exe = find_executable(program)
+    cmd = [exe, *args]
+    headless = not os.environ.get("DISPLAY")
+    if virtual_display is None:
+        virtual_display = headless
+    if virtual_display:
+        xvfb = shutil.which("xvfb-run")
+        if xvfb is None and program == "paraview":
+            msg = f"no display and no xvfb-run to start the ParaView GUI: {INSTALL_HINT}"
+            raise ParaViewMissing(msg)
+        if xvfb is not None:
+            cmd = [xvfb, "-a", *cmd]
+    return subprocess.call(cmd, env=paraview_environment())
+
+
+def main_pvpython(args):
+    return run("pvpython", [args.script, *args.args])
+
+
+def main_paraview(args):
+    return run("paraview", list(args.files), virtual_display=False if os.environ.get("DISPLAY") else None)
+
+
+def register(sub):
+    p = sub.add_parser("pvpython", help="run a pvpython script with the ThermoCarve plugin loaded",
+                       description="Run a pvpython script with ThermoCarve's plugin and environment (the ParaView 5.11 fix, PV_PLUGIN_PATH).")
+    p.add_argument("script", metavar="SCRIPT")
+    p.add_argument("args", nargs=__import__("argparse").REMAINDER, metavar="ARGS")
+    p.set_defaults(func=main_pvpython)
+    p = sub.add_parser("paraview", help="open the ParaView GUI with the ThermoCarve plugin loaded",
+                       description="Open ParaView with ThermoCarve's plugin (ThermoCarve menu) and environment.")
+    p.add_argument("files", nargs="*", metavar="FILES")
+    p.set_defaults(func=main_paraview)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(run(sys.argv[1], sys.argv[2:]))
