@@ -135,7 +135,9 @@ def _register_more(sub):
     from .readers import cli_commands as reader_commands
 
     from . import paraview_env
+    from .acquisition import cli_commands as acquisition_commands
 
+    acquisition_commands.register(sub)
     filter_commands.register(sub)
     reader_commands.register(sub)
     paraview_env.register(sub)

@@ -1,0 +1,386 @@
+"""Infrared camera calibration with heated targets (core, OpenCV).
+
+A plain checkerboard is invisible to an infrared camera, so the target is heated (the
+thesis' net-and-board box, 3.4 and 6.1). Its images have weak, uneven contrast and
+blur; :func:`preprocess` normalises them (16-bit, float or 8-bit), flattens uneven
+heating by subtracting a large-scale blur, raises local contrast (CLAHE) and takes
+either polarity. :func:`detect_target` finds chessboards and symmetric/asymmetric circle
+grids with sub-pixel corners carrying their board coordinates; :func:`calibrate`
+runs Zhang's method (OpenCV) with iterative rejection of bad images; and
+:func:`calibrate_turntable` estimates the turntable axis from target poses at known
+steps and refines all poses jointly under that constraint.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = ["TargetSpec", "Detection", "CalibrationError", "preprocess", "detect_target", "calibrate", "calibrate_turntable", "parse_target"]
+
+KINDS = ("chessboard", "circles", "acircles")
+
+
+class CalibrationError(ValueError):
+    """Calibration cannot proceed: no target found, too few images, sizes that differ, a
+    target spec that does not parse."""
+
+
+@dataclass(frozen=True)
+class TargetSpec:
+    """``kind`` (chessboard, circles, acircles), ``cols`` x ``rows`` inner corners or dots,
+    ``size`` (mm): square side, or dot spacing."""
+
+    kind: str
+    cols: int
+    rows: int
+    size: float
+
+    def object_points(self):
+        """(cols*rows, 3) board coordinates in OpenCV's order, z = 0."""
+        if self.kind == "acircles":
+            pts = [((2 * j + i % 2) * self.size, i * self.size, 0.0) for i in range(self.rows) for j in range(self.cols)]
+        else:
+            pts = [(j * self.size, i * self.size, 0.0) for i in range(self.rows) for j in range(self.cols)]
+        return np.array(pts, dtype=np.float64)
+
+
+def parse_target(text):
+    """``KIND:COLSxROWS:SIZE_MM`` to a :class:`TargetSpec`."""
+    m = re.fullmatch(r"\s*(\w+)\s*:\s*(\d+)\s*[xX]\s*(\d+)\s*:\s*([0-9.]+)\s*", str(text))
+    if not m:
+        msg = f"target {text!r} does not parse: use KIND:COLSxROWS:SIZE_MM, e.g. chessboard:9x6:25"
+        raise CalibrationError(msg)
+    kind, cols, rows, size = m.group(1).lower(), int(m.group(2)), int(m.group(3)), float(m.group(4))
+    if kind not in KINDS:
+        msg = f"target kind {kind!r} is not supported; use one of {KINDS}"
+        raise CalibrationError(msg)
+    if cols < 2 or rows < 2 or not size > 0:
+        msg = f"target {text!r}: needs at least 2x2 points and a positive size"
+        raise CalibrationError(msg)
+    return TargetSpec(kind, cols, rows, size)
+
+
+@dataclass
+class Detection:
+    image_points: np.ndarray  # (N, 2) px
+    object_points: np.ndarray  # (N, 3) mm, board frame
+    inverted: bool = False
+    extra: dict = field(default_factory=dict)
+
+
+def preprocess(image, *, flatten_sigma=None, clahe=True, invert=False):
+    """An 8-bit image with usable contrast from any infrared frame (uint8/uint16/float).
+
+    Robust normalisation (0.5 and 99.5 percentiles), flattening of uneven heating
+    (subtract a Gaussian blur of ``flatten_sigma`` px, default a tenth of the image),
+    CLAHE, optional inversion (polarity).
+    """
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = img.mean(axis=2)
+    f = img.astype(np.float64)
+    if not np.isfinite(f).all():
+        f = np.where(np.isfinite(f), f, np.nanmedian(f))
+    sigma = flatten_sigma if flatten_sigma is not None else max(img.shape) / 10.0
+    if sigma and sigma > 0:
+        f = f - cv2.GaussianBlur(f, (0, 0), sigma) + f.mean()
+    lo, hi = np.percentile(f, [0.5, 99.5])
+    u8 = np.clip((f - lo) / max(hi - lo, 1e-12) * 255.0, 0, 255).astype(np.uint8)
+    if clahe:
+        u8 = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(u8)
+    if invert:
+        u8 = 255 - u8
+    return u8
+
+
+def detect_target(image, spec, *, refine=True):
+    """Find the target in one image; ``None`` when it is not found.
+
+    Chessboards: OpenCV's sector-based detector (exhaustive, accurate) on the
+    pre-processed image, else the classic detector with ``cornerSubPix``. Circle grids:
+    ``findCirclesGrid`` on both polarities.
+    """
+    import cv2
+
+    shape = (spec.cols, spec.rows)
+    for invert in (False, True):
+        img = preprocess(image, invert=invert)
+        if spec.kind == "chessboard":
+            flags = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
+            ok, corners = cv2.findChessboardCornersSB(img, shape, flags=flags)
+            if not ok:
+                ok, corners = cv2.findChessboardCorners(img, shape, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+                if ok and refine:
+                    corners = cv2.cornerSubPix(img, corners, (5, 5), (-1, -1), (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 100, 1e-4))
+            if ok:
+                pts = _orient(img, corners.reshape(-1, 2).astype(np.float64), spec)
+                if refine:
+                    pts = _refine_corners(image, pts, spec)
+                return Detection(pts, spec.object_points(), invert)
+            # a chessboard's polarity does not matter: one pass is enough
+            break
+        flags = cv2.CALIB_CB_SYMMETRIC_GRID if spec.kind == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
+        ok, centres = cv2.findCirclesGrid(img, shape, flags=flags)
+        if ok:
+            return Detection(centres.reshape(-1, 2).astype(np.float64), spec.object_points(), invert)
+    return None
+
+
+def _orient(img, pts, spec):
+    """Give every image the same board labelling. OpenCV may number a chessboard's corners
+    from either end; when the board is not symmetric under a half turn (cols + rows odd,
+    so the squares beyond the first and the last corner differ in colour), the labelling
+    whose first square (between corners 0, 1, cols and cols+1) is the darker one is kept."""
+    import cv2
+
+    if (spec.cols + spec.rows) % 2 == 0:
+        return pts
+    obj = spec.object_points()[:, :2]
+    Hm, _ = cv2.findHomography(obj, pts)
+    if Hm is None:
+        return pts
+    s = spec.size
+    probes = np.array([[0.5 * s, 0.5 * s], [(spec.cols - 1.5) * s, (spec.rows - 1.5) * s]])
+    q = cv2.perspectiveTransform(probes.reshape(-1, 1, 2), Hm).reshape(-1, 2)
+    h, w = img.shape
+    vals = []
+    for u, v in q:
+        iu, iv = int(round(u)), int(round(v))
+        if not (1 <= iu < w - 1 and 1 <= iv < h - 1):
+            return pts
+        vals.append(float(img[iv - 1 : iv + 2, iu - 1 : iu + 2].mean()))
+    return pts if vals[0] <= vals[1] else pts[::-1].copy()
+
+
+def _refine_corners(image, pts, spec):
+    """Sub-pixel corners on the linearly normalised image (contrast equalisation would
+    bias them): OpenCV's cornerSubPix with a window of about a third of the spacing."""
+    import cv2
+
+    lin = preprocess(image, clahe=False).astype(np.float32)
+    grid = pts.reshape(spec.rows, spec.cols, 2)
+    spacing = min(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)), np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
+    half = int(np.clip(round(spacing / 3.0), 2, 15))
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
+    refined = cv2.cornerSubPix(lin, pts.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
+    return refined.reshape(-1, 2).astype(np.float64)
+
+
+def _per_image_errors(obj, img, rvecs, tvecs, K, dist):
+    import cv2
+
+    out = []
+    for o, p, r, t in zip(obj, img, rvecs, tvecs):
+        proj, _ = cv2.projectPoints(o, r, t, K, dist)
+        out.append(proj.reshape(-1, 2) - p.reshape(-1, 2))
+    return out
+
+
+def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reject_min_px=0.5, fix_k3=True, flags=0, progress=None):
+    """Zhang calibration from target images.
+
+    Parameters
+    ----------
+    images : sequence of 2-D arrays (all the same size).
+    spec : :class:`TargetSpec`.
+    reject_factor, reject_min_px : an image whose RMS exceeds both ``reject_factor`` x the
+        median image RMS and ``reject_min_px`` is dropped, and the calibration repeated.
+    fix_k3 : keep k3 at 0 (the sixth-order term is rarely identifiable for an infrared
+        lens and trades off against k2).
+
+    Returns
+    -------
+    dict: ``K``, ``distortion`` (5), ``rms``, ``mean_abs_dx``, ``mean_abs_dy``,
+    ``image_size``, ``images_used``, ``images_rejected`` (name and reason),
+    ``per_image`` (name, rms, n_points, rvec, tvec) and the detections.
+
+    Raises
+    ------
+    CalibrationError
+        too few images, images of different sizes, no target found anywhere.
+    """
+    import cv2
+
+    images = list(images)
+    names = list(names) if names is not None else [f"image-{i}" for i in range(len(images))]
+    if len(images) < min_images:
+        msg = f"calibration needs at least {min_images} images of a planar target, got {len(images)}"
+        raise CalibrationError(msg)
+    sizes = {np.asarray(im).shape[:2] for im in images}
+    if len(sizes) != 1:
+        msg = f"the images differ in size: {sorted(sizes)}"
+        raise CalibrationError(msg)
+    H, W = sizes.pop()
+    rejected = []
+    found = []
+    for i, (name, im) in enumerate(zip(names, images)):
+        det = detect_target(im, spec)
+        if det is None:
+            rejected.append({"image": name, "reason": "target not found"})
+        else:
+            found.append((name, det))
+        if progress is not None:
+            progress(i + 1, len(images))
+    if len(found) < min_images:
+        if not found:
+            msg = f"the {spec.kind} {spec.cols}x{spec.rows} was not found in any of the {len(images)} images"
+        else:
+            msg = f"the target was found in only {len(found)} images; at least {min_images} are needed"
+        raise CalibrationError(msg)
+    while True:
+        obj = [d.object_points.astype(np.float32) for _, d in found]
+        img = [d.image_points.astype(np.float32) for _, d in found]
+        use = flags | (cv2.CALIB_FIX_K3 if fix_k3 else 0)
+        rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), None, None, flags=use)
+        errors = _per_image_errors(obj, img, rvecs, tvecs, K, dist)
+        per_rms = np.array([np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errors])
+        worst = int(np.argmax(per_rms))
+        median = float(np.median(per_rms))
+        if len(found) > min_images and per_rms[worst] > max(reject_factor * median, reject_min_px):
+            rejected.append({"image": found[worst][0], "reason": f"reprojection RMS {per_rms[worst]:.3f} px (median {median:.3f})"})
+            found.pop(worst)
+            continue
+        break
+    all_err = np.vstack(errors)
+    return {
+        "K": K.tolist(),
+        "distortion": np.ravel(dist)[:5].tolist() + [0.0] * max(0, 5 - np.ravel(dist).size),
+        "rms": float(np.sqrt(np.mean(np.sum(all_err**2, axis=1)))),
+        "K_std": [float(x) for x in np.ravel(std_intr)[:4]],  # fx, fy, cx, cy (1 sigma)
+        "distortion_std": [float(x) for x in np.ravel(std_intr)[4:9]],
+        "opencv_rms": float(rms),
+        "mean_abs_dx": float(np.mean(np.abs(all_err[:, 0]))),
+        "mean_abs_dy": float(np.mean(np.abs(all_err[:, 1]))),
+        "image_size": [int(W), int(H)],
+        "images_used": len(found),
+        "images_rejected": rejected,
+        "per_image": [
+            {"image": name, "rms": float(r), "n_points": int(len(d.image_points)), "rvec": np.ravel(rv).tolist(), "tvec": np.ravel(tv).tolist()}
+            for (name, d), r, rv, tv in zip(found, per_rms, rvecs, tvecs)
+        ],
+        "target": {"kind": spec.kind, "cols": spec.cols, "rows": spec.rows, "size_mm": spec.size},
+        "_detections": [(name, d) for name, d in found],
+        "_errors": errors,
+    }
+
+
+def _rot(rvec):
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
+
+
+def calibrate_turntable(images, steps, spec, K, distortion, *, names=None):
+    """Turntable axis and poses from target images at known turntable angles.
+
+    Parameters
+    ----------
+    images : the target on the turntable, seen by the fixed camera.
+    steps : turntable angle of each image, degrees (e.g. ``[0, 20, 40, 60]``).
+    K, distortion : the camera's intrinsics (from :func:`calibrate`).
+
+    Returns
+    -------
+    dict: ``axis_direction`` and ``axis_point`` in the board frame of the first image
+    (the rig's world frame), ``R``/``t`` of the first image's camera pose (world ->
+    camera), ``rms`` (px) of the joint fit, and the per-image residuals.
+    The board turns with the turntable: view i sees it turned by ``steps[i]`` about the
+    axis, as :class:`~thermocarve.camera.TurntableRig` models it.
+    """
+    import cv2
+    from scipy.optimize import least_squares
+
+    from ..camera import axis_angle_matrix
+
+    images = list(images)
+    steps = np.asarray(steps, dtype=float)
+    if len(images) != len(steps):
+        msg = f"{len(images)} images but {len(steps)} turntable angles"
+        raise CalibrationError(msg)
+    K = np.asarray(K, dtype=float)
+    dist = np.asarray(distortion, dtype=float).ravel()
+    names = list(names) if names is not None else [f"image-{i}" for i in range(len(images))]
+    dets, angles, used = [], [], []
+    for name, im, a in zip(names, images, steps):
+        d = detect_target(im, spec)
+        if d is not None:
+            dets.append(d)
+            angles.append(a)
+            used.append(name)
+    if len(dets) < 2:
+        msg = f"the turntable needs the target in at least 2 images at different angles; found in {len(dets)}"
+        raise CalibrationError(msg)
+    poses = []
+    for d in dets:
+        ok, rvec, tvec = cv2.solvePnP(d.object_points, d.image_points, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok:
+            msg = "a target pose could not be estimated"
+            raise CalibrationError(msg)
+        poses.append((_rot(rvec), tvec.ravel()))
+    R0, t0 = poses[0]
+    # axis direction (camera frame) from the relative rotations, sign-aligned with the steps
+    axes = []
+    for (Ri, _), a in zip(poses[1:], angles[1:]):
+        rv, _ = cv2.Rodrigues(Ri @ R0.T)
+        rv = rv.ravel()
+        ang = np.linalg.norm(rv)
+        if ang < 1e-6:
+            continue
+        delta = (a - angles[0] + 180.0) % 360.0 - 180.0
+        axes.append(rv / ang * (1.0 if delta > 0 else -1.0))  # Rodrigues' angle is in [0, pi]
+    if not axes:
+        msg = "the images show the target at one turntable angle only"
+        raise CalibrationError(msg)
+    a_cam = np.mean(axes, axis=0)
+    a_cam /= np.linalg.norm(a_cam)
+    # axis point (camera frame): X_i = Q_i (X_0 - c) + c  =>  (I - Q_i) c = t_i - Q_i t_0
+    A, b = [], []
+    for (Ri, ti), a in zip(poses[1:], angles[1:]):
+        Q = axis_angle_matrix(a_cam, np.deg2rad(a - angles[0]))
+        A.append(np.eye(3) - Q)
+        b.append(ti - Q @ t0)
+    c_cam, *_ = np.linalg.lstsq(np.vstack(A), np.concatenate(b), rcond=None)
+    # world = board frame of the first image
+    a_w = R0.T @ a_cam
+    c_w = R0.T @ (c_cam - t0)
+    c_w = c_w - a_w * (c_w @ a_w)  # the axis point nearest the board origin
+
+    def unpack(p):
+        rv0, tv0 = p[:3], p[3:6]
+        theta, phi = p[6], p[7]
+        axis = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        centre = p[8:11]
+        return _rot(rv0), tv0, axis, centre
+
+    def residuals(p):
+        Rb, tb, axis, centre = unpack(p)
+        res = []
+        for d, a in zip(dets, angles):
+            Q = axis_angle_matrix(axis, np.deg2rad(a - angles[0]))
+            Ri = Rb @ Q
+            ti = tb + Rb @ (centre - Q @ centre)
+            proj, _ = cv2.projectPoints(d.object_points, cv2.Rodrigues(Ri)[0], ti, K, dist)
+            res.append((proj.reshape(-1, 2) - d.image_points).ravel())
+        return np.concatenate(res)
+
+    theta0 = np.arccos(np.clip(a_w[2], -1, 1))
+    phi0 = np.arctan2(a_w[1], a_w[0])
+    p0 = np.concatenate([cv2.Rodrigues(R0)[0].ravel(), t0, [theta0, phi0], c_w])
+    fit = least_squares(residuals, p0, method="lm", x_scale="jac")
+    Rb, tb, axis, centre = unpack(fit.x)
+    centre = centre - axis * (centre @ axis)
+    r = fit.fun.reshape(-1, 2)
+    return {
+        "axis_direction": axis.tolist(),
+        "axis_point": centre.tolist(),
+        "R": Rb.tolist(),
+        "t": tb.tolist(),
+        "rms": float(np.sqrt(np.mean(np.sum(r**2, axis=1)))),
+        "images_used": used,
+        "angles_deg": [float(a - angles[0]) for a in angles],
+        "start_deg": float(angles[0]),
+    }

@@ -1,0 +1,106 @@
+"""Subcommands of calibration: ``calibrate`` and ``calibrate-turntable``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def load_calibration_image(path):
+    """An image for target detection: 8/16-bit PNG/PGM/TIFF as they are, radiometric
+    frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
+    import cv2
+
+    from ..readers.errors import ReadError
+
+    path = Path(path)
+    if not path.is_file():
+        msg = f"{path}: no such file"
+        raise ReadError(msg)
+    if path.suffix.lower() in (".png", ".pgm", ".pnm", ".bmp", ".tif", ".tiff"):
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            msg = f"{path}: not an image OpenCV can read"
+            raise ReadError(msg)
+        if img.ndim == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        return img
+    from ..readers.thermal import read_thermal
+
+    return read_thermal(path).temperature
+
+
+def cmd_calibrate(args):
+    from ..cli import Progress
+    from .calibration import calibrate, parse_target
+    from .calibration_report import write_calibration_report
+
+    spec = parse_target(args.target)
+    images = [(str(p), load_calibration_image(p)) for p in args.images]
+    result = calibrate([im for _, im in images], spec, names=[n for n, _ in images], progress=Progress("detecting"))
+    out = {k: v for k, v in result.items() if not k.startswith("_")}
+    Path(args.output).write_text(json.dumps(out, indent=1))
+    if args.report:
+        write_calibration_report(result, images, args.report)
+    K = np.array(result["K"])
+    print(f"RMS {result['rms']:.3f} px (mean |dx| {result['mean_abs_dx']:.3f}, |dy| {result['mean_abs_dy']:.3f}) from {result['images_used']} images; "
+          f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} cy {K[1, 2]:.2f}")
+    for r in result["images_rejected"]:
+        print(f"  skipped {r['image']}: {r['reason']}")
+    print(f"camera: {args.output}" + (f", report: {args.report}" if args.report else ""))
+    return 0
+
+
+def cmd_calibrate_turntable(args):
+    from ..camera import Ring, TurntableRig
+    from .calibration import calibrate_turntable, parse_target
+
+    spec = parse_target(args.target)
+    camera = json.loads(Path(args.camera).read_text())
+    images = [load_calibration_image(p) for p in args.images]
+    if args.indices:
+        indices = [int(x) for x in args.indices.split(",")]
+    else:
+        indices = list(range(len(images)))
+    if len(indices) != len(images):
+        msg = f"--indices gives {len(indices)} turntable positions for {len(images)} images"
+        raise ValueError(msg)
+    angles = [args.step_deg * i for i in indices]
+    res = calibrate_turntable(images, angles, spec, camera["K"], camera["distortion"], names=[str(p) for p in args.images])
+    W, H = camera.get("image_size", [None, None])
+    ring = Ring(args.ring, np.array(res["R"]), np.array(res["t"]), n_views=args.views, step_deg=args.step_deg, start_deg=-res["start_deg"])
+    rings = [ring]
+    if args.append and Path(args.output).exists():
+        old = TurntableRig.load(args.output)
+        rings = [r for r in old.rings if r.name != args.ring] + rings
+    rig = TurntableRig(K=camera["K"], distortion=camera["distortion"], width=W, height=H, axis_point=res["axis_point"],
+                       axis_direction=res["axis_direction"], rings=rings)
+    data = rig.to_dict()
+    data["turntable_fit"] = {k: res[k] for k in ("rms", "images_used", "angles_deg")}
+    Path(args.output).write_text(json.dumps(data, indent=1))
+    print(f"turntable axis {np.round(res['axis_direction'], 5).tolist()} through {np.round(res['axis_point'], 3).tolist()} (board frame); "
+          f"joint fit RMS {res['rms']:.3f} px; rig: {args.output} ({args.views} views of ring {args.ring!r})")
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser("calibrate", help="intrinsic calibration from images of a heated target",
+                       description="Zhang calibration from infrared images of a heated chessboard or circle grid.")
+    p.add_argument("images", nargs="+", metavar="IMAGE")
+    p.add_argument("--target", required=True, metavar="KIND:COLSxROWS:SIZE_MM", help="chessboard, circles or acircles; inner corners or dots")
+    p.add_argument("-o", "--output", default="camera.json")
+    p.add_argument("--report", default=None, metavar="calib.png")
+    p.set_defaults(func=cmd_calibrate)
+    p = sub.add_parser("calibrate-turntable", help="the turntable axis and every view's pose",
+                       description="Estimate the turntable axis from target images at known steps and write the rig (rings of views).")
+    p.add_argument("images", nargs="+", metavar="IMAGE")
+    p.add_argument("--camera", required=True, metavar="camera.json")
+    p.add_argument("--target", required=True, metavar="KIND:COLSxROWS:SIZE_MM")
+    p.add_argument("--step-deg", type=float, default=20.0)
+    p.add_argument("--views", type=int, default=18)
+    p.add_argument("--indices", default=None, help="turntable position of each image, in steps (default 0,1,2,...)")
+    p.add_argument("--ring", default="ring0", help="ring name (several rings share one rig file with --append)")
+    p.add_argument("--append", action="store_true", help="add or replace this ring in an existing rig file")
+    p.add_argument("-o", "--output", default="rig.json")
+    p.set_defaults(func=cmd_calibrate_turntable)

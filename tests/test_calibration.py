@@ -1,0 +1,152 @@
+"""Calibration with synthetic heated targets rendered from known cameras."""
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from thermocarve.acquisition.calibration import CalibrationError, calibrate, calibrate_turntable, detect_target, parse_target
+from thermocarve.acquisition.targets import render_target
+from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
+
+K_TRUE = np.array([[520.0, 0.0, 161.3], [0.0, 518.0, 118.2], [0.0, 0.0, 1.0]])
+D_TRUE = np.array([-0.18, 0.09, 0.0008, -0.0005, 0.0])
+CAM = Camera(K=K_TRUE, distortion=D_TRUE, width=320, height=240)
+
+
+def board_views(spec, n, seed=1):
+    rng = np.random.default_rng(seed)
+    pts = spec.object_points()
+    c = pts.mean(axis=0)
+    images, poses = [], []
+    while len(images) < n:
+        eye = c + np.array([rng.uniform(-320, 320), rng.uniform(-260, 260), -rng.uniform(330, 450)])
+        R, t = look_at(eye, c + rng.normal(0, 10, 3), up=(0, -1, 0))
+        uv = CAM.with_pose(R, t).project(pts)
+        if not (np.all(uv >= 8) and np.all(uv[:, 0] < 312) and np.all(uv[:, 1] < 232)):
+            continue  # keep boards fully in view
+        images.append(render_target(CAM, spec, board_to_camera=(R, t), seed=len(images)))
+        poses.append((R, t))
+    return images, poses
+
+
+@pytest.mark.parametrize("target", ["chessboard:9x6:25", "circles:7x5:30", "acircles:4x9:20"])
+def test_intrinsics_recovered(target):
+    spec = parse_target(target)
+    images, _ = board_views(spec, 14)
+    result = calibrate(images, spec)
+    K = np.array(result["K"])
+    # focal lengths within 0.5 %; the principal point within 0.5 % of the focal length (its natural scale)
+    assert abs(K[0, 0] - K_TRUE[0, 0]) <= 0.005 * K_TRUE[0, 0]
+    assert abs(K[1, 1] - K_TRUE[1, 1]) <= 0.005 * K_TRUE[1, 1]
+    assert abs(K[0, 2] - K_TRUE[0, 2]) <= 0.005 * K_TRUE[0, 0]
+    assert abs(K[1, 2] - K_TRUE[1, 2]) <= 0.005 * K_TRUE[1, 1]
+    k_std = np.array(result["K_std"])
+    assert np.all(np.abs(np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]) - K_TRUE[[0, 1, 0, 1], [0, 1, 2, 2]]) <= 5 * k_std + 0.05)
+    if spec.kind == "chessboard":
+        # distortion within its uncertainty (k3 held at 0); circle centres under perspective and
+        # distortion are biased, so circle grids are held to the intrinsics only
+        std = np.array(result["distortion_std"])
+        d = np.array(result["distortion"])
+        assert np.all(np.abs(d - D_TRUE) <= 4 * std + 1e-4), (d, std)
+    assert result["rms"] < 0.25 and result["images_used"] >= 10
+    assert result["mean_abs_dx"] < 0.2 and result["mean_abs_dy"] < 0.2
+
+
+def test_corners_carry_board_coordinates_and_one_labelling():
+    spec = parse_target("chessboard:9x6:25")
+    images, poses = board_views(spec, 6, seed=3)
+    for image, (R, t) in zip(images, poses):
+        det = detect_target(image, spec)
+        truth = CAM.with_pose(R, t).project(det.object_points)
+        assert np.abs(det.image_points - truth).max() < 0.6  # the same corner, not its mirror
+
+
+def test_turntable_axis_and_every_view():
+    spec = parse_target("chessboard:9x6:25")
+    a = np.array([0.05, -1.0, 0.08])
+    a /= np.linalg.norm(a)
+    c = np.array([15.0, 0.0, 520.0])
+    Rb, tb = np.eye(3), np.array([-100.0, -60.0, 470.0])
+    angles = [-30, -20, -10, 0, 10, 20, 30]
+    images, truth_poses = [], []
+    for ang in angles:
+        Q = axis_angle_matrix(a, np.deg2rad(ang))
+        R, t = Q @ Rb, Q @ (tb - c) + c
+        images.append(render_target(CAM, spec, board_to_camera=(R, t), seed=ang + 100))
+        truth_poses.append((R, t))
+    res = calibrate_turntable(images, angles, spec, K_TRUE, D_TRUE)
+    R0, t0 = truth_poses[0]
+    a_world = R0.T @ a
+    assert np.degrees(np.arccos(min(1.0, abs(a_world @ np.array(res["axis_direction"]))))) < 0.1
+    rig = TurntableRig(K=K_TRUE, distortion=D_TRUE, axis_point=res["axis_point"], axis_direction=res["axis_direction"],
+                       rings=[Ring("h", np.array(res["R"]), np.array(res["t"]), n_views=18, step_deg=20.0, start_deg=0.0)], width=320, height=240)
+    # every view of the ring, including the ones never photographed: camera centre within 0.2 % of the distance
+    board_centre = spec.object_points().mean(axis=0)
+    for k in range(18):
+        Q = axis_angle_matrix(a, np.deg2rad(20.0 * k))
+        R_true, t_true = Q @ R0, Q @ (t0 - c) + c  # the board (world) turned by k steps
+        cam_true = Camera(K=K_TRUE, R=R_true, t=t_true)
+        R_est, t_est = rig.view_pose("h", k)
+        cam_est = Camera(K=K_TRUE, R=R_est, t=t_est)
+        distance = np.linalg.norm(cam_true.center - board_centre)
+        assert np.linalg.norm(cam_est.center - cam_true.center) < 0.002 * distance, k
+
+
+def test_bad_input(tmp_path):
+    spec = parse_target("chessboard:9x6:25")
+    images, _ = board_views(spec, 4)
+    blank = [np.full((240, 320), 1000, np.uint16) for _ in range(4)]
+    with pytest.raises(CalibrationError, match="not found in any"):
+        calibrate(blank, spec)
+    with pytest.raises(CalibrationError, match="at least 3 images"):
+        calibrate(images[:2], spec)
+    with pytest.raises(CalibrationError, match="differ in size"):
+        calibrate(images[:3] + [np.zeros((100, 100), np.uint16)], spec)
+    for bad in ("chessboard", "chessboard:9-6:25", "squares:9x6:25", "chessboard:1x6:25", "chessboard:9x6:0"):
+        with pytest.raises(CalibrationError):
+            parse_target(bad)
+    # an image without the target is reported and skipped
+    result = calibrate(images + [blank[0]], spec, names=["a", "b", "c", "d", "empty"])
+    assert {"image": "empty", "reason": "target not found"} in result["images_rejected"]
+    assert result["images_used"] == 4
+
+
+def test_cli_calibrate_and_turntable(tmp_path):
+    spec = parse_target("chessboard:9x6:25")
+    images, _ = board_views(spec, 10, seed=5)
+    paths = []
+    for i, im in enumerate(images):
+        p = tmp_path / f"cal{i:02d}.png"
+        cv2.imwrite(str(p), im)  # 16-bit PNG counts
+        paths.append(str(p))
+    cam_json, report = tmp_path / "camera.json", tmp_path / "calib.png"
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", *paths, "--target", "chessboard:9x6:25", "-o", str(cam_json), "--report", str(report)],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    data = json.loads(cam_json.read_text())
+    for key in ("K", "distortion", "rms", "mean_abs_dx", "mean_abs_dy", "image_size", "images_used", "images_rejected", "per_image"):
+        assert key in data
+    assert "RMS" in proc.stdout
+    img = cv2.imread(str(report))
+    assert img is not None and np.ptp(img) > 100
+    # turntable
+    a = np.array([0.0, -1.0, 0.0])
+    c = np.array([0.0, 0.0, 520.0])
+    tt = []
+    for k in range(4):
+        Q = axis_angle_matrix(a, np.deg2rad(20.0 * k))
+        R, t = Q @ np.eye(3), Q @ (np.array([-100.0, -60.0, 470.0]) - c) + c
+        p = tmp_path / f"tt{k}.png"
+        cv2.imwrite(str(p), render_target(CAM, spec, board_to_camera=(R, t), seed=50 + k))
+        tt.append(str(p))
+    rig_json = tmp_path / "rig.json"
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate-turntable", *tt, "--camera", str(cam_json), "--target", "chessboard:9x6:25",
+                           "--step-deg", "20", "--views", "18", "-o", str(rig_json)], capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    rig = TurntableRig.load(rig_json)
+    assert len(rig.cameras()) == 18
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", paths[0], "--target", "nonsense"], capture_output=True, text=True, check=False)
+    assert proc.returncode == 2 and "does not parse" in proc.stderr
