@@ -180,7 +180,8 @@ def _per_image_errors(obj, img, rvecs, tvecs, K, dist):
     return out
 
 
-def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reject_min_px=0.5, fix_k3=True, flags=0, progress=None):
+def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reject_min_px=0.5, fix_k3=True, flags=0, progress=None,
+              detector=None, reject_corners=True, corner_sigmas=3.0, corner_min_px=0.3):
     """Zhang calibration from target images.
 
     Parameters
@@ -191,6 +192,11 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
         median image RMS and ``reject_min_px`` is dropped, and the calibration repeated.
     fix_k3 : keep k3 at 0 (the sixth-order term is rarely identifiable for an infrared
         lens and trades off against k2).
+    detector : ``detector(image) -> Detection or None``; default :func:`detect_target`
+        with ``spec`` (e.g. :func:`~thermocarve.acquisition.coded_target.detect_coded`).
+    reject_corners : drop single corners whose residual exceeds ``corner_sigmas`` robust
+        standard deviations (1.4826 x the median residual, at least ``corner_min_px``),
+        then calibrate again; the count is reported.
 
     Returns
     -------
@@ -218,7 +224,7 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
     rejected = []
     found = []
     for i, (name, im) in enumerate(zip(names, images)):
-        det = detect_target(im, spec)
+        det = detector(im) if detector is not None else detect_target(im, spec)
         if det is None:
             rejected.append({"image": name, "reason": "target not found"})
         else:
@@ -231,6 +237,7 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
         else:
             msg = f"the target was found in only {len(found)} images; at least {min_images} are needed"
         raise CalibrationError(msg)
+    corners_dropped = 0
     while True:
         obj = [d.object_points.astype(np.float32) for _, d in found]
         img = [d.image_points.astype(np.float32) for _, d in found]
@@ -244,6 +251,16 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
             rejected.append({"image": found[worst][0], "reason": f"reprojection RMS {per_rms[worst]:.3f} px (median {median:.3f})"})
             found.pop(worst)
             continue
+        if reject_corners:
+            norms = [np.linalg.norm(e, axis=1) for e in errors]
+            limit = max(corner_sigmas * 1.4826 * float(np.median(np.concatenate(norms))), corner_min_px)
+            bad = sum(int((nrm > limit).sum()) for nrm in norms)
+            if bad:
+                corners_dropped += bad
+                found = [(name, Detection(d.image_points[nrm <= limit], d.object_points[nrm <= limit], d.inverted, d.extra))
+                         for (name, d), nrm in zip(found, norms)]
+                found = [(name, d) for name, d in found if len(d.image_points) >= 6]
+                continue
         break
     all_err = np.vstack(errors)
     return {
@@ -258,6 +275,8 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
         "image_size": [int(W), int(H)],
         "images_used": len(found),
         "images_rejected": rejected,
+        "corners_used": int(sum(len(d.image_points) for _, d in found)),
+        "corners_rejected": corners_dropped,
         "per_image": [
             {"image": name, "rms": float(r), "n_points": int(len(d.image_points)), "rvec": np.ravel(rv).tolist(), "tvec": np.ravel(tv).tolist()}
             for (name, d), r, rv, tv in zip(found, per_rms, rvecs, tvecs)

@@ -29,7 +29,7 @@ def write_calibration_report(result, images, path, *, max_images=12):
         proj = proj.reshape(-1, 2)
         ax.plot(det.image_points[:, 0], det.image_points[:, 1], "+", color="yellow", ms=6, label="detected")
         ax.plot(proj[:, 0], proj[:, 1], "o", mfc="none", color="red", ms=5, label="reprojected")
-        ax.set_title(f"{name}: RMS {info['rms']:.3f} px", fontsize=8)
+        ax.set_title(f"{__import__('os').path.basename(name)}: RMS {info['rms']:.3f} px", fontsize=8)
         ax.axis("off")
         if k == 0:
             ax.legend(fontsize=7, loc="lower right")

@@ -37,8 +37,17 @@ def cmd_calibrate(args):
     from .calibration_report import write_calibration_report
 
     spec = parse_target(args.target)
+    detector = None
+    if args.marker:
+        from .coded_target import coded_target_from_image, detect_coded
+
+        if spec.kind != "chessboard":
+            msg = "--marker goes with a chessboard target (a coded chessboard)"
+            raise ValueError(msg)
+        coded = coded_target_from_image(args.marker, spec.size, cols=spec.cols, rows=spec.rows)
+        detector = lambda im: detect_coded(im, coded)  # noqa: E731
     images = [(str(p), load_calibration_image(p)) for p in args.images]
-    result = calibrate([im for _, im in images], spec, names=[n for n, _ in images], progress=Progress("detecting"))
+    result = calibrate([im for _, im in images], spec, names=[n for n, _ in images], progress=Progress("detecting"), detector=detector)
     out = {k: v for k, v in result.items() if not k.startswith("_")}
     Path(args.output).write_text(json.dumps(out, indent=1))
     if args.report:
@@ -91,6 +100,7 @@ def register(sub):
     p.add_argument("--target", required=True, metavar="KIND:COLSxROWS:SIZE_MM", help="chessboard, circles or acircles; inner corners or dots")
     p.add_argument("-o", "--output", default="camera.json")
     p.add_argument("--report", default=None, metavar="calib.png")
+    p.add_argument("--marker", default=None, metavar="TARGET.png", help="a coded chessboard: the printable target image with its central marker")
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("calibrate-turntable", help="the turntable axis and every view's pose",
                        description="Estimate the turntable axis from target images at known steps and write the rig (rings of views).")

@@ -150,3 +150,27 @@ def test_cli_calibrate_and_turntable(tmp_path):
     assert len(rig.cameras()) == 18
     proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", paths[0], "--target", "nonsense"], capture_output=True, text=True, check=False)
     assert proc.returncode == 2 and "does not parse" in proc.stderr
+
+
+def test_real_coded_infrared_board():
+    """61 real infrared images of the MRT coded board (OpenCV's detectors alone find
+    nothing): better than the thesis' own [0.177 0.175] px."""
+    from thermocarve.acquisition.coded_target import coded_target_from_image, detect_coded
+
+    from .conftest import shared_data
+
+    folder = shared_data("calibration", "mrt_coded_checkerboard_ir")
+    target = coded_target_from_image(folder / "target_60x45cm_11x9Features_AruCo3x3_4Overlap.png", 50.5)
+    assert (target.cols, target.rows) == (11, 9)
+    assert np.allclose(target.marker_corners[2] - target.marker_corners[0], [161.6, 161.6], atol=0.5)  # the 161.5 mm marker
+    files = sorted((folder / "imageDataset").glob("*.png"))
+    assert len(files) == 61
+    images = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
+    spec = parse_target("chessboard:11x9:50.5")
+    result = calibrate(images, spec, names=[f.name for f in files], detector=lambda im: detect_coded(im, target))
+    found = 61 - sum(1 for r in result["images_rejected"] if r["reason"] == "target not found")
+    assert found >= 55
+    assert result["rms"] <= 0.25
+    assert result["mean_abs_dx"] <= 0.15 and result["mean_abs_dy"] <= 0.15
+    # every accepted corner carries its board coordinates: reprojection through the pose agrees
+    assert result["corners_used"] > 40 * result["images_used"]

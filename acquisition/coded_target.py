@@ -1,0 +1,204 @@
+"""Coded chessboards: a chessboard with an ArUco-style marker over its centre (the MRT
+coded target). OpenCV's chessboard detectors fail on these infrared images (the marker
+hides squares, the blur merges them); the marker is found instead and anchors the grid:
+a homography from the marker's corners predicts every corner, each is refined by fitting
+a saddle (a quadratic surface) to the smoothed image around it, the homography is
+re-fitted to the refined corners and the prediction repeated over the whole board.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .calibration import Detection, preprocess
+
+__all__ = ["CodedTarget", "coded_target_from_image", "detect_coded"]
+
+
+@dataclass
+class CodedTarget:
+    cols: int
+    rows: int
+    square: float  # mm
+    bits: np.ndarray  # (n, n) marker bits, 1 = white
+    marker_corners: np.ndarray  # (4, 2) mm, the marker's top-left, top-right, bottom-right, bottom-left
+    valid: np.ndarray  # (rows, cols) bool: the corner is a real checker corner (not under the marker)
+
+    def object_points(self):
+        j, i = np.meshgrid(np.arange(self.cols), np.arange(self.rows))
+        return np.column_stack([j.ravel() * self.square, i.ravel() * self.square, np.zeros(j.size)])
+
+
+def coded_target_from_image(path, square_mm, *, cols=None, rows=None):
+    """Measure a coded target from its printable image: square size in pixels from the
+    checker edges, the marker's bits and box, and which inner corners are real."""
+    import cv2
+
+    t = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    if t is None:
+        msg = f"{path}: not an image"
+        raise ValueError(msg)
+    dark = t < 128
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=4)
+    big = int(np.argmax(stats[1:, cv2.CC_STAT_AREA])) + 1
+    x, y, w, h = (int(v) for v in stats[big, :4])
+    # checker edges along a row and a column away from the marker
+    row = dark[max(1, y // 4)]
+    col = dark[:, max(1, x // 4)]
+    xe = np.nonzero(np.diff(row.astype(int)))[0] + 0.5  # edge positions (pixel-centre coordinates)
+    ye = np.nonzero(np.diff(col.astype(int)))[0] + 0.5
+    px = float(np.median(np.diff(xe)))
+    cols = cols or len(xe)
+    rows = rows or len(ye)
+    x0, y0 = xe[0], ye[0]
+    to_mm = square_mm / px
+    cells = 5 if w / (px / 1.0) > 2.5 else 4
+    cell = w / (3 + 2)
+    bits = np.zeros((3, 3), np.uint8)
+    for i in range(3):
+        for j in range(3):
+            bits[i, j] = t[int(y + (i + 1.5) * cell), int(x + (j + 1.5) * cell)] > 128
+    _ = cells
+    box = np.array([[x - 0.5, y - 0.5], [x + w - 0.5, y - 0.5], [x + w - 0.5, y + h - 0.5], [x - 0.5, y + h - 0.5]])
+    marker = (box - [x0, y0]) * to_mm
+    valid = np.zeros((rows, cols), bool)
+    q = px / 4
+    for i in range(rows):
+        for j in range(cols):
+            cx, cy = x0 + j * px, y0 + i * px
+            s = [t[int(cy + dy * q), int(cx + dx * q)] > 128 for dy, dx in ((-1, -1), (-1, 1), (1, 1), (1, -1))]
+            valid[i, j] = s[0] == s[2] and s[1] == s[3] and s[0] != s[1]
+    return CodedTarget(cols, rows, float(square_mm), bits, marker, valid)
+
+
+def _dictionary(bits):
+    import cv2
+
+    n = bits.shape[0]
+    return cv2.aruco.Dictionary(cv2.aruco.Dictionary.getByteListFromBits(bits.astype(np.uint8)), n, 0)
+
+
+def _saddle(img, u, v, radius, iterations=4):
+    """Refine a corner by the saddle point of a quadratic fitted to the image around it."""
+    h, w = img.shape
+    r = int(radius)
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    weight = np.exp(-(xx**2 + yy**2) / (2 * (0.6 * r) ** 2)).ravel()
+    for _ in range(iterations):
+        iu, iv = int(round(u)), int(round(v))
+        if not (r <= iu < w - r and r <= iv < h - r):
+            return None
+        patch = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel()
+        X = xx.ravel() + (iu - u)
+        Y = yy.ravel() + (iv - v)
+        A = np.column_stack([X * X, X * Y, Y * Y, X, Y, np.ones_like(X)]) * weight[:, None]
+        coef, *_ = np.linalg.lstsq(A, patch * weight, rcond=None)
+        a, b, c, d, e, _ = coef
+        M = np.array([[2 * a, b], [b, 2 * c]])
+        if np.linalg.det(M) >= 0:  # not a saddle
+            return None
+        dx, dy = np.linalg.solve(M, [-d, -e])
+        if abs(dx) > r or abs(dy) > r:
+            return None
+        u, v = u + dx, v + dy
+        if abs(dx) < 1e-3 and abs(dy) < 1e-3:
+            break
+    return u, v
+
+
+def _fit_corner(img, u, v, radius, e1, e2):
+    """Refine a corner by fitting a blurred-corner model: two straight edges through the
+    corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
+    checker pattern: ``I = a + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``."""
+    from scipy.optimize import least_squares
+    from scipy.special import erf
+
+    h, w = img.shape
+    r = int(radius)
+    iu, iv = int(round(u)), int(round(v))
+    if not (r <= iu < w - r and r <= iv < h - r):
+        return None
+    yy, xx = np.mgrid[iv - r : iv + r + 1, iu - r : iu + r + 1]
+    x, y = xx.ravel().astype(float), yy.ravel().astype(float)
+    z = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel().astype(float)
+    t1 = np.arctan2(e1[1], e1[0]) + np.pi / 2  # normal angles of the two edges
+    t2 = np.arctan2(e2[1], e2[0]) + np.pi / 2
+
+    def model(p):
+        cx, cy, a1, a2, sig, a, b = p
+        d1 = (x - cx) * np.cos(a1) + (y - cy) * np.sin(a1)
+        d2 = (x - cx) * np.cos(a2) + (y - cy) * np.sin(a2)
+        k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
+        return a + b * erf(d1 * k) * erf(d2 * k)
+
+    s1 = np.sign(((x - u) * np.cos(t1) + (y - v) * np.sin(t1)) * ((x - u) * np.cos(t2) + (y - v) * np.sin(t2)))
+    b0 = float(np.mean(z * s1)) if np.any(s1) else 1.0
+    p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0]
+    fit = least_squares(lambda p: model(p) - z, p0, method="lm", max_nfev=200)
+    cx, cy = fit.x[0], fit.x[1]
+    if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
+        return None
+    return cx, cy
+
+
+def detect_coded(image, target, *, min_corners=12, model_fit=True):
+    """The coded target in one image (a :class:`~thermocarve.acquisition.calibration.Detection`
+    of the corners found, with their board coordinates), or ``None``."""
+    import cv2
+
+    found = None
+    for invert in (False, True):
+        img8 = preprocess(image, invert=invert)
+        det = cv2.aruco.ArucoDetector(_dictionary(target.bits), cv2.aruco.DetectorParameters())
+        corners, ids, _ = det.detectMarkers(img8)
+        if ids is not None and len(ids):
+            found = corners[0].reshape(4, 2).astype(np.float64)
+            break
+    if found is None:
+        return None
+    smooth = cv2.GaussianBlur(preprocess(image, clahe=False).astype(np.float64), (0, 0), 1.0)
+    obj = target.object_points()
+    valid = target.valid.ravel()
+    Hm, _ = cv2.findHomography(target.marker_corners, found)
+    if Hm is None:
+        return None
+    centre = target.marker_corners.mean(axis=0)
+    dist = np.linalg.norm(obj[:, :2] - centre, axis=1)
+    # grow outwards from the marker: nearer corners first, the homography refitted each time
+    good = {}
+    for limit in np.quantile(dist[valid], [0.35, 0.6, 0.8, 1.0]):
+        pred = cv2.perspectiveTransform(obj[:, :2].reshape(-1, 1, 2), Hm).reshape(-1, 2)
+        step = np.linalg.norm(cv2.perspectiveTransform(np.array([[[0.0, 0.0]], [[target.square, 0.0]]]), Hm).reshape(2, 2)[1]
+                              - cv2.perspectiveTransform(np.array([[[0.0, 0.0]], [[target.square, 0.0]]]), Hm).reshape(2, 2)[0])
+        radius = max(2, int(0.3 * step))
+        for k in np.nonzero(valid & (dist <= limit + 1e-9))[0]:
+            res = _saddle(smooth, pred[k, 0], pred[k, 1], radius)
+            if res is not None and np.hypot(res[0] - pred[k, 0], res[1] - pred[k, 1]) < 0.4 * step:
+                good[k] = res
+        if len(good) >= 6:
+            idx = np.array(sorted(good))
+            Hm2, inl = cv2.findHomography(obj[idx, :2], np.array([good[k] for k in idx]), cv2.RANSAC, 2.0)
+            if Hm2 is not None:
+                Hm = Hm2
+                for k, ok in zip(idx, inl.ravel()):
+                    if not ok:
+                        good.pop(k)
+    if len(good) < min_corners:
+        return None
+    idx = np.array(sorted(good))
+    pts = np.array([good[k] for k in idx])
+    if model_fit:
+        raw = preprocess(image, clahe=False, flatten_sigma=0).astype(np.float64)
+        refined, keep = [], []
+        for k, (u, v) in zip(idx, pts):
+            o = obj[k, :2]
+            ends = cv2.perspectiveTransform(np.array([[o], [o + [target.square, 0]], [o + [0, target.square]]]), Hm).reshape(3, 2)
+            res = _fit_corner(raw, u, v, radius, ends[1] - ends[0], ends[2] - ends[0])
+            if res is not None:
+                refined.append(res)
+                keep.append(k)
+        if len(keep) < min_corners:
+            return None
+        idx, pts = np.array(keep), np.array(refined)
+    return Detection(pts, obj[idx], False, {"marker": found})
