@@ -62,9 +62,6 @@ class _Object:
             value = value + self.defect(points)
         return value
 
-    def rise(self, points):  # pragma: no cover - overridden
-        raise NotImplementedError
-
     def base_dict(self):
         return {"ambient": self.ambient, "defect": None if self.defect is None else self.defect.to_dict()}
 

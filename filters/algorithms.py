@@ -60,9 +60,6 @@ class ThermoCarveAlgorithm(VTKPythonAlgorithmBase):
             raise
         return 1
 
-    def execute(self, inInfo, output):  # pragma: no cover - overridden
-        raise NotImplementedError
-
 
 def _input(inInfo, port=0):
     from vtkmodules.vtkCommonDataModel import vtkDataObject

@@ -1,7 +1,7 @@
 """The ParaView plugin in real ParaView: pvpython, the GUI, and client/server.
 
-ParaView must be installed (make test installs Debian's); CI sets
-THERMOCARVE_REQUIRE_PARAVIEW=1 so that a missing ParaView fails instead of skipping.
+ParaView must be installed (make test installs Debian's); a missing ParaView fails
+these tests (CI also sets THERMOCARVE_REQUIRE_PARAVIEW=1).
 """
 import json
 import os
@@ -27,9 +27,8 @@ LEVEL = 7
 def _require_paraview():
     if shutil.which("pvpython") and shutil.which("xvfb-run"):
         return
-    if os.environ.get("THERMOCARVE_REQUIRE_PARAVIEW"):
-        pytest.fail("ParaView (pvpython) and xvfb-run are required here (THERMOCARVE_REQUIRE_PARAVIEW is set)")
-    pytest.skip("ParaView is not installed")
+    # make test installs Debian's ParaView and xvfb; without them these tests fail, never skip
+    pytest.fail("ParaView (pvpython) and xvfb-run are required: run 'make test' (it installs them) or apt-get install paraview python3-paraview xvfb")
 
 
 def pv(program, args, timeout=600, env=None):
