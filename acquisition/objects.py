@@ -522,20 +522,9 @@ class TriangleMeshObject(_Object):
         for k, p in enumerate(points):
             loc.FindClosestPoint(p.tolist(), closest, cell_id, sub_id, dist2)
             cells[k] = int(cell_id)
-        tri = self.triangles[cells]
-        a, b, c = self.points[tri[:, 0]], self.points[tri[:, 1]], self.points[tri[:, 2]]
-        v0, v1, v2 = b - a, c - a, points - a
-        d00 = np.einsum("ij,ij->i", v0, v0)
-        d01 = np.einsum("ij,ij->i", v0, v1)
-        d11 = np.einsum("ij,ij->i", v1, v1)
-        d20 = np.einsum("ij,ij->i", v2, v0)
-        d21 = np.einsum("ij,ij->i", v2, v1)
-        den = d00 * d11 - d01 * d01
-        wb = (d11 * d20 - d01 * d21) / den
-        wc = (d00 * d21 - d01 * d20) / den
-        wa = 1.0 - wb - wc
-        T = self.point_temperature
-        return wa * T[tri[:, 0]] + wb * T[tri[:, 1]] + wc * T[tri[:, 2]]
+        from ..geometry import interpolate_in_triangles
+
+        return interpolate_in_triangles(points, self.points, self.triangles[cells], self.point_temperature)
 
     def to_dict(self):
         return {"type": self.kind, "n_points": len(self.points), "n_triangles": len(self.triangles), **self.base_dict()}

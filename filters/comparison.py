@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry import interpolate_in_triangles
 from .registration import closest_point_distances
 
 __all__ = ["map_field", "difference_fields", "field_statistics", "apply_transform"]
@@ -26,20 +27,7 @@ def map_field(target_points, source_points, source_triangles, source_values, *, 
     vertex of the source triangle is NaN. Also returns the distances (N,)."""
     values = np.asarray(source_values, dtype=float)
     dist, closest, cells = closest_point_distances(target_points, source_points, source_triangles)
-    tri = np.asarray(source_triangles)[cells]
-    a, b, c = (np.asarray(source_points)[tri[:, k]] for k in range(3))
-    v0, v1, v2 = b - a, c - a, closest - a
-    d00 = np.einsum("ij,ij->i", v0, v0)
-    d01 = np.einsum("ij,ij->i", v0, v1)
-    d11 = np.einsum("ij,ij->i", v1, v1)
-    d20 = np.einsum("ij,ij->i", v2, v0)
-    d21 = np.einsum("ij,ij->i", v2, v1)
-    den = d00 * d11 - d01 * d01
-    with np.errstate(divide="ignore", invalid="ignore"):
-        wb = np.where(den > 0, (d11 * d20 - d01 * d21) / den, 1 / 3)
-        wc = np.where(den > 0, (d00 * d21 - d01 * d20) / den, 1 / 3)
-    wa = 1.0 - wb - wc
-    out = wa * values[tri[:, 0]] + wb * values[tri[:, 1]] + wc * values[tri[:, 2]]
+    out = interpolate_in_triangles(closest, source_points, np.asarray(source_triangles)[cells], values)
     out[dist > max_distance] = np.nan
     return out, dist
 
