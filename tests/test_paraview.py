@@ -147,7 +147,8 @@ def test_client_server_equals_the_local_run(cup):
     port = _free_port()
     env = paraview_environment()
     env.pop("PV_PLUGIN_PATH")  # the client loads the plugin onto the server, as a user would
-    server = subprocess.Popen(["xvfb-run", "-a", "pvserver", f"--server-port={port}", "--timeout=10"], env=env,
+    env.pop("DISPLAY", None)  # the server renders nothing: no X server (two xvfb-run -a starting together can pick one display)
+    server = subprocess.Popen(["pvserver", f"--server-port={port}", "--timeout=10"], env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.time() + 60
