@@ -53,13 +53,11 @@ def coded_target_from_image(path, square_mm, *, cols=None, rows=None):
     rows = rows or len(ye)
     x0, y0 = xe[0], ye[0]
     to_mm = square_mm / px
-    cells = 5 if w / (px / 1.0) > 2.5 else 4
-    cell = w / (3 + 2)
+    cell = w / (3 + 2)  # a 3x3 marker inside a one-cell black border
     bits = np.zeros((3, 3), np.uint8)
     for i in range(3):
         for j in range(3):
             bits[i, j] = t[int(y + (i + 1.5) * cell), int(x + (j + 1.5) * cell)] > 128
-    _ = cells
     box = np.array([[x - 0.5, y - 0.5], [x + w - 0.5, y - 0.5], [x + w - 0.5, y + h - 0.5], [x - 0.5, y + h - 0.5]])
     marker = (box - [x0, y0]) * to_mm
     valid = np.zeros((rows, cols), bool)

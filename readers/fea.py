@@ -110,7 +110,7 @@ def _quiet_update(reader, path):
 
 def _merge(mb):
     """The leaves of a composite dataset as one vtkUnstructuredGrid (coincident points merged)."""
-    from vtkmodules.vtkCommonDataModel import vtkCompositeDataSet, vtkDataSet
+    from vtkmodules.vtkCommonDataModel import vtkDataSet
     from vtkmodules.vtkFiltersCore import vtkAppendFilter
 
     if isinstance(mb, vtkDataSet):
@@ -124,7 +124,6 @@ def _merge(mb):
             if isinstance(obj, vtkDataSet) and obj.GetNumberOfPoints():
                 leaves.append(obj)
             it.GoToNextItem()
-        _ = vtkCompositeDataSet
     append = vtkAppendFilter()
     append.MergePointsOn()
     for leaf in leaves:
@@ -509,14 +508,13 @@ def read_fea_result(path, *, step=None, temperature_array=None, temperature_unit
         if to_length_unit not in LENGTH_SCALE:
             msg = f"{path}: to_length_unit must be one of {sorted(LENGTH_SCALE)}, got {to_length_unit!r}"
             raise ReadError(msg)
-        from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+        from vtkmodules.util.numpy_support import vtk_to_numpy
 
         factor = LENGTH_SCALE[unit] / LENGTH_SCALE[to_length_unit]
         pts = vtk_to_numpy(grid.GetPoints().GetData()).astype(np.float64) * factor
         from ..vtk_utils import make_points
 
         grid.SetPoints(make_points(pts))
-        _ = numpy_to_vtk
         unit = to_length_unit
     if surface:
         from ..filters.compare import fea_surface

@@ -150,10 +150,8 @@ def parse_frd(path):
 
 def _read_nodes(cur, n, fmt, path):
     if fmt in (2, 3):
-        ftype = np.float32 if fmt == 2 else np.float64
         rec = np.dtype([("id", "<i4"), ("xyz", "<f4" if fmt == 2 else "<f8", (3,))])
         arr = np.frombuffer(cur.take(n * rec.itemsize), dtype=rec)
-        _ = ftype
         return arr["id"].astype(np.int64), arr["xyz"].astype(np.float64)
     width = 5 if fmt == 0 else 10
     ids, xyz = [], []

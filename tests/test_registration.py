@@ -50,8 +50,6 @@ def test_unit_detection():
 
 
 def test_round_part_warns_without_placement(tmp_path):
-    from vtkmodules.util.numpy_support import vtk_to_numpy
-
     from thermocarve.acquisition.objects import DeepDrawnCup
 
     pts, quads, fan, _, _ = DeepDrawnCup().fea_mesh()
@@ -61,7 +59,6 @@ def test_round_part_warns_without_placement(tmp_path):
         result = register_meshes(moved, pts, tris)
     assert result.round_part
     assert np.allclose(np.abs(result.axis), [0, 0, 1], atol=1e-3)
-    _ = vtk_to_numpy
 
 
 def test_carved_cup_aligns_with_its_fea(tmp_path):
