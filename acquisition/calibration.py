@@ -19,7 +19,8 @@ import numpy as np
 
 __all__ = ["TargetSpec", "Detection", "CalibrationError", "preprocess", "detect_target", "calibrate", "calibrate_turntable", "parse_target"]
 
-KINDS = ("chessboard", "circles", "acircles")
+KINDS = ("chessboard", "circles", "acircles", "net", "box", "netbox")
+BOX_KINDS = ("box", "netbox")
 
 
 class CalibrationError(ValueError):
@@ -29,16 +30,47 @@ class CalibrationError(ValueError):
 
 @dataclass(frozen=True)
 class TargetSpec:
-    """``kind`` (chessboard, circles, acircles), ``cols`` x ``rows`` inner corners or dots,
-    ``size`` (mm): square side, or dot spacing."""
+    """A calibration target.
+
+    ``kind``: ``chessboard`` (``cols`` x ``rows`` inner corners, ``size`` = square side),
+    ``circles`` / ``acircles`` (dots, ``size`` = spacing), ``net`` (the thesis' heated net:
+    thin wires whose ``cols`` x ``rows`` crossings are the points, ``size`` = pitch), or a
+    3-D box whose two or three faces (``faces``) each carry a chessboard (``box``) or a
+    net (``netbox``) of that layout, the pattern ``margin`` mm (default one square or
+    pitch) inside the edges it shares with the other faces.
+    """
 
     kind: str
     cols: int
     rows: int
     size: float
+    faces: int = 3
+    margin: float | None = None
+
+    def __post_init__(self):
+        if self.margin is None:
+            object.__setattr__(self, "margin", float(self.size))
+
+    @property
+    def is_box(self):
+        return self.kind in BOX_KINDS
+
+    @property
+    def face_kind(self):
+        """The pattern of one face (of a box) or of the board."""
+        return {"box": "chessboard", "netbox": "net"}.get(self.kind, self.kind)
+
+    def planar(self):
+        """The spec of one face's pattern (the board itself for a planar target)."""
+        return TargetSpec(self.face_kind, self.cols, self.rows, self.size) if self.is_box else self
 
     def object_points(self):
-        """(cols*rows, 3) board coordinates in OpenCV's order, z = 0."""
+        """(N, 3) target coordinates (mm) in OpenCV's order: z = 0 for a planar target; for a
+        box the points of face 0, then 1, then 2 (see :func:`~.box_target.face_frames`)."""
+        if self.is_box:
+            from .box_target import box_points
+
+            return np.vstack(box_points(self))
         if self.kind == "acircles":
             pts = [((2 * j + i % 2) * self.size, i * self.size, 0.0) for i in range(self.rows) for j in range(self.cols)]
         else:
@@ -47,19 +79,32 @@ class TargetSpec:
 
 
 def parse_target(text):
-    """``KIND:COLSxROWS:SIZE_MM`` to a :class:`TargetSpec`."""
-    m = re.fullmatch(r"\s*(\w+)\s*:\s*(\d+)\s*[xX]\s*(\d+)\s*:\s*([0-9.]+)\s*", str(text))
+    """``KIND:COLSxROWS:SIZE_MM`` (a box: ``box:COLSxROWS:SIZE_MM[:FACES]``) to a
+    :class:`TargetSpec`."""
+    m = re.fullmatch(r"\s*(\w+)\s*:\s*(\d+)\s*[xX]\s*(\d+)\s*:\s*([0-9.]+)\s*(?::\s*(\d+)\s*)?", str(text))
     if not m:
-        msg = f"target {text!r} does not parse: use KIND:COLSxROWS:SIZE_MM, e.g. chessboard:9x6:25"
+        msg = f"target {text!r} does not parse: use KIND:COLSxROWS:SIZE_MM, e.g. chessboard:9x6:25 (a box: box:7x5:20:3)"
         raise CalibrationError(msg)
-    kind, cols, rows, size = m.group(1).lower(), int(m.group(2)), int(m.group(3)), float(m.group(4))
+    kind, cols, rows = m.group(1).lower(), int(m.group(2)), int(m.group(3))
+    try:
+        size = float(m.group(4))
+    except ValueError:
+        size = float("nan")
     if kind not in KINDS:
         msg = f"target kind {kind!r} is not supported; use one of {KINDS}"
         raise CalibrationError(msg)
     if cols < 2 or rows < 2 or not size > 0:
         msg = f"target {text!r}: needs at least 2x2 points and a positive size"
         raise CalibrationError(msg)
-    return TargetSpec(kind, cols, rows, size)
+    faces = m.group(5)
+    if faces is not None and kind not in BOX_KINDS:
+        msg = f"target {text!r}: only a box ({', '.join(BOX_KINDS)}) takes a number of faces"
+        raise CalibrationError(msg)
+    faces = int(faces) if faces is not None else 3
+    if faces not in (2, 3):
+        msg = f"target {text!r}: a box shows 2 or 3 faces, not {faces}"
+        raise CalibrationError(msg)
+    return TargetSpec(kind, cols, rows, size, faces)
 
 
 @dataclass
@@ -102,10 +147,19 @@ def detect_target(image, spec, *, refine=True):
 
     Chessboards: OpenCV's sector-based detector (exhaustive, accurate) on the
     pre-processed image, else the classic detector with ``cornerSubPix``. Circle grids:
-    ``findCirclesGrid`` on both polarities.
+    ``findCirclesGrid`` on both polarities. Nets: :func:`~.net_target.detect_net`. Boxes:
+    :func:`~.box_target.detect_box` (the points of every face found).
     """
     import cv2
 
+    if spec.kind == "net":
+        from .net_target import detect_net
+
+        return detect_net(image, spec, refine=refine)
+    if spec.is_box:
+        from .box_target import detect_box
+
+        return detect_box(image, spec, refine=refine)
     shape = (spec.cols, spec.rows)
     for invert in (False, True):
         img = preprocess(image, invert=invert)

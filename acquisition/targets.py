@@ -11,14 +11,19 @@ import numpy as np
 
 __all__ = ["render_target"]
 
+BOX_KINDS = ("box", "netbox")
+
 
 def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, ambient=22.0, gradient=4.0, blur=1.0, noise=0.05,
-                  seed=0, bits=16, scale=0.04, supersample=3):
+                  seed=0, bits=16, scale=0.04, supersample=3, wire=0.12):
     """An infrared-like image (uint16 counts of ``scale`` K, or float °C with ``bits=0``).
 
     ``camera`` holds K and distortion and the board's pose (x_cam = R X_board + t) unless
     ``board_to_camera=(R, t)`` is given. ``spec`` is a
-    :class:`~thermocarve.acquisition.calibration.TargetSpec`.
+    :class:`~thermocarve.acquisition.calibration.TargetSpec`: a chessboard (dark squares
+    ``cold``, light ones ``hot``), a circle grid (hot dots), a net (hot wires ``wire`` x
+    pitch wide over a cold board; the wires run half a pitch beyond the outer crossings)
+    or a box (a chessboard or a net on each of its two or three faces, seen from outside).
     """
     import cv2
 
@@ -33,29 +38,14 @@ def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, am
     uu = np.broadcast_to(u[:, :, None, None] + offs[None, None, None, :], shape).ravel()
     vv = np.broadcast_to(v[:, :, None, None] + offs[None, None, :, None], shape).ravel()
     origins, dirs = camera.backproject(np.column_stack([uu, vv]))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = -origins[:, 2] / dirs[:, 2]
-    X = origins + s[:, None] * dirs
-    ok = np.isfinite(s) & (s > 0)
-    x, y = X[:, 0], X[:, 1]
-    size = spec.size
-    pts = spec.object_points()
-    lo = pts[:, :2].min(axis=0) - size
-    hi = pts[:, :2].max(axis=0) + size
-    on_board = ok & (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
-    temp = np.full(len(s), ambient, dtype=np.float64)
-    span = np.maximum(hi - lo, 1e-9)
-    heat = gradient * ((x - lo[0]) / span[0] - 0.5)  # uneven heating across the board
-    if spec.kind == "chessboard":
-        dark = (np.floor(x / size) + np.floor(y / size)) % 2 == 0
-        board = np.where(dark, cold, hot)
+    if spec.kind in BOX_KINDS:
+        temp = _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient)
     else:
-        from scipy.spatial import cKDTree
-
-        tree = cKDTree(pts[:, :2])
-        d, _ = tree.query(np.column_stack([x, y]))
-        board = np.where(d < 0.3 * size, hot, cold)
-    temp[on_board] = (board + heat)[on_board]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = -origins[:, 2] / dirs[:, 2]
+        X = origins + s[:, None] * dirs
+        ok = np.isfinite(s) & (s > 0)
+        temp = _planar_temperatures(X[:, 0], X[:, 1], ok, spec, hot, cold, ambient, gradient, wire)
     img = temp.reshape(H, W, n * n).mean(axis=2)
     if blur and blur > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur)
@@ -65,3 +55,64 @@ def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, am
     if bits == 16:
         return np.clip(np.round((img + 273.15) / scale), 0, 65535).astype(np.uint16)
     return img.astype(np.float32)
+
+
+def _planar_temperatures(x, y, ok, spec, hot, cold, ambient, gradient, wire, kind=None):
+    """Temperatures of the board plane at board coordinates (x, y) (mm); ``ok`` marks the
+    rays that meet it."""
+    kind = kind or spec.kind
+    size = spec.size
+    cols, rows = spec.cols, spec.rows
+    pts = np.array([(j * size, i * size) for i in range(rows) for j in range(cols)], dtype=float)
+    if kind == "acircles":
+        pts = spec.object_points()[:, :2]
+    lo = pts.min(axis=0) - size
+    hi = pts.max(axis=0) + size
+    on_board = ok & (x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1])
+    temp = np.full(len(x), ambient, dtype=np.float64)
+    span = np.maximum(hi - lo, 1e-9)
+    heat = gradient * ((x - lo[0]) / span[0] - 0.5)  # uneven heating across the board
+    if kind == "chessboard":
+        dark = (np.floor(x / size) + np.floor(y / size)) % 2 == 0
+        board = np.where(dark, cold, hot)
+    elif kind == "net":
+        half = 0.5 * wire * size
+        gx, gy = x / size, y / size
+        reach_x = (gx >= -0.5) & (gx <= cols - 0.5)
+        reach_y = (gy >= -0.5) & (gy <= rows - 0.5)
+        on_v = (np.abs(x - np.clip(np.round(gx), 0, cols - 1) * size) <= half) & reach_y  # wires along y
+        on_h = (np.abs(y - np.clip(np.round(gy), 0, rows - 1) * size) <= half) & reach_x  # wires along x
+        board = np.where(on_v | on_h, hot, cold)
+    else:
+        from scipy.spatial import cKDTree
+
+        tree = cKDTree(pts)
+        d, _ = tree.query(np.column_stack([x, y]))
+        board = np.where(d < 0.3 * size, hot, cold)
+    temp[on_board] = (board + heat)[on_board]
+    return temp
+
+
+def _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient):
+    """A box seen from outside: the nearest of its faces (planes z = 0, x = 0, y = 0 in
+    the box frame, each carrying its pattern) that a ray meets."""
+    from .box_target import face_frames
+
+    face_kind = "chessboard" if spec.kind == "box" else "net"
+    best = np.full(len(origins), np.inf)
+    temp = np.full(len(origins), ambient, dtype=np.float64)
+    for origin, eu, ev, normal, extent in face_frames(spec):
+        denom = dirs @ normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = ((origin - origins) @ normal) / denom
+        X = origins + s[:, None] * dirs
+        u = (X - origin) @ eu
+        v = (X - origin) @ ev
+        hit = np.isfinite(s) & (s > 0) & (u >= 0) & (u <= extent[0]) & (v >= 0) & (v <= extent[1]) & (s < best)
+        m = spec.margin
+        # the face's board coordinates: the pattern's first corner (or crossing) at (0, 0)
+        bu, bv = u - m - (spec.size if face_kind == "chessboard" else 0.0), v - m - (spec.size if face_kind == "chessboard" else 0.0)
+        t = _planar_temperatures(bu, bv, hit, spec, hot, cold, hot if face_kind == "chessboard" else cold, gradient, 0.12, kind=face_kind)
+        temp[hit] = t[hit]
+        best[hit] = s[hit]
+    return temp

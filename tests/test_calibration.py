@@ -32,7 +32,7 @@ def board_views(spec, n, seed=1):
     return images, poses
 
 
-@pytest.mark.parametrize("target", ["chessboard:9x6:25", "circles:7x5:30", "acircles:4x9:20"])
+@pytest.mark.parametrize("target", ["chessboard:9x6:25", "circles:7x5:30", "acircles:4x9:20", "net:9x7:25"])
 def test_intrinsics_recovered(target):
     spec = parse_target(target)
     images, _ = board_views(spec, 14)
@@ -45,7 +45,7 @@ def test_intrinsics_recovered(target):
     assert abs(K[1, 2] - K_TRUE[1, 2]) <= 0.005 * K_TRUE[1, 1]
     k_std = np.array(result["K_std"])
     assert np.all(np.abs(np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]) - K_TRUE[[0, 1, 0, 1], [0, 1, 2, 2]]) <= 5 * k_std + 0.05)
-    if spec.kind == "chessboard":
+    if spec.kind in ("chessboard", "net"):
         # distortion within its uncertainty (k3 held at 0); circle centres under perspective and
         # distortion are biased, so circle grids are held to the intrinsics only
         std = np.array(result["distortion_std"])
@@ -62,6 +62,21 @@ def test_corners_carry_board_coordinates_and_one_labelling():
         det = detect_target(image, spec)
         truth = CAM.with_pose(R, t).project(det.object_points)
         assert np.abs(det.image_points - truth).max() < 0.6  # the same corner, not its mirror
+
+
+@pytest.mark.parametrize("polarity", [{"hot": 38.0, "cold": 30.0}, {"hot": 26.0, "cold": 30.0}], ids=["heated-net", "cooled-net"])
+def test_net_crossings_either_polarity(polarity):
+    """The thesis' net: thin wires whose crossings are the points, bright when heated, dark
+    when cooled; crossings against their true projections."""
+    spec = parse_target("net:9x7:25")
+    c = spec.object_points().mean(axis=0)
+    R, t = look_at(c + np.array([120.0, 80.0, -420.0]), c, up=(0, -1, 0))
+    image = render_target(CAM, spec, board_to_camera=(R, t), seed=3, gradient=8.0, **polarity)
+    det = detect_target(image, spec)
+    assert det is not None and len(det.image_points) == 63
+    assert det.inverted == (polarity["hot"] < polarity["cold"])
+    err = det.image_points - CAM.with_pose(R, t).project(det.object_points)
+    assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.15 and np.abs(err).max() < 0.4
 
 
 def test_turntable_axis_and_every_view():

@@ -1,0 +1,285 @@
+"""The thesis' net target: a metal net over a dark board, heated (or cooled), seen as thin
+bright (or dark) wires. Its points are the wire crossings.
+
+The dark cells that the wires enclose are blobs on a regular grid: OpenCV's
+``findCirclesGrid``, with a blob detector that accepts squares seen in perspective,
+orders them. A homography from the cell centres predicts every crossing (the cells'
+corners, also the outer crossings that bound one cell only). Each crossing is then
+measured from the wires themselves: across each wire, on its arms either side of the
+crossing, the ridge's sub-pixel centre is found (the centroid of the profile above its
+linear baseline); a quadratic through the ridge points of each wire (distortion bends
+them) and the crossing of the two curves give the point. Two passes: the second with
+the directions measured between neighbouring crossings.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .calibration import Detection, preprocess
+
+__all__ = ["detect_net", "refine_crossings"]
+
+
+def _cell_detector(image_shape, max_cell_fraction=0.05):
+    import cv2
+
+    p = cv2.SimpleBlobDetector_Params()
+    p.filterByColor = True
+    p.blobColor = 0
+    p.filterByCircularity = False
+    p.filterByInertia = True
+    p.minInertiaRatio = 0.05
+    p.filterByConvexity = True
+    p.minConvexity = 0.8
+    p.filterByArea = True
+    p.minArea = 12.0
+    p.maxArea = float(max_cell_fraction * image_shape[0] * image_shape[1])
+    p.minThreshold, p.maxThreshold, p.thresholdStep = 20, 235, 10
+    p.minDistBetweenBlobs = 3.0
+    return cv2.SimpleBlobDetector_create(p)
+
+
+def _enclosed_cells(img):
+    """Centres (M, 2) of the dark blobs that wires enclose (not the open notches between
+    the stubs of cut wires)."""
+    from scipy.ndimage import map_coordinates
+    from scipy.spatial import cKDTree
+
+    kp = _cell_detector(img.shape).detect(img)
+    if len(kp) < 4:
+        return np.zeros((0, 2))
+    P = np.array([k.pt for k in kp], dtype=np.float64)
+    # one blob found twice (at two threshold levels) counts once
+    nn = cKDTree(P).query(P, k=2)[0][:, 1]
+    close = 0.45 * float(np.median(nn))
+    order = np.argsort([-k.size for k in kp])
+    kept = []
+    for m in order:
+        if all(np.linalg.norm(P[m] - P[k]) > close for k in kept):
+            kept.append(m)
+    P = P[sorted(kept)]
+    if len(P) < 4:
+        return np.zeros((0, 2))
+    # rays in eight directions out to 1.5 cell spacings: a cell meets a wire on every one,
+    # a notch between stubs has an open side (the board beyond the net, or the image edge)
+    spacing = float(np.median(cKDTree(P).query(P, k=2)[0][:, 1]))
+    ang = np.arange(8) * np.pi / 4
+    dirs = np.column_stack([np.cos(ang), np.sin(ang)])
+    steps = np.arange(1.0, 1.5 * spacing, 0.5)
+    q = P[:, None, None, :] + steps[None, None, :, None] * dirs[None, :, None, :]
+    f = img.astype(np.float32)
+    vals = map_coordinates(f, [q[..., 1].ravel(), q[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(q.shape[:3])
+    base = map_coordinates(f, [P[:, 1], P[:, 0]], order=1)
+    rise = np.nanmax(np.where(np.isfinite(vals), vals, -np.inf), axis=2) - base[:, None]  # (M, 8)
+    rise[~np.isfinite(vals).all(axis=2) & (rise < 0)] = -np.inf
+    level = 0.5 * float(np.median(np.max(rise, axis=1)))
+    return P[np.all(rise > level, axis=1) & (level > 0)]
+
+
+def _order_cells(centres, ncols, nrows, shape):
+    """The cell centres in grid order ((ncols*nrows, 2)), or None: OpenCV's circle-grid
+    search run on the centres drawn as dots."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    if len(centres) < ncols * nrows:
+        return None
+    tree = cKDTree(centres)
+    spacing = float(np.median(tree.query(centres, k=2)[0][:, 1]))
+    radius = max(2.0, 0.25 * spacing)
+    canvas = np.full(shape, 255, np.uint8)
+    for u, v in centres:
+        cv2.circle(canvas, (int(round(u * 16)), int(round(v * 16))), int(round(radius * 16)), 0, -1, lineType=cv2.LINE_AA, shift=4)
+    ok, found = cv2.findCirclesGrid(canvas, (ncols, nrows), flags=cv2.CALIB_CB_SYMMETRIC_GRID)
+    if not ok or found is None:
+        return None
+    d, idx = tree.query(found.reshape(-1, 2))
+    if np.any(d > 0.25 * spacing) or len(set(idx.tolist())) != len(idx):
+        return None
+    return centres[idx]
+
+
+def _homography_points(H, pts):
+    q = np.c_[pts, np.ones(len(pts))] @ H.T
+    return q[:, :2] / q[:, 2:3]
+
+
+def detect_net(image, spec, *, refine=True, polarity=None):
+    """Find a net of ``spec.cols`` x ``spec.rows`` crossings (pitch ``spec.size``) in one
+    image; ``None`` when it is not found. ``polarity``: ``"bright"`` (a heated net),
+    ``"dark"`` (a cooled one) or ``None`` (try both)."""
+    import cv2
+
+    cols, rows = spec.cols, spec.rows
+    if cols < 2 or rows < 2:
+        return None
+    inverts = {None: (False, True), "bright": (False,), "dark": (True,)}[polarity]
+    s = spec.size
+    cells_obj = np.array([((j + 0.5) * s, (i + 0.5) * s) for i in range(rows - 1) for j in range(cols - 1)])
+    for invert in inverts:
+        img = preprocess(image, invert=invert)
+        centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1, img.shape)
+        if centres is None:
+            continue
+        H, _ = cv2.findHomography(cells_obj, centres)
+        if H is None:
+            continue
+        obj = spec.planar().object_points() if hasattr(spec, "planar") else spec.object_points()
+        dj, di = _grid_offset(preprocess(image, clahe=False, invert=invert).astype(np.float32), H, cols, rows, s)
+        pred = _homography_points(H, obj[:, :2] + [dj * s, di * s])
+        if refine:
+            # on the linearly scaled frame: flattening and equalisation would bend the ridges
+            lin = preprocess(image, clahe=False, invert=invert, flatten_sigma=0).astype(np.float32)
+            pts, good = refine_crossings(lin, pred, cols, rows)
+            if good.sum() < 6:
+                continue
+            return Detection(pts[good], obj[good], invert, {"cells": centres})
+        return Detection(pred, obj, invert, {"cells": centres})
+    return None
+
+
+def _grid_offset(img, H, cols, rows, s, reach=2):
+    """The ordered cells may include blobs outside the net (between the stubs of cut
+    wires): shift the crossing grid by whole pitches to where the crossings are.
+
+    A crossing is brighter on its four arms than in its four cells; each point of the
+    grid extended by ``reach`` pitches votes +1 (a crossing: its contrast, the dimmest
+    arm against the brightest cell, above half the median), -1 (not one) or 0 (out of
+    the image), and the window of ``cols`` x ``rows`` points with the most votes wins."""
+    from scipy.ndimage import map_coordinates
+
+    j, i = np.meshgrid(np.arange(-reach, cols + reach), np.arange(-reach, rows + reach))
+    centre = np.column_stack([j.ravel(), i.ravel()]).astype(float) * s
+
+    def sample(offset):
+        p = _homography_points(H, centre + np.asarray(offset) * s)
+        return map_coordinates(img, [p[:, 1], p[:, 0]], order=1, mode="constant", cval=np.nan)
+
+    arms = np.min([sample(o) for o in ((0.25, 0), (-0.25, 0), (0, 0.25), (0, -0.25))], axis=0)
+    cells = np.max([sample((dx, dy)) for dx in (-0.5, 0.5) for dy in (-0.5, 0.5)], axis=0)
+    contrast = (arms - cells).reshape(j.shape)
+    inner = contrast[reach : reach + rows, reach : reach + cols]
+    if not np.isfinite(inner).any():
+        return 0, 0
+    level = 0.5 * float(np.nanmedian(inner))
+    votes = np.where(np.isfinite(contrast), np.where(contrast > level, 1, -1), 0)
+    best, offset = None, (0, 0)
+    for di in range(-reach, reach + 1):
+        for dj in range(-reach, reach + 1):
+            score = int(votes[di + reach : di + reach + rows, dj + reach : dj + reach + cols].sum())
+            if best is None or score > best or (score == best and abs(dj) + abs(di) < abs(offset[0]) + abs(offset[1])):
+                best, offset = score, (dj, di)
+    return offset
+
+
+def _ridge_offsets(img, centres, across, half_width):
+    """Sub-pixel offset (px, along ``across``) of a bright ridge at each of ``centres``
+    (M, 2), sampled over +-``half_width`` px; NaN where no clear ridge is there."""
+    from scipy.ndimage import map_coordinates
+
+    n = max(9, int(np.ceil(2 * half_width)) * 2 + 1)
+    o = np.linspace(-half_width, half_width, n)
+    p = centres[:, None, :] + o[None, :, None] * across[:, None, :]
+    prof = map_coordinates(img, [p[..., 1].ravel(), p[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(p.shape[:2])
+    # linear baseline through the two ends (uneven heating), then the centroid above half height
+    k = max(2, n // 8)
+    left, right = prof[:, :k].mean(axis=1), prof[:, -k:].mean(axis=1)
+    base = left[:, None] + (right - left)[:, None] * (o - o[0])[None, :] / (o[-1] - o[0])
+    r = prof - base
+    peak = r.max(axis=1)
+    noise = np.std(np.diff(prof[:, :k], axis=1), axis=1) + 1e-6
+    w = np.clip(r - 0.5 * peak[:, None], 0.0, None)
+    # only the connected run around the maximum counts (not a neighbouring wire)
+    imax = np.argmax(r, axis=1)
+    idx = np.arange(n)[None, :]
+    above = r > 0.5 * peak[:, None]
+    run = np.ones_like(above)
+    for side in (1, -1):
+        reach = np.full(len(r), n, dtype=int)
+        for step in range(1, n):
+            j = imax + side * step
+            inside = (j >= 0) & (j < n)
+            jj = np.clip(j, 0, n - 1)
+            stop = inside & ~above[np.arange(len(r)), jj] & (reach == n)
+            reach[stop] = step
+        lim = imax[:, None] + side * reach[:, None]
+        run &= (idx < lim) if side == 1 else (idx > lim)
+    w = w * run
+    tot = w.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        off = (w * o[None, :]).sum(axis=1) / tot
+    clear = np.isfinite(prof).all(axis=1) & (peak > 6 * noise) & (tot > 0) & (imax > 0) & (imax < n - 1)
+    off[~clear] = np.nan
+    return off
+
+
+def _fit_wire(ts, offs):
+    """Quadratic ``offset(t)`` through the ridge points of one wire (t along ``direction``
+    from ``q``); returns its coefficients (c0, c1, c2) or None."""
+    good = np.isfinite(offs)
+    if good.sum() < 3:
+        return None
+    t, d = ts[good], offs[good]
+    has_both_arms = (t < 0).any() and (t > 0).any()
+    deg = 2 if has_both_arms and good.sum() >= 5 else 1
+    c = np.polyfit(t, d, deg)[::-1]
+    return np.r_[c, np.zeros(3 - len(c))]
+
+
+def refine_crossings(img, pred, cols, rows, *, passes=2):
+    """Sub-pixel wire crossings from predicted positions ``pred`` ((cols*rows, 2), board
+    order) on a linearly normalised image with bright wires. Returns (points, ok)."""
+    pts = pred.reshape(rows, cols, 2).astype(np.float64).copy()
+    ok = np.ones((rows, cols), bool)
+    for _ in range(passes):
+        # local grid directions: one pitch along each wire, from neighbouring crossings
+        du = np.zeros_like(pts)
+        dv = np.zeros_like(pts)
+        du[:, 1:-1] = 0.5 * (pts[:, 2:] - pts[:, :-2])
+        du[:, 0] = pts[:, 1] - pts[:, 0]
+        du[:, -1] = pts[:, -1] - pts[:, -2]
+        dv[1:-1] = 0.5 * (pts[2:] - pts[:-2])
+        dv[0] = pts[1] - pts[0]
+        dv[-1] = pts[-1] - pts[-2]
+        q = pts.reshape(-1, 2)
+        new = q.copy()
+        good = np.ones(len(q), bool)
+        fits = []
+        for d_along in (du.reshape(-1, 2), dv.reshape(-1, 2)):
+            pitch = np.linalg.norm(d_along, axis=1)
+            t_hat = d_along / pitch[:, None]
+            n_hat = np.c_[-t_hat[:, 1], t_hat[:, 0]]
+            ts = np.r_[-np.linspace(0.42, 0.18, 7), np.linspace(0.18, 0.42, 7)]  # in pitches, both arms
+            centres = q[:, None, :] + (ts[None, :, None] * pitch[:, None, None]) * t_hat[:, None, :]
+            half = float(np.clip(0.3 * np.median(pitch), 3.0, 40.0))
+            offs = np.column_stack([_ridge_offsets(img, centres[:, k], n_hat, half) for k in range(len(ts))])
+            coeffs = [_fit_wire(ts * pitch[m], offs[m]) for m in range(len(q))]
+            fits.append((t_hat, n_hat, coeffs))
+        for m in range(len(q)):
+            (tu, nu, cu), (tv, nv, cv) = fits[0], fits[1]
+            a, b = cu[m], cv[m]
+            if a is None or b is None:
+                good[m] = False
+                continue
+            # crossing of  q + s tu + a(s) nu  and  q + r tv + b(r) nv : Newton on (s, r)
+            s_, r_ = 0.0, 0.0
+            for _ in range(8):
+                pa = s_ * tu[m] + (a[0] + a[1] * s_ + a[2] * s_ * s_) * nu[m]
+                pb = r_ * tv[m] + (b[0] + b[1] * r_ + b[2] * r_ * r_) * nv[m]
+                J = np.column_stack([tu[m] + (a[1] + 2 * a[2] * s_) * nu[m], -(tv[m] + (b[1] + 2 * b[2] * r_) * nv[m])])
+                try:
+                    step = np.linalg.solve(J, -(pa - pb))
+                except np.linalg.LinAlgError:
+                    good[m] = False
+                    break
+                s_, r_ = s_ + step[0], r_ + step[1]
+                if np.abs(step).max() < 1e-6:
+                    break
+            shift = s_ * tu[m] + (a[0] + a[1] * s_ + a[2] * s_ * s_) * nu[m]
+            if not np.all(np.isfinite(shift)) or np.linalg.norm(shift) > 0.3 * np.linalg.norm(du.reshape(-1, 2)[m]):
+                good[m] = False
+                continue
+            new[m] = q[m] + shift
+        pts = new.reshape(rows, cols, 2)
+        ok &= good.reshape(rows, cols)
+    return pts.reshape(-1, 2), ok.ravel()
