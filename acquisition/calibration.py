@@ -164,8 +164,13 @@ def detect_target(image, spec, *, refine=True):
     for invert in (False, True):
         img = preprocess(image, invert=invert)
         if spec.kind == "chessboard":
-            flags = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE
-            ok, corners = cv2.findChessboardCornersSB(img, shape, flags=flags)
+            ok = False
+            # the sector-based detector's image normalisation sometimes hides a small,
+            # oblique board (a box face): without it next
+            for flags in (cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY | cv2.CALIB_CB_NORMALIZE_IMAGE, cv2.CALIB_CB_EXHAUSTIVE):
+                ok, corners = cv2.findChessboardCornersSB(img, shape, flags=flags)
+                if ok:
+                    break
             if not ok:
                 ok, corners = cv2.findChessboardCorners(img, shape, flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
                 if ok and refine:
@@ -224,6 +229,22 @@ def _refine_corners(image, pts, spec):
     return refined.reshape(-1, 2).astype(np.float64)
 
 
+def _intrinsics_guess(obj, img):
+    """K from the direct linear transform of each image of a 3-D target (the median)."""
+    from ..camera import decompose_projection
+    from .box_target import dlt
+
+    Ks = []
+    for o, p in zip(obj, img):
+        K, _, _ = decompose_projection(dlt(o.reshape(-1, 3), p.reshape(-1, 2)))
+        Ks.append(K)
+    K = np.median(np.array(Ks), axis=0)
+    K[0, 1] = 0.0
+    K[1, 0] = K[2, 0] = K[2, 1] = 0.0
+    K[2, 2] = 1.0
+    return K
+
+
 def _per_image_errors(obj, img, rvecs, tvecs, K, dist):
     import cv2
 
@@ -234,7 +255,7 @@ def _per_image_errors(obj, img, rvecs, tvecs, K, dist):
     return out
 
 
-def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reject_min_px=0.5, fix_k3=True, flags=0, progress=None,
+def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, reject_min_px=0.5, fix_k3=True, flags=0, progress=None,
               detector=None, reject_corners=True, corner_sigmas=3.0, corner_min_px=0.3):
     """Zhang calibration from target images.
 
@@ -242,6 +263,8 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
     ----------
     images : sequence of 2-D arrays (all the same size).
     spec : :class:`TargetSpec`.
+    min_images : default 3 for a planar target, 1 for a box (its points are not coplanar:
+        the intrinsics start from a direct linear transform of each image).
     reject_factor, reject_min_px : an image whose RMS exceeds both ``reject_factor`` x the
         median image RMS and ``reject_min_px`` is dropped, and the calibration repeated.
     fix_k3 : keep k3 at 0 (the sixth-order term is rarely identifiable for an infrared
@@ -267,8 +290,11 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
 
     images = list(images)
     names = list(names) if names is not None else [f"image-{i}" for i in range(len(images))]
+    if min_images is None:
+        min_images = 1 if spec.is_box else 3
     if len(images) < min_images:
-        msg = f"calibration needs at least {min_images} images of a planar target, got {len(images)}"
+        what = "of a planar target" if not spec.is_box else "of the box"
+        msg = f"calibration needs at least {min_images} images {what}, got {len(images)}"
         raise CalibrationError(msg)
     sizes = {np.asarray(im).shape[:2] for im in images}
     if len(sizes) != 1:
@@ -296,7 +322,12 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
         obj = [d.object_points.astype(np.float32) for _, d in found]
         img = [d.image_points.astype(np.float32) for _, d in found]
         use = flags | (cv2.CALIB_FIX_K3 if fix_k3 else 0)
-        rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), None, None, flags=use)
+        K0 = None
+        if spec.is_box:
+            # non-coplanar points: OpenCV needs a first guess of K, the DLT's of each image
+            K0 = _intrinsics_guess(obj, img)
+            use |= cv2.CALIB_USE_INTRINSIC_GUESS
+        rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), K0, None, flags=use)
         errors = _per_image_errors(obj, img, rvecs, tvecs, K, dist)
         per_rms = np.array([np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errors])
         worst = int(np.argmax(per_rms))
@@ -339,6 +370,25 @@ def calibrate(images, spec, *, names=None, min_images=3, reject_factor=3.0, reje
         "_detections": [(name, d) for name, d in found],
         "_errors": errors,
     }
+
+
+def symmetric_labellings(spec, object_points):
+    """The object points of one detection under each numbering that the target's own
+    symmetry allows (the first is the detection's): a half turn of a symmetric planar
+    grid (a chessboard with cols + rows even, a symmetric circle grid, a net), the
+    three-fold turn about a three-faced box's diagonal."""
+    out = [object_points]
+    if spec.is_box:
+        if spec.faces == 3:
+            out += [np.roll(object_points, k, axis=1) for k in (1, 2)]
+        return out
+    symmetric = spec.kind in ("circles", "net") or (spec.kind == "chessboard" and (spec.cols + spec.rows) % 2 == 0)
+    if symmetric:
+        far = np.array([(spec.cols - 1) * spec.size, (spec.rows - 1) * spec.size, 0.0])
+        turned = object_points.copy()
+        turned[:, :2] = far[:2] - object_points[:, :2]
+        out.append(turned)
+    return out
 
 
 def _rot(rvec):
@@ -387,13 +437,26 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None):
     if len(dets) < 2:
         msg = f"the turntable needs the target in at least 2 images at different angles; found in {len(dets)}"
         raise CalibrationError(msg)
-    poses = []
-    for d in dets:
-        ok, rvec, tvec = cv2.solvePnP(d.object_points, d.image_points, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
+    def pose(obj, img):
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
         if not ok:
             msg = "a target pose could not be estimated"
             raise CalibrationError(msg)
-        poses.append((_rot(rvec), tvec.ravel()))
+        return _rot(rvec), tvec.ravel()
+
+    poses = [pose(dets[0].object_points, dets[0].image_points)]
+    for k in range(1, len(dets)):
+        # a symmetric target may be numbered from another corner in this image: keep the
+        # numbering whose rotation from the first image is the turntable's turn
+        turn = abs((angles[k] - angles[0] + 180.0) % 360.0 - 180.0)
+        best = None
+        for obj in symmetric_labellings(spec, dets[k].object_points):
+            Rk, tk = pose(obj, dets[k].image_points)
+            ang = np.degrees(np.arccos(np.clip((np.trace(Rk @ poses[0][0].T) - 1.0) / 2.0, -1.0, 1.0)))
+            if best is None or abs(ang - turn) < best[0]:
+                best = (abs(ang - turn), obj, (Rk, tk))
+        dets[k] = Detection(dets[k].image_points, best[1], dets[k].inverted, dets[k].extra)
+        poses.append(best[2])
     R0, t0 = poses[0]
     # axis direction (camera frame) from the relative rotations, sign-aligned with the steps
     axes = []

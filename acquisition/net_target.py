@@ -60,23 +60,33 @@ def _enclosed_cells(img):
     P = P[sorted(kept)]
     if len(P) < 4:
         return np.zeros((0, 2))
-    # rays in eight directions out to 1.5 cell spacings: a cell meets a wire on every one,
-    # a notch between stubs has an open side (the board beyond the net, or the image edge)
+    # rays in eight directions: a cell meets a wire on every one, about as far on opposite
+    # sides (the blob's centre is the cell's); a notch between stubs is open on one side
+    # (the board beyond the net, or the image edge) and its wire is close on the other
     spacing = float(np.median(cKDTree(P).query(P, k=2)[0][:, 1]))
     ang = np.arange(8) * np.pi / 4
     dirs = np.column_stack([np.cos(ang), np.sin(ang)])
-    steps = np.arange(1.0, 1.5 * spacing, 0.5)
+    steps = np.arange(1.0, 2.0 * spacing, 0.5)
     q = P[:, None, None, :] + steps[None, None, :, None] * dirs[None, :, None, :]
     f = img.astype(np.float32)
     vals = map_coordinates(f, [q[..., 1].ravel(), q[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(q.shape[:3])
     base = map_coordinates(f, [P[:, 1], P[:, 0]], order=1)
-    rise = np.nanmax(np.where(np.isfinite(vals), vals, -np.inf), axis=2) - base[:, None]  # (M, 8)
-    rise[~np.isfinite(vals).all(axis=2) & (rise < 0)] = -np.inf
-    level = 0.5 * float(np.median(np.max(rise, axis=1)))
-    return P[np.all(rise > level, axis=1) & (level > 0)]
+    rise = vals - base[:, None, None]
+    top = np.nanmax(np.where(np.isfinite(rise), rise, -np.inf), axis=(1, 2))
+    level = 0.5 * float(np.median(top))
+    if not level > 0:
+        return np.zeros((0, 2))
+    hit = np.where(np.isfinite(rise), rise > level, False)
+    first = np.where(hit.any(axis=2), np.argmax(hit, axis=2), -1)  # (M, 8) step index, -1 = none
+    # a ray that leaves the image before meeting a wire counts as open
+    dist = np.where(first >= 0, steps[np.clip(first, 0, None)], np.inf)
+    near, far = np.minimum(dist[:, :4], dist[:, 4:]), np.maximum(dist[:, :4], dist[:, 4:])
+    with np.errstate(invalid="ignore"):
+        balanced = np.all(np.isfinite(far) & (near >= 0.5 * far), axis=1)
+    return P[balanced]
 
 
-def _order_cells(centres, ncols, nrows, shape):
+def _order_cells(centres, ncols, nrows):
     """The cell centres in grid order ((ncols*nrows, 2)), or None: OpenCV's circle-grid
     search run on the centres drawn as dots."""
     import cv2
@@ -86,14 +96,20 @@ def _order_cells(centres, ncols, nrows, shape):
         return None
     tree = cKDTree(centres)
     spacing = float(np.median(tree.query(centres, k=2)[0][:, 1]))
-    radius = max(2.0, 0.25 * spacing)
-    canvas = np.full(shape, 255, np.uint8)
-    for u, v in centres:
-        cv2.circle(canvas, (int(round(u * 16)), int(round(v * 16))), int(round(radius * 16)), 0, -1, lineType=cv2.LINE_AA, shift=4)
-    ok, found = cv2.findCirclesGrid(canvas, (ncols, nrows), flags=cv2.CALIB_CB_SYMMETRIC_GRID)
-    if not ok or found is None:
+    # drawn at a scale where the dots are of the size OpenCV's blob detector expects
+    scale = 40.0 / max(spacing, 1e-6)
+    lo = centres.min(axis=0) - spacing
+    size = np.ceil((centres.max(axis=0) - lo + spacing) * scale).astype(int)
+    canvas = np.full((size[1], size[0]), 255, np.uint8)
+    for u, v in (centres - lo) * scale:
+        cv2.circle(canvas, (int(round(u * 16)), int(round(v * 16))), 10 * 16, 0, -1, lineType=cv2.LINE_AA, shift=4)
+    for flags in (cv2.CALIB_CB_SYMMETRIC_GRID, cv2.CALIB_CB_SYMMETRIC_GRID | cv2.CALIB_CB_CLUSTERING):  # clustering: strong perspective
+        ok, found = cv2.findCirclesGrid(canvas, (ncols, nrows), flags=flags)
+        if ok and found is not None:
+            break
+    else:
         return None
-    d, idx = tree.query(found.reshape(-1, 2))
+    d, idx = tree.query(found.reshape(-1, 2) / scale + lo)
     if np.any(d > 0.25 * spacing) or len(set(idx.tolist())) != len(idx):
         return None
     return centres[idx]
@@ -118,7 +134,7 @@ def detect_net(image, spec, *, refine=True, polarity=None):
     cells_obj = np.array([((j + 0.5) * s, (i + 0.5) * s) for i in range(rows - 1) for j in range(cols - 1)])
     for invert in inverts:
         img = preprocess(image, invert=invert)
-        centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1, img.shape)
+        centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1)
         if centres is None:
             continue
         H, _ = cv2.findHomography(cells_obj, centres)
@@ -245,13 +261,14 @@ def refine_crossings(img, pred, cols, rows, *, passes=2):
         new = q.copy()
         good = np.ones(len(q), bool)
         fits = []
-        for d_along in (du.reshape(-1, 2), dv.reshape(-1, 2)):
+        for d_along, d_across in ((du.reshape(-1, 2), dv.reshape(-1, 2)), (dv.reshape(-1, 2), du.reshape(-1, 2))):
             pitch = np.linalg.norm(d_along, axis=1)
             t_hat = d_along / pitch[:, None]
             n_hat = np.c_[-t_hat[:, 1], t_hat[:, 0]]
-            ts = np.r_[-np.linspace(0.42, 0.18, 7), np.linspace(0.18, 0.42, 7)]  # in pitches, both arms
+            ts = np.r_[-np.linspace(0.44, 0.24, 6), np.linspace(0.24, 0.44, 6)]  # in pitches, both arms (clear of the crossing wire)
             centres = q[:, None, :] + (ts[None, :, None] * pitch[:, None, None]) * t_hat[:, None, :]
-            half = float(np.clip(0.3 * np.median(pitch), 3.0, 40.0))
+            # across a wire, the next parallel one is a pitch of the other direction away
+            half = float(np.clip(0.3 * np.median(np.linalg.norm(d_across, axis=1)), 3.0, 40.0))
             offs = np.column_stack([_ridge_offsets(img, centres[:, k], n_hat, half) for k in range(len(ts))])
             coeffs = [_fit_wire(ts * pitch[m], offs[m]) for m in range(len(q))]
             fits.append((t_hat, n_hat, coeffs))

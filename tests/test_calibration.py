@@ -79,35 +79,77 @@ def test_net_crossings_either_polarity(polarity):
     assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.15 and np.abs(err).max() < 0.4
 
 
-def test_turntable_axis_and_every_view():
-    spec = parse_target("chessboard:9x6:25")
+BOX_CAM = Camera(K=np.array([[700.0, 0.0, 318.4], [0.0, 698.0, 242.1], [0.0, 0.0, 1.0]]), distortion=D_TRUE, width=640, height=480)
+
+
+def box_pose():
+    """The box's corner towards the camera, each face about 55 degrees from the line of sight."""
+    return look_at(np.array([-250.0, -260.0, -270.0]), np.array([60.0, 60.0, 60.0]), up=(0, 0, 1))
+
+
+@pytest.mark.parametrize("target", ["box:7x5:20", "netbox:7x5:20"])
+def test_box_calibrates_from_one_image(target):
+    """A 3-D target (chessboards or nets on three faces of a box): one image gives K."""
+    spec = parse_target(target)
+    image = render_target(BOX_CAM, spec, board_to_camera=box_pose(), seed=1)
+    det = detect_target(image, spec)
+    assert det is not None and sorted(det.extra["faces"]) == [0, 1, 2]
+    # the faces are told apart from the geometry alone: the box's three-fold symmetry about its
+    # diagonal leaves three equivalent numberings, and the detection is one of them
+    R, t = box_pose()
+    errs = [det.image_points - BOX_CAM.with_pose(R, t).project(np.roll(det.object_points, k, axis=1)) for k in range(3)]
+    assert min(np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errs) < 0.3
+    result = calibrate([image], spec)
+    K, K_true = np.array(result["K"]), BOX_CAM.K
+    assert result["images_used"] == 1
+    assert np.all(np.abs(np.diag(K)[:2] - np.diag(K_true)[:2]) <= 0.005 * np.diag(K_true)[:2])
+    assert np.all(np.abs(K[:2, 2] - K_true[:2, 2]) <= 0.005 * np.diag(K_true)[:2])
+    std = np.array(result["distortion_std"])
+    assert np.all(np.abs(np.array(result["distortion"]) - D_TRUE) <= 4 * std + 1e-4)
+    assert result["rms"] < 0.25
+
+
+TURNTABLE_CASES = {
+    # target, camera, board pose in the first camera, axis point (camera frame), turntable angles, supersampling
+    "chessboard": ("chessboard:9x6:25", CAM, (np.eye(3), np.array([-100.0, -60.0, 470.0])), np.array([15.0, 0.0, 520.0]), [-30, -20, -10, 0, 10, 20, 30], 3),
+    "net": ("net:9x7:25", CAM, (np.eye(3), np.array([-100.0, -75.0, 470.0])), np.array([15.0, 0.0, 520.0]), [-30, -20, -10, 0, 10, 20, 30], 3),
+    "box": ("box:7x5:20", BOX_CAM, box_pose(), None, [-20, -10, 0, 10, 20], 2),
+}
+
+
+@pytest.mark.parametrize("case", list(TURNTABLE_CASES))
+def test_turntable_axis_and_every_view(case):
+    """A tilted, offset axis; the rig's poses of all 18 views (most never photographed)
+    against the truth, compared in the first camera's frame (a symmetric target may be
+    numbered from another corner, which moves the rig's world frame but not the cameras)."""
+    target, cam, (Rb, tb), c, angles, ss = TURNTABLE_CASES[case]
+    spec = parse_target(target)
     a = np.array([0.05, -1.0, 0.08])
     a /= np.linalg.norm(a)
-    c = np.array([15.0, 0.0, 520.0])
-    Rb, tb = np.eye(3), np.array([-100.0, -60.0, 470.0])
-    angles = [-30, -20, -10, 0, 10, 20, 30]
+    centre = spec.object_points().mean(axis=0)
+    if c is None:
+        c = Rb @ centre + tb + np.array([10.0, 0.0, 30.0])
     images, truth_poses = [], []
     for ang in angles:
         Q = axis_angle_matrix(a, np.deg2rad(ang))
         R, t = Q @ Rb, Q @ (tb - c) + c
-        images.append(render_target(CAM, spec, board_to_camera=(R, t), seed=ang + 100))
+        images.append(render_target(cam, spec, board_to_camera=(R, t), seed=ang + 100, supersample=ss))
         truth_poses.append((R, t))
-    res = calibrate_turntable(images, angles, spec, K_TRUE, D_TRUE)
+    res = calibrate_turntable(images, angles, spec, cam.K, cam.distortion)
+    assert len(res["images_used"]) >= 3
     R0, t0 = truth_poses[0]
-    a_world = R0.T @ a
-    assert np.degrees(np.arccos(min(1.0, abs(a_world @ np.array(res["axis_direction"]))))) < 0.1
-    rig = TurntableRig(K=K_TRUE, distortion=D_TRUE, axis_point=res["axis_point"], axis_direction=res["axis_direction"],
-                       rings=[Ring("h", np.array(res["R"]), np.array(res["t"]), n_views=18, step_deg=20.0, start_deg=0.0)], width=320, height=240)
+    Re0, te0 = np.array(res["R"]), np.array(res["t"])
+    assert np.degrees(np.arccos(min(1.0, abs(a @ (Re0 @ np.array(res["axis_direction"])))))) < 0.1
+    rig = TurntableRig(K=cam.K, distortion=cam.distortion, axis_point=res["axis_point"], axis_direction=res["axis_direction"],
+                       rings=[Ring("h", Re0, te0, n_views=18, step_deg=20.0, start_deg=0.0)], width=cam.width, height=cam.height)
     # every view of the ring, including the ones never photographed: camera centre within 0.2 % of the distance
-    board_centre = spec.object_points().mean(axis=0)
+    distance = np.linalg.norm(R0 @ centre + t0)
     for k in range(18):
         Q = axis_angle_matrix(a, np.deg2rad(20.0 * k))
-        R_true, t_true = Q @ R0, Q @ (t0 - c) + c  # the board (world) turned by k steps
-        cam_true = Camera(K=K_TRUE, R=R_true, t=t_true)
+        true_centre = Camera(K=cam.K, R=Q @ R0, t=Q @ (t0 - c) + c).center  # the target turned by k steps
         R_est, t_est = rig.view_pose("h", k)
-        cam_est = Camera(K=K_TRUE, R=R_est, t=t_est)
-        distance = np.linalg.norm(cam_true.center - board_centre)
-        assert np.linalg.norm(cam_est.center - cam_true.center) < 0.002 * distance, k
+        est_centre = Camera(K=cam.K, R=R_est, t=t_est).center
+        assert np.linalg.norm((Re0 @ est_centre + te0) - (R0 @ true_centre + t0)) < 0.002 * distance, k
 
 
 def test_bad_input(tmp_path):
@@ -120,9 +162,14 @@ def test_bad_input(tmp_path):
         calibrate(images[:2], spec)
     with pytest.raises(CalibrationError, match="differ in size"):
         calibrate(images[:3] + [np.zeros((100, 100), np.uint16)], spec)
-    for bad in ("chessboard", "chessboard:9-6:25", "squares:9x6:25", "chessboard:1x6:25", "chessboard:9x6:0"):
+    for bad in ("chessboard", "chessboard:9-6:25", "squares:9x6:25", "chessboard:1x6:25", "chessboard:9x6:0", "net:9x7:25:3", "box:7x5:20:4"):
         with pytest.raises(CalibrationError):
             parse_target(bad)
+    # a box needs at least two of its faces in view: one plane does not calibrate from one image
+    with pytest.raises(CalibrationError, match="not found in any"):
+        calibrate(images[:1], parse_target("box:9x6:25"))
+    with pytest.raises(CalibrationError, match="at least 1 images of the box"):
+        calibrate([], parse_target("box:9x6:25"))
     # an image without the target is reported and skipped
     result = calibrate(images + [blank[0]], spec, names=["a", "b", "c", "d", "empty"])
     assert {"image": "empty", "reason": "target not found"} in result["images_rejected"]
