@@ -37,7 +37,9 @@ class TargetSpec:
     thin wires whose ``cols`` x ``rows`` crossings are the points, ``size`` = pitch), or a
     3-D box whose two or three faces (``faces``) each carry a chessboard (``box``) or a
     net (``netbox``) of that layout, the pattern ``margin`` mm (default one square or
-    pitch) inside the edges it shares with the other faces.
+    pitch) inside the edges it shares with the other faces. ``dot_diameter`` (mm) of a
+    circle grid lets the calibration correct the dots' centroids for perspective and
+    distortion (a circle's image is not centred on the image of its centre).
     """
 
     kind: str
@@ -46,6 +48,7 @@ class TargetSpec:
     size: float
     faces: int = 3
     margin: float | None = None
+    dot_diameter: float | None = None  # mm, circle grids: corrects the dots' centroids for perspective
 
     def __post_init__(self):
         if self.margin is None:
@@ -185,7 +188,15 @@ def detect_target(image, spec, *, refine=True):
         flags = cv2.CALIB_CB_SYMMETRIC_GRID if spec.kind == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
         ok, centres = cv2.findCirclesGrid(img, shape, flags=flags)
         if ok:
-            return Detection(centres.reshape(-1, 2).astype(np.float64), spec.object_points(), invert)
+            centres = centres.reshape(-1, 2).astype(np.float64)
+            obj = spec.object_points()
+            if refine:
+                # dots too close to the image's edge to be measured are left out
+                centres, ok = _refine_dots(image, centres, invert)
+                centres, obj = centres[ok], obj[ok]
+                if len(centres) < 6:
+                    continue
+            return Detection(centres, obj, invert)
     return None
 
 
@@ -215,9 +226,60 @@ def _orient(img, pts, spec):
     return pts if vals[0] <= vals[1] else pts[::-1].copy()
 
 
-def _refine_corners(image, pts, spec):
+def _refine_dots(image, centres, invert):
+    """Dot centres as intensity centroids on the linearly scaled frame (blur and pixel
+    integration keep a dot's centroid where the dot's own area centroid is), above a
+    plane fitted to a ring just outside each dot (uneven heating). Returns the centres
+    and which of them were measured."""
+    from scipy.spatial import cKDTree
+
+    # OpenCV found the dots dark in the image inverted as ``invert`` says: bright in the other
+    lin = preprocess(image, clahe=False, flatten_sigma=0, invert=not invert).astype(np.float64)
+    H, W = lin.shape
+    nn = cKDTree(centres).query(centres, k=2)[0][:, 1]
+    out = centres.copy()
+    ok = np.zeros(len(centres), bool)
+    for k, ((u, v), d) in enumerate(zip(centres, nn)):
+        # the dot's own extent first (its pixels above half its height), then the window:
+        # the dot and its blurred rim, the background ring just outside it, clear of neighbours
+        r_out = 0.45 * d
+        x0, x1 = int(np.floor(u - 0.75 * d)), int(np.ceil(u + 0.75 * d)) + 1
+        y0, y1 = int(np.floor(v - 0.75 * d)), int(np.ceil(v + 0.75 * d)) + 1
+        if x0 < 0 or y0 < 0 or x1 > W or y1 > H or d < 5:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        patch = lin[y0:y1, x0:x1]
+        rr = np.hypot(xx - u, yy - v)
+        near = rr <= r_out
+        bg = np.median(patch[(rr > 0.4 * d) & near])
+        top = patch[near].max()
+        if not top > bg:
+            continue
+        above = near & (patch > bg + 0.5 * (top - bg))
+        r_dot = rr[above].max() if above.any() else 0.3 * d
+        r_in = min(r_dot + 3.0, 0.62 * d)
+        ring = (rr > r_in) & (rr <= min(r_in + 2.5, 0.72 * d))
+        if ring.sum() < 8:
+            continue
+        A = np.column_stack([np.ones(ring.sum()), xx[ring], yy[ring]])
+        coef, *_ = np.linalg.lstsq(A, patch[ring], rcond=None)
+        w = patch - (coef[0] + coef[1] * xx + coef[2] * yy)
+        w = np.where(rr <= r_in, w, 0.0)
+        tot = w.sum()
+        if tot <= 0:
+            continue
+        cu, cv = (w * xx).sum() / tot, (w * yy).sum() / tot
+        if np.hypot(cu - u, cv - v) < 0.2 * d:
+            out[k] = (cu, cv)
+            ok[k] = True
+    return out, ok
+
+
+def _refine_corners(image, pts, spec, *, model_fit=True):
     """Sub-pixel corners on the linearly normalised image (contrast equalisation would
-    bias them): OpenCV's cornerSubPix with a window of about a third of the spacing."""
+    bias them): OpenCV's cornerSubPix with a window of about a third of the spacing, then
+    a blurred-corner model (two straight edges, Gaussian blur) fitted to the image around
+    each corner, as for the coded target. Corners the model cannot fit keep cornerSubPix's."""
     import cv2
 
     lin = preprocess(image, clahe=False).astype(np.float32)
@@ -226,7 +288,23 @@ def _refine_corners(image, pts, spec):
     half = int(np.clip(round(spacing / 3.0), 2, 15))
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
     refined = cv2.cornerSubPix(lin, pts.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
-    return refined.reshape(-1, 2).astype(np.float64)
+    refined = refined.reshape(-1, 2).astype(np.float64)
+    if not model_fit:
+        return refined
+    from .coded_target import _fit_corner
+
+    raw = preprocess(image, clahe=False, flatten_sigma=0).astype(np.float64)
+    g = refined.reshape(spec.rows, spec.cols, 2)
+    du = np.gradient(g, axis=1)
+    dv = np.gradient(g, axis=0)
+    out = refined.copy()
+    radius = max(2, int(0.3 * spacing))
+    for k, (u, v) in enumerate(refined):
+        i, j = divmod(k, spec.cols)
+        res = _fit_corner(raw, u, v, radius, du[i, j], dv[i, j])
+        if res is not None and np.hypot(res[0] - u, res[1] - v) < 0.5:
+            out[k] = res
+    return out
 
 
 def _intrinsics_guess(obj, img):
@@ -243,6 +321,27 @@ def _intrinsics_guess(obj, img):
     K[1, 0] = K[2, 0] = K[2, 1] = 0.0
     K[2, 2] = 1.0
     return K
+
+
+def _circle_bias(obj, rvec, tvec, K, dist, radius, n=96):
+    """Per dot (image px): the centroid of the projected circle of ``radius`` (mm) about
+    each board point minus the projection of the point itself."""
+    import cv2
+
+    obj = np.asarray(obj, dtype=np.float64).reshape(-1, 3)
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(a), np.sin(a), np.zeros(n)]) * radius
+    pts = (obj[:, None, :] + ring[None, :, :]).reshape(-1, 3)
+    rim, _ = cv2.projectPoints(pts, rvec, tvec, K, dist)
+    rim = rim.reshape(len(obj), n, 2)
+    x, y = rim[..., 0], rim[..., 1]
+    x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    cross = x * y1 - x1 * y
+    area = 0.5 * cross.sum(axis=1)
+    cx = ((x + x1) * cross).sum(axis=1) / (6.0 * area)
+    cy = ((y + y1) * cross).sum(axis=1) / (6.0 * area)
+    centre, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    return np.column_stack([cx, cy]) - centre.reshape(-1, 2)
 
 
 def _per_image_errors(obj, img, rvecs, tvecs, K, dist):
@@ -347,6 +446,19 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
                 found = [(name, d) for name, d in found if len(d.image_points) >= 6]
                 continue
         break
+    bias_passes = 0
+    if spec.kind in ("circles", "acircles") and spec.dot_diameter:
+        # a circle's image is not centred on the image of its centre (perspective and
+        # distortion): the dots' centroids are corrected by the centroid the current
+        # calibration predicts for each projected circle, and the calibration repeated
+        measured = [d.image_points.astype(np.float64) for _, d in found]
+        for _ in range(4):
+            img = [(m - _circle_bias(o, rv, tv, K, dist, 0.5 * spec.dot_diameter)).astype(np.float32)
+                   for m, o, rv, tv in zip(measured, obj, rvecs, tvecs)]
+            rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), K, dist, flags=use | cv2.CALIB_USE_INTRINSIC_GUESS)
+            bias_passes += 1
+        errors = _per_image_errors(obj, img, rvecs, tvecs, K, dist)
+        per_rms = np.array([np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errors])
     all_err = np.vstack(errors)
     return {
         "K": K.tolist(),
@@ -366,7 +478,9 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
             {"image": name, "rms": float(r), "n_points": int(len(d.image_points)), "rvec": np.ravel(rv).tolist(), "tvec": np.ravel(tv).tolist()}
             for (name, d), r, rv, tv in zip(found, per_rms, rvecs, tvecs)
         ],
-        "target": {"kind": spec.kind, "cols": spec.cols, "rows": spec.rows, "size_mm": spec.size},
+        "target": {"kind": spec.kind, "cols": spec.cols, "rows": spec.rows, "size_mm": spec.size, "faces": spec.faces if spec.is_box else None,
+                   "dot_diameter_mm": spec.dot_diameter},
+        "circle_centre_correction_passes": bias_passes,
         "_detections": [(name, d) for name, d in found],
         "_errors": errors,
     }

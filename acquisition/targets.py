@@ -7,6 +7,8 @@ gradient over the board), optical blur and sensor noise follow.
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 __all__ = ["render_target"]
@@ -31,13 +33,11 @@ def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, am
         camera = camera.with_pose(*board_to_camera)
     H, W = camera.height, camera.width
     n = max(1, int(supersample))
-    # each pixel integrates its area: n x n samples inside it (pixel (0, 0) spans -0.5..0.5)
-    offs = (np.arange(n) + 0.5) / n - 0.5
-    v, u = np.mgrid[0:H, 0:W]
-    shape = (H, W, n, n)
-    uu = np.broadcast_to(u[:, :, None, None] + offs[None, None, None, :], shape).ravel()
-    vv = np.broadcast_to(v[:, :, None, None] + offs[None, None, :, None], shape).ravel()
-    origins, dirs = camera.backproject(np.column_stack([uu, vv]))
+    xy = _sample_rays(np.asarray(camera.K, float).tobytes(), np.asarray(camera.distortion, float).tobytes(), int(W), int(H), n)
+    d_cam = np.column_stack([xy, np.ones(len(xy))])
+    dirs = d_cam @ camera.R  # R^T d_cam, row by row
+    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+    origins = np.broadcast_to(camera.center, dirs.shape)
     if spec.kind in BOX_KINDS:
         temp = _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient)
     else:
@@ -55,6 +55,24 @@ def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, am
     if bits == 16:
         return np.clip(np.round((img + 273.15) / scale), 0, 65535).astype(np.uint16)
     return img.astype(np.float32)
+
+
+@lru_cache(maxsize=4)
+def _sample_rays(K_bytes, dist_bytes, W, H, n):
+    """Undistorted normalised coordinates of n x n samples inside every pixel (pixel (0, 0)
+    spans -0.5..0.5): they depend on the intrinsics only, so a sequence of views of one
+    camera computes them once."""
+    from ..camera import Camera
+
+    cam = Camera(K=np.frombuffer(K_bytes).reshape(3, 3), distortion=np.frombuffer(dist_bytes), width=W, height=H)
+    offs = (np.arange(n) + 0.5) / n - 0.5
+    v, u = np.mgrid[0:H, 0:W]
+    shape = (H, W, n, n)
+    uu = np.broadcast_to(u[:, :, None, None] + offs[None, None, None, :], shape).ravel()
+    vv = np.broadcast_to(v[:, :, None, None] + offs[None, None, :, None], shape).ravel()
+    xy = cam.undistort_pixels(np.column_stack([uu, vv]))
+    xy.setflags(write=False)
+    return xy
 
 
 def _planar_temperatures(x, y, ok, spec, hot, cold, ambient, gradient, wire, kind=None):
@@ -88,7 +106,8 @@ def _planar_temperatures(x, y, ok, spec, hot, cold, ambient, gradient, wire, kin
 
         tree = cKDTree(pts)
         d, _ = tree.query(np.column_stack([x, y]))
-        board = np.where(d < 0.3 * size, hot, cold)
+        radius = 0.5 * spec.dot_diameter if getattr(spec, "dot_diameter", None) else 0.3 * size
+        board = np.where(d < radius, hot, cold)
     temp[on_board] = (board + heat)[on_board]
     return temp
 

@@ -1,4 +1,5 @@
 """Calibration with synthetic heated targets rendered from known cameras."""
+import dataclasses
 import json
 import subprocess
 import sys
@@ -35,6 +36,8 @@ def board_views(spec, n, seed=1):
 @pytest.mark.parametrize("target", ["chessboard:9x6:25", "circles:7x5:30", "acircles:4x9:20", "net:9x7:25"])
 def test_intrinsics_recovered(target):
     spec = parse_target(target)
+    if spec.kind in ("circles", "acircles"):
+        spec = dataclasses.replace(spec, dot_diameter=0.6 * spec.size)  # the renderer's dots
     images, _ = board_views(spec, 14)
     result = calibrate(images, spec)
     K = np.array(result["K"])
@@ -45,14 +48,47 @@ def test_intrinsics_recovered(target):
     assert abs(K[1, 2] - K_TRUE[1, 2]) <= 0.005 * K_TRUE[1, 1]
     k_std = np.array(result["K_std"])
     assert np.all(np.abs(np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]) - K_TRUE[[0, 1, 0, 1], [0, 1, 2, 2]]) <= 5 * k_std + 0.05)
-    if spec.kind in ("chessboard", "net"):
-        # distortion within its uncertainty (k3 held at 0); circle centres under perspective and
-        # distortion are biased, so circle grids are held to the intrinsics only
-        std = np.array(result["distortion_std"])
-        d = np.array(result["distortion"])
-        assert np.all(np.abs(d - D_TRUE) <= 4 * std + 1e-4), (d, std)
-    assert result["rms"] < 0.25 and result["images_used"] >= 10
-    assert result["mean_abs_dx"] < 0.2 and result["mean_abs_dy"] < 0.2
+    # distortion within its uncertainty (k3 held at 0)
+    std = np.array(result["distortion_std"])
+    d = np.array(result["distortion"])
+    assert np.all(np.abs(d - D_TRUE) <= 4 * std + 1e-4), (d, std)
+    assert result["rms"] < 0.1 and result["images_used"] >= 10
+    assert result["mean_abs_dx"] < 0.08 and result["mean_abs_dy"] < 0.08
+
+
+def test_dot_centroids_follow_the_projected_circles():
+    """A circle's image is not centred on the image of its centre: the measured dot centres
+    agree with the centroids of the projected circles (computed from the true camera), and
+    are off the projected centres by more."""
+    from thermocarve.acquisition.calibration import _circle_bias
+
+    spec = dataclasses.replace(parse_target("circles:7x5:30"), dot_diameter=18.0)
+    images, poses = board_views(spec, 4, seed=7)
+    for image, (R, t) in zip(images, poses):
+        det = detect_target(image, spec)
+        err = det.image_points - CAM.with_pose(R, t).project(det.object_points)
+        bias = _circle_bias(det.object_points, cv2.Rodrigues(R)[0], t, K_TRUE, D_TRUE, 9.0)
+        rms = np.sqrt(np.mean(np.sum(err**2, axis=1)))
+        rms_corrected = np.sqrt(np.mean(np.sum((err - bias) ** 2, axis=1)))
+        assert rms_corrected < 0.04 and rms_corrected < 0.6 * rms
+
+
+def test_rms_matches_injected_corner_noise():
+    """Gaussian noise of a known size added to accurately measured corners: the reported RMS
+    is what that noise leaves after the fit, sigma * sqrt(2 (1 - p / 2N)) for N corners
+    and p fitted parameters."""
+    spec = parse_target("net:9x7:25")
+    images, _ = board_views(spec, 10, seed=11)
+    dets = [detect_target(im, spec) for im in images]
+    sigma = 0.3
+    rng = np.random.default_rng(0)
+    noisy = [dataclasses.replace(d, image_points=d.image_points + rng.normal(0.0, sigma, d.image_points.shape)) for d in dets]
+    it = iter(noisy)
+    result = calibrate(images, spec, detector=lambda im: next(it), reject_corners=False, reject_factor=1e9)
+    n = result["corners_used"]
+    p = 8 + 6 * result["images_used"]  # fx fy cx cy k1 k2 p1 p2, and a pose per image
+    expected = sigma * np.sqrt(2.0 * (1.0 - p / (2.0 * n)))
+    assert abs(result["rms"] - expected) < 0.05 * expected, (result["rms"], expected)
 
 
 def test_corners_carry_board_coordinates_and_one_labelling():
