@@ -4,9 +4,11 @@ A plain checkerboard is invisible to an infrared camera, so the target is heated
 thesis' net-and-board box, 3.4 and 6.1). Its images have weak, uneven contrast and
 blur; :func:`preprocess` normalises them (16-bit, float or 8-bit), flattens uneven
 heating by subtracting a large-scale blur, raises local contrast (CLAHE) and takes
-either polarity. :func:`detect_target` finds chessboards and symmetric/asymmetric circle
-grids with sub-pixel corners carrying their board coordinates; :func:`calibrate`
-runs Zhang's method (OpenCV) with iterative rejection of bad images; and
+either polarity. :func:`detect_target` finds chessboards, symmetric/asymmetric circle grids, the
+thesis' wire nets (:mod:`.net_target`) and 3-D boxes with a pattern on two or three
+faces (:mod:`.box_target`), with sub-pixel points carrying their target coordinates;
+:func:`calibrate` runs Zhang's method (OpenCV) with iterative rejection of bad images
+(one image of a box is enough); and
 :func:`calibrate_turntable` estimates the turntable axis from target poses at known
 steps and refines all poses jointly under that constraint.
 """

@@ -31,12 +31,38 @@ def load_calibration_image(path):
     return read_thermal(path).temperature
 
 
-def cmd_calibrate(args):
-    from ..cli import Progress
-    from .calibration import calibrate, parse_target
-    from .calibration_report import write_calibration_report
+def target_from_args(args):
+    """The target spec from ``--target`` and its options (``--dot-diameter``, ``--box-margin``)."""
+    import dataclasses
+
+    from .calibration import CalibrationError, parse_target
 
     spec = parse_target(args.target)
+    if getattr(args, "dot_diameter", None) is not None:
+        if spec.kind not in ("circles", "acircles"):
+            msg = "--dot-diameter goes with a circle grid (circles or acircles)"
+            raise CalibrationError(msg)
+        if not args.dot_diameter > 0:
+            msg = "--dot-diameter must be positive"
+            raise CalibrationError(msg)
+        spec = dataclasses.replace(spec, dot_diameter=float(args.dot_diameter))
+    if getattr(args, "box_margin", None) is not None:
+        if not spec.is_box:
+            msg = "--box-margin goes with a box target (box or netbox)"
+            raise CalibrationError(msg)
+        if args.box_margin < 0:
+            msg = "--box-margin must not be negative"
+            raise CalibrationError(msg)
+        spec = dataclasses.replace(spec, margin=float(args.box_margin))
+    return spec
+
+
+def cmd_calibrate(args):
+    from ..cli import Progress
+    from .calibration import calibrate
+    from .calibration_report import write_calibration_report
+
+    spec = target_from_args(args)
     detector = None
     if args.marker:
         from .coded_target import coded_target_from_image, detect_coded
@@ -63,9 +89,9 @@ def cmd_calibrate(args):
 
 def cmd_calibrate_turntable(args):
     from ..camera import Ring, TurntableRig
-    from .calibration import calibrate_turntable, parse_target
+    from .calibration import calibrate_turntable
 
-    spec = parse_target(args.target)
+    spec = target_from_args(args)
     camera = json.loads(Path(args.camera).read_text())
     images = [load_calibration_image(p) for p in args.images]
     if args.indices:
@@ -93,11 +119,24 @@ def cmd_calibrate_turntable(args):
     return 0
 
 
+TARGET_HELP = ("chessboard (inner corners), circles or acircles (dots), net (wire crossings), box or netbox "
+               "(chessboards or nets on the faces of a box, box:COLSxROWS:SIZE_MM[:FACES], 2 or 3 faces)")
+
+
+def add_target_arguments(p):
+    p.add_argument("--target", required=True, metavar="KIND:COLSxROWS:SIZE_MM", help=TARGET_HELP)
+    p.add_argument("--dot-diameter", type=float, default=None, metavar="MM",
+                   help="a circle grid's dot diameter: corrects the dots' centres for perspective and distortion")
+    p.add_argument("--box-margin", type=float, default=None, metavar="MM",
+                   help="a box: distance from the edges its faces share to the pattern (default one square or pitch)")
+
+
 def register(sub):
     p = sub.add_parser("calibrate", help="intrinsic calibration from images of a heated target",
-                       description="Zhang calibration from infrared images of a heated chessboard or circle grid.")
+                       description="Zhang calibration from infrared images of a heated chessboard, circle grid, net or 3-D box "
+                                   "(a planar target needs several images, a box one).")
     p.add_argument("images", nargs="+", metavar="IMAGE")
-    p.add_argument("--target", required=True, metavar="KIND:COLSxROWS:SIZE_MM", help="chessboard, circles or acircles; inner corners or dots")
+    add_target_arguments(p)
     p.add_argument("-o", "--output", default="camera.json")
     p.add_argument("--report", default=None, metavar="calib.png")
     p.add_argument("--marker", default=None, metavar="TARGET.png", help="a coded chessboard: the printable target image with its central marker")
@@ -106,7 +145,7 @@ def register(sub):
                        description="Estimate the turntable axis from target images at known steps and write the rig (rings of views).")
     p.add_argument("images", nargs="+", metavar="IMAGE")
     p.add_argument("--camera", required=True, metavar="camera.json")
-    p.add_argument("--target", required=True, metavar="KIND:COLSxROWS:SIZE_MM")
+    add_target_arguments(p)
     p.add_argument("--step-deg", type=float, default=20.0)
     p.add_argument("--views", type=int, default=18)
     p.add_argument("--indices", default=None, help="turntable position of each image, in steps (default 0,1,2,...)")
