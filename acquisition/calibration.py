@@ -147,11 +147,14 @@ def preprocess(image, *, flatten_sigma=None, clahe=True, invert=False):
     return u8
 
 
-def detect_target(image, spec, *, refine=True):
+def detect_target(image, spec, *, refine=True, partial=False):
     """Find the target in one image; ``None`` when it is not found.
 
     Chessboards: OpenCV's sector-based detector (exhaustive, accurate) on the
-    pre-processed image, else the classic detector with ``cornerSubPix``. Circle grids:
+    pre-processed image, else the classic detector with ``cornerSubPix``; with
+    ``partial``, a board partly out of view (or hidden) is taken as the largest grid of
+    at least 3x3 corners that the sector-based detector finds, numbered from its own
+    first corner (enough for the intrinsics, not for a turntable). Circle grids:
     ``findCirclesGrid`` on both polarities. Nets: :func:`~.net_target.detect_net`. Boxes:
     :func:`~.box_target.detect_box` (the points of every face found).
     """
@@ -185,6 +188,8 @@ def detect_target(image, spec, *, refine=True):
                 if refine:
                     pts = _refine_corners(image, pts, spec)
                 return Detection(pts, spec.object_points(), invert)
+            if partial:
+                return _partial_chessboard(image, img, spec, refine)
             # a chessboard's polarity does not matter: one pass is enough
             break
         flags = cv2.CALIB_CB_SYMMETRIC_GRID if spec.kind == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
@@ -200,6 +205,34 @@ def detect_target(image, spec, *, refine=True):
                     continue
             return Detection(centres, obj, invert)
     return None
+
+
+def _partial_chessboard(image, img, spec, refine, min_side=3):
+    """The largest grid of the board's corners in view (``None`` below ``min_side`` x
+    ``min_side``): OpenCV's sector-based detector allowed to find more than the smallest
+    pattern asked for; its meta data give the grid found."""
+    import cv2
+
+    best = None
+    for shape in ((min_side + 1, min_side), (min_side, min_side + 1)):
+        try:
+            ok, corners, meta = cv2.findChessboardCornersSBWithMeta(img, shape, flags=cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_LARGER)
+        except cv2.error:
+            continue
+        if not ok or corners is None or meta is None:
+            continue
+        rows, cols = meta.shape[:2]
+        if rows * cols != len(corners) or min(rows, cols) < min_side or max(rows, cols) > max(spec.cols, spec.rows) or min(rows, cols) > min(spec.cols, spec.rows):
+            continue
+        if best is None or rows * cols > best[0] * best[1]:
+            best = (rows, cols, corners.reshape(-1, 2).astype(np.float64))
+    if best is None:
+        return None
+    rows, cols, pts = best
+    sub = TargetSpec("chessboard", cols, rows, spec.size)
+    if refine:
+        pts = _refine_corners(image, pts, sub)
+    return Detection(pts, sub.object_points(), False, {"partial": [cols, rows]})
 
 
 def _orient(img, pts, spec):
@@ -405,7 +438,7 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
     rejected = []
     found = []
     for i, (name, im) in enumerate(zip(names, images)):
-        det = detector(im) if detector is not None else detect_target(im, spec)
+        det = detector(im) if detector is not None else detect_target(im, spec, partial=True)
         if det is None:
             rejected.append({"image": name, "reason": "target not found"})
         else:
