@@ -546,7 +546,7 @@ def _rot(rvec):
     return cv2.Rodrigues(np.asarray(rvec, dtype=np.float64).reshape(3, 1))[0]
 
 
-def calibrate_turntable(images, steps, spec, K, distortion, *, names=None):
+def calibrate_turntable(images, steps, spec, K, distortion, *, names=None, axis=None):
     """Turntable axis and poses from target images at known turntable angles.
 
     Parameters
@@ -554,14 +554,18 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None):
     images : the target on the turntable, seen by the fixed camera.
     steps : turntable angle of each image, degrees (e.g. ``[0, 20, 40, 60]``).
     K, distortion : the camera's intrinsics (from :func:`calibrate`).
+    axis : ``(direction, point)`` of an axis already known in the world frame (a rig's
+        first ring): only this camera's pose is fitted, so that a further ring (an
+        inclined one from a robot arm) shares the rig's axis and world. The target must
+        have stayed where it was on the turntable.
 
     Returns
     -------
-    dict: ``axis_direction`` and ``axis_point`` in the board frame of the first image
-    (the rig's world frame), ``R``/``t`` of the first image's camera pose (world ->
-    camera), ``rms`` (px) of the joint fit, and the per-image residuals.
-    The board turns with the turntable: view i sees it turned by ``steps[i]`` about the
-    axis, as :class:`~thermocarve.camera.TurntableRig` models it.
+    dict: ``axis_direction`` and ``axis_point`` in the world frame, which is the target's
+    frame with the turntable at angle 0; ``R``/``t``, the camera's pose in it (world ->
+    camera; view i sees the target turned by ``steps[i]`` about the axis, as
+    :class:`~thermocarve.camera.TurntableRig` models a ring with ``start_deg`` 0);
+    ``rms`` (px) of the joint fit, the images used and their angles.
     """
     import cv2
     from scipy.optimize import least_squares
@@ -581,11 +585,14 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None):
         d = detect_target(im, spec)
         if d is not None:
             dets.append(d)
-            angles.append(a)
+            angles.append(float(a))
             used.append(name)
-    if len(dets) < 2:
-        msg = f"the turntable needs the target in at least 2 images at different angles; found in {len(dets)}"
+    need = 1 if axis is not None else 2
+    if len(dets) < need:
+        msg = (f"the turntable needs the target in at least {need} image(s)" + ("" if axis is not None else " at different angles")
+               + f"; found in {len(dets)}")
         raise CalibrationError(msg)
+
     def pose(obj, img):
         ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_ITERATIVE)
         if not ok:
@@ -593,79 +600,104 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None):
             raise CalibrationError(msg)
         return _rot(rvec), tvec.ravel()
 
-    poses = [pose(dets[0].object_points, dets[0].image_points)]
-    for k in range(1, len(dets)):
-        # a symmetric target may be numbered from another corner in this image: keep the
-        # numbering whose rotation from the first image is the turntable's turn
-        turn = abs((angles[k] - angles[0] + 180.0) % 360.0 - 180.0)
-        best = None
-        for obj in symmetric_labellings(spec, dets[k].object_points):
-            Rk, tk = pose(obj, dets[k].image_points)
-            ang = np.degrees(np.arccos(np.clip((np.trace(Rk @ poses[0][0].T) - 1.0) / 2.0, -1.0, 1.0)))
-            if best is None or abs(ang - turn) < best[0]:
-                best = (abs(ang - turn), obj, (Rk, tk))
-        dets[k] = Detection(dets[k].image_points, best[1], dets[k].inverted, dets[k].extra)
-        poses.append(best[2])
-    R0, t0 = poses[0]
-    # axis direction (camera frame) from the relative rotations, sign-aligned with the steps
-    axes = []
-    for (Ri, _), a in zip(poses[1:], angles[1:]):
-        rv, _ = cv2.Rodrigues(Ri @ R0.T)
-        rv = rv.ravel()
-        ang = np.linalg.norm(rv)
-        if ang < 1e-6:
-            continue
-        delta = (a - angles[0] + 180.0) % 360.0 - 180.0
-        axes.append(rv / ang * (1.0 if delta > 0 else -1.0))  # Rodrigues' angle is in [0, pi]
-    if not axes:
-        msg = "the images show the target at one turntable angle only"
-        raise CalibrationError(msg)
-    a_cam = np.mean(axes, axis=0)
-    a_cam /= np.linalg.norm(a_cam)
-    # axis point (camera frame): X_i = Q_i (X_0 - c) + c  =>  (I - Q_i) c = t_i - Q_i t_0
-    A, b = [], []
-    for (Ri, ti), a in zip(poses[1:], angles[1:]):
-        Q = axis_angle_matrix(a_cam, np.deg2rad(a - angles[0]))
-        A.append(np.eye(3) - Q)
-        b.append(ti - Q @ t0)
-    c_cam, *_ = np.linalg.lstsq(np.vstack(A), np.concatenate(b), rcond=None)
-    # world = board frame of the first image
-    a_w = R0.T @ a_cam
-    c_w = R0.T @ (c_cam - t0)
-    c_w = c_w - a_w * (c_w @ a_w)  # the axis point nearest the board origin
+    def turn(direction, centre, a_deg):
+        Q = axis_angle_matrix(direction, np.deg2rad(a_deg))
+        return Q, centre - Q @ centre
 
-    def unpack(p):
-        rv0, tv0 = p[:3], p[3:6]
-        theta, phi = p[6], p[7]
-        axis = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
-        centre = p[8:11]
-        return _rot(rv0), tv0, axis, centre
-
-    def residuals(p):
-        Rb, tb, axis, centre = unpack(p)
+    def project_all(Rc, tc, direction, centre, which):
         res = []
-        for d, a in zip(dets, angles):
-            Q = axis_angle_matrix(axis, np.deg2rad(a - angles[0]))
-            Ri = Rb @ Q
-            ti = tb + Rb @ (centre - Q @ centre)
+        for d, a in zip(which, angles):
+            Q, q = turn(direction, centre, a)
+            Ri, ti = Rc @ Q, Rc @ q + tc
             proj, _ = cv2.projectPoints(d.object_points, cv2.Rodrigues(Ri)[0], ti, K, dist)
             res.append((proj.reshape(-1, 2) - d.image_points).ravel())
         return np.concatenate(res)
 
-    theta0 = np.arccos(np.clip(a_w[2], -1, 1))
-    phi0 = np.arctan2(a_w[1], a_w[0])
-    p0 = np.concatenate([cv2.Rodrigues(R0)[0].ravel(), t0, [theta0, phi0], c_w])
-    fit = least_squares(residuals, p0, method="lm", x_scale="jac")
-    Rb, tb, axis, centre = unpack(fit.x)
-    centre = centre - axis * (centre @ axis)
-    r = fit.fun.reshape(-1, 2)
+    def choose_numbering(first_pose):
+        # a symmetric target may be numbered from another corner in some image: keep the
+        # numbering whose rotation from the first image is the turntable's turn
+        poses = [first_pose]
+        for k in range(1, len(dets)):
+            turn_deg = abs((angles[k] - angles[0] + 180.0) % 360.0 - 180.0)
+            best = None
+            for obj in symmetric_labellings(spec, dets[k].object_points):
+                Rk, tk = pose(obj, dets[k].image_points)
+                ang = np.degrees(np.arccos(np.clip((np.trace(Rk @ first_pose[0].T) - 1.0) / 2.0, -1.0, 1.0)))
+                if best is None or abs(ang - turn_deg) < best[0]:
+                    best = (abs(ang - turn_deg), obj, (Rk, tk))
+            dets[k] = Detection(dets[k].image_points, best[1], dets[k].inverted, dets[k].extra)
+            poses.append(best[2])
+        return poses
+
+    if axis is not None:
+        a_w = np.asarray(axis[0], dtype=float)
+        a_w = a_w / np.linalg.norm(a_w)
+        c_w = np.asarray(axis[1], dtype=float)
+        best = None
+        first = dets[0]
+        for obj in symmetric_labellings(spec, first.object_points):
+            dets[0] = Detection(first.image_points, obj, first.inverted, first.extra)
+            R0, t0 = pose(obj, first.image_points)
+            choose_numbering((R0, t0))
+            Q0, q0 = turn(a_w, c_w, angles[0])
+            p0 = np.concatenate([cv2.Rodrigues(R0 @ Q0)[0].ravel(), R0 @ q0 + t0])
+            fit = least_squares(lambda p: project_all(_rot(p[:3]), p[3:6], a_w, c_w, dets), p0, method="lm", x_scale="jac")
+            if best is None or fit.cost < best[0].cost:
+                best = (fit, list(dets))
+        fit, dets[:] = best
+        Rc, tc, direction, centre = _rot(fit.x[:3]), fit.x[3:6], a_w, c_w
+    else:
+        poses = choose_numbering(pose(dets[0].object_points, dets[0].image_points))
+        R0, t0 = poses[0]
+        # axis direction (camera frame) from the relative rotations, sign-aligned with the steps
+        axes = []
+        for (Ri, _), a in zip(poses[1:], angles[1:]):
+            rv, _ = cv2.Rodrigues(Ri @ R0.T)
+            rv = rv.ravel()
+            ang = np.linalg.norm(rv)
+            if ang < 1e-6:
+                continue
+            delta = (a - angles[0] + 180.0) % 360.0 - 180.0
+            axes.append(rv / ang * (1.0 if delta > 0 else -1.0))  # Rodrigues' angle is in [0, pi]
+        if not axes:
+            msg = "the images show the target at one turntable angle only"
+            raise CalibrationError(msg)
+        a_cam = np.mean(axes, axis=0)
+        a_cam /= np.linalg.norm(a_cam)
+        # axis point (camera frame): X_i = Q_i (X_0 - c) + c  =>  (I - Q_i) c = t_i - Q_i t_0
+        A, b = [], []
+        for (Ri, ti), a in zip(poses[1:], angles[1:]):
+            Q = axis_angle_matrix(a_cam, np.deg2rad(a - angles[0]))
+            A.append(np.eye(3) - Q)
+            b.append(ti - Q @ t0)
+        c_cam, *_ = np.linalg.lstsq(np.vstack(A), np.concatenate(b), rcond=None)
+        # the target's frame in the first image; the axis is the same line in the world frame
+        # (the target at angle 0), which that image's angle turns about it
+        a_w = R0.T @ a_cam
+        c_w = R0.T @ (c_cam - t0)
+        c_w = c_w - a_w * (c_w @ a_w)
+        Q0, q0 = turn(a_w, c_w, angles[0])
+        Rc0, tc0 = R0 @ Q0, R0 @ q0 + t0  # x = R0 (Q0 X + q0) + t0
+
+        def unpack(p):
+            theta, phi = p[6], p[7]
+            direction = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+            return _rot(p[:3]), p[3:6], direction, p[8:11]
+
+        theta0 = np.arccos(np.clip(a_w[2], -1, 1))
+        phi0 = np.arctan2(a_w[1], a_w[0])
+        p0 = np.concatenate([cv2.Rodrigues(Rc0)[0].ravel(), tc0, [theta0, phi0], c_w])
+        fit = least_squares(lambda p: project_all(*unpack(p), dets), p0, method="lm", x_scale="jac")
+        Rc, tc, direction, centre = unpack(fit.x)
+        centre = centre - direction * (centre @ direction)  # the axis point nearest the world origin
+    r = project_all(Rc, tc, direction, centre, dets).reshape(-1, 2)
     return {
-        "axis_direction": axis.tolist(),
-        "axis_point": centre.tolist(),
-        "R": Rb.tolist(),
-        "t": tb.tolist(),
+        "axis_direction": np.asarray(direction).tolist(),
+        "axis_point": np.asarray(centre).tolist(),
+        "R": Rc.tolist(),
+        "t": np.asarray(tc).tolist(),
         "rms": float(np.sqrt(np.mean(np.sum(r**2, axis=1)))),
         "images_used": used,
-        "angles_deg": [float(a - angles[0]) for a in angles],
-        "start_deg": float(angles[0]),
+        "angles_deg": angles,
+        "axis_fixed": axis is not None,
     }

@@ -102,20 +102,36 @@ def cmd_calibrate_turntable(args):
         msg = f"--indices gives {len(indices)} turntable positions for {len(images)} images"
         raise ValueError(msg)
     angles = [args.step_deg * i for i in indices]
-    res = calibrate_turntable(images, angles, spec, camera["K"], camera["distortion"], names=[str(p) for p in args.images])
-    W, H = camera.get("image_size", [None, None])
-    ring = Ring(args.ring, np.array(res["R"]), np.array(res["t"]), n_views=args.views, step_deg=args.step_deg, start_deg=-res["start_deg"])
-    rings = [ring]
+    old = None
     if args.append and Path(args.output).exists():
         old = TurntableRig.load(args.output)
+        if not np.allclose(old.K, np.asarray(camera["K"], dtype=float), rtol=1e-6, atol=1e-9):
+            msg = f"{args.output} was calibrated with other intrinsics than {args.camera}: the rings of one rig share one camera"
+            raise ValueError(msg)
+    # a further ring shares the rig's axis and world (the target left where it was)
+    axis = (old.axis_direction, old.axis_point) if old is not None and any(r.name != args.ring for r in old.rings) else None
+    res = calibrate_turntable(images, angles, spec, camera["K"], camera["distortion"], names=[str(p) for p in args.images], axis=axis)
+    W, H = camera.get("image_size", [None, None])
+    ring = Ring(args.ring, np.array(res["R"]), np.array(res["t"]), n_views=args.views, step_deg=args.step_deg, start_deg=0.0)
+    rings = [ring]
+    if old is not None:
         rings = [r for r in old.rings if r.name != args.ring] + rings
     rig = TurntableRig(K=camera["K"], distortion=camera["distortion"], width=W, height=H, axis_point=res["axis_point"],
                        axis_direction=res["axis_direction"], rings=rings)
     data = rig.to_dict()
-    data["turntable_fit"] = {k: res[k] for k in ("rms", "images_used", "angles_deg")}
+    fits = {}
+    if old is not None:
+        with open(args.output) as f:
+            fits = json.load(f).get("turntable_fit", {})
+        if "rms" in fits:  # a file written by an earlier version: one ring's fit
+            fits = {}
+    fits[args.ring] = {k: res[k] for k in ("rms", "images_used", "angles_deg", "axis_fixed")}
+    data["turntable_fit"] = fits
     Path(args.output).write_text(json.dumps(data, indent=1))
-    print(f"turntable axis {np.round(res['axis_direction'], 5).tolist()} through {np.round(res['axis_point'], 3).tolist()} (board frame); "
-          f"joint fit RMS {res['rms']:.3f} px; rig: {args.output} ({args.views} views of ring {args.ring!r})")
+    how = "the rig's axis kept" if res["axis_fixed"] else "axis fitted"
+    print(f"turntable axis {np.round(res['axis_direction'], 5).tolist()} through {np.round(res['axis_point'], 3).tolist()} "
+          f"(target frame at angle 0; {how}); joint fit RMS {res['rms']:.3f} px; rig: {args.output} ({args.views} views of ring {args.ring!r}, "
+          f"{len(rig.rings)} ring(s) in all)")
     return 0
 
 

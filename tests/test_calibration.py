@@ -184,8 +184,9 @@ TURNTABLE_CASES = {
 @pytest.mark.parametrize("case", list(TURNTABLE_CASES))
 def test_turntable_axis_and_every_view(case):
     """A tilted, offset axis; the rig's poses of all 18 views (most never photographed)
-    against the truth, compared in the first camera's frame (a symmetric target may be
-    numbered from another corner, which moves the rig's world frame but not the cameras)."""
+    against the truth, compared in the frame of the camera at turntable angle 0 (a
+    symmetric target may be numbered from another corner, which moves the rig's world
+    frame but not the cameras)."""
     target, cam, (Rb, tb), c, angles, ss = TURNTABLE_CASES[case]
     spec = parse_target(target)
     a = np.array([0.05, -1.0, 0.08])
@@ -201,7 +202,7 @@ def test_turntable_axis_and_every_view(case):
         truth_poses.append((R, t))
     res = calibrate_turntable(images, angles, spec, cam.K, cam.distortion)
     assert len(res["images_used"]) >= 3
-    R0, t0 = truth_poses[0]
+    R0, t0 = Rb, tb  # the camera's pose with the turntable at angle 0
     Re0, te0 = np.array(res["R"]), np.array(res["t"])
     assert np.degrees(np.arccos(min(1.0, abs(a @ (Re0 @ np.array(res["axis_direction"])))))) < 0.1
     rig = TurntableRig(K=cam.K, distortion=cam.distortion, axis_point=res["axis_point"], axis_direction=res["axis_direction"],
@@ -214,6 +215,42 @@ def test_turntable_axis_and_every_view(case):
         R_est, t_est = rig.view_pose("h", k)
         est_centre = Camera(K=cam.K, R=R_est, t=t_est).center
         assert np.linalg.norm((Re0 @ est_centre + te0) - (R0 @ true_centre + t0)) < 0.002 * distance, k
+
+
+def test_two_rings_share_one_axis(tmp_path):
+    """A horizontal ring and an inclined one (a robot arm), each with its own target
+    images at different turntable positions, one intrinsic calibration: `calibrate-turntable
+    --append` adds the second ring to the rig on the first ring's axis; every view of both
+    rings against the truth."""
+    spec = parse_target("chessboard:9x6:25")
+    centre = spec.object_points().mean(axis=0)
+    axis = np.array([0.03, -1.0, 0.05])
+    truth = TurntableRig(K=K_TRUE, distortion=D_TRUE, width=320, height=240, axis_point=np.array([110.0, 0.0, 40.0]), axis_direction=axis,
+                         rings=[Ring("h", *look_at(centre + np.array([0.0, 0.0, -470.0]), centre, up=(0, -1, 0)), n_views=36, step_deg=10.0),
+                                Ring("incl", *look_at(centre + 470.0 * np.array([0.0, -np.sin(np.radians(30)), -np.cos(np.radians(30))]), centre, up=(0, -1, 0)),
+                                     n_views=36, step_deg=10.0)])
+    camera = {"K": K_TRUE.tolist(), "distortion": D_TRUE.tolist(), "image_size": [320, 240]}
+    (tmp_path / "camera.json").write_text(json.dumps(camera))
+    rig_json = tmp_path / "rig.json"
+    for ring, indices in (("h", [0, 1, 2, 3]), ("incl", [33, 34, 35, 1])):
+        paths = []
+        for k in indices:
+            p = tmp_path / f"{ring}{k:02d}.png"
+            cv2.imwrite(str(p), render_target(CAM, spec, board_to_camera=truth.view_pose(ring, k), seed=k))
+            paths.append(str(p))
+        cmd = [sys.executable, "-m", "thermocarve", "calibrate-turntable", *paths, "--camera", str(tmp_path / "camera.json"), "--target", "chessboard:9x6:25",
+               "--step-deg", "10", "--views", "36", "--indices", ",".join(map(str, indices)), "--ring", ring, "--append", "-o", str(rig_json)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+        assert proc.returncode == 0, proc.stderr
+    rig = TurntableRig.load(rig_json)
+    assert [r.name for r in rig.rings] == ["h", "incl"]
+    assert json.loads(rig_json.read_text())["turntable_fit"]["incl"]["axis_fixed"] is True
+    assert np.degrees(np.arccos(min(1.0, abs(rig.axis_direction @ truth.axis_direction)))) < 0.1
+    for ring in ("h", "incl"):
+        for k in range(36):
+            est = Camera(K=K_TRUE, R=rig.view_pose(ring, k)[0], t=rig.view_pose(ring, k)[1]).center
+            true = Camera(K=K_TRUE, R=truth.view_pose(ring, k)[0], t=truth.view_pose(ring, k)[1]).center
+            assert np.linalg.norm(est - true) < 0.002 * np.linalg.norm(true - centre), (ring, k)
 
 
 def test_bad_input(tmp_path):
