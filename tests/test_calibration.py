@@ -253,28 +253,66 @@ def test_two_rings_share_one_axis(tmp_path):
             assert np.linalg.norm(est - true) < 0.002 * np.linalg.norm(true - centre), (ring, k)
 
 
-def test_bad_input(tmp_path):
-    spec = parse_target("chessboard:9x6:25")
-    images, _ = board_views(spec, 4)
-    blank = [np.full((240, 320), 1000, np.uint16) for _ in range(4)]
-    with pytest.raises(CalibrationError, match="not found in any"):
-        calibrate(blank, spec)
-    with pytest.raises(CalibrationError, match="at least 3 images"):
-        calibrate(images[:2], spec)
-    with pytest.raises(CalibrationError, match="differ in size"):
-        calibrate(images[:3] + [np.zeros((100, 100), np.uint16)], spec)
-    for bad in ("chessboard", "chessboard:9-6:25", "squares:9x6:25", "chessboard:1x6:25", "chessboard:9x6:0", "net:9x7:25:3", "box:7x5:20:4"):
-        with pytest.raises(CalibrationError):
-            parse_target(bad)
-    # a box needs at least two of its faces in view: one plane does not calibrate from one image
-    with pytest.raises(CalibrationError, match="not found in any"):
-        calibrate(images[:1], parse_target("box:9x6:25"))
-    with pytest.raises(CalibrationError, match="at least 1 images of the box"):
-        calibrate([], parse_target("box:9x6:25"))
-    # an image without the target is reported and skipped
-    result = calibrate(images + [blank[0]], spec, names=["a", "b", "c", "d", "empty"])
+@pytest.fixture(scope="module")
+def four_views():
+    return board_views(parse_target("chessboard:9x6:25"), 4)[0]
+
+
+BLANK = np.full((240, 320), 1000, np.uint16)
+CHESS = "chessboard:9x6:25"
+
+# (what is wrong, the call, the error it must give)
+BAD_INPUT = [
+    ("no target in any image", lambda im: calibrate([BLANK] * 4, parse_target(CHESS)), "not found in any of the 4 images"),
+    ("target in too few images", lambda im: calibrate(im[:2] + [BLANK, BLANK], parse_target(CHESS)), "found in only 2 images"),
+    ("too few images", lambda im: calibrate(im[:2], parse_target(CHESS)), "at least 3 images of a planar target"),
+    ("images of different sizes", lambda im: calibrate(im[:3] + [np.zeros((100, 100), np.uint16)], parse_target(CHESS)), "differ in size"),
+    ("no box image", lambda im: calibrate([], parse_target("box:9x6:25")), "at least 1 images of the box"),
+    ("one plane for a box", lambda im: calibrate(im[:1], parse_target("box:9x6:25")), "not found in any"),
+    ("spec without fields", lambda im: parse_target("chessboard"), "does not parse"),
+    ("spec with a bad size", lambda im: parse_target("chessboard:9-6:25"), "does not parse"),
+    ("unknown kind", lambda im: parse_target("squares:9x6:25"), "not supported"),
+    ("one row of corners", lambda im: parse_target("chessboard:1x6:25"), "at least 2x2"),
+    ("zero size", lambda im: parse_target("chessboard:9x6:0"), "positive size"),
+    ("faces for a planar target", lambda im: parse_target("net:9x7:25:3"), "only a box"),
+    ("four faces of a box", lambda im: parse_target("box:7x5:20:4"), "2 or 3 faces"),
+    ("angles and images differ", lambda im: calibrate_turntable(im[:3], [0, 20], parse_target(CHESS), K_TRUE, D_TRUE), "3 images but 2"),
+    ("turntable target in one image", lambda im: calibrate_turntable([im[0], BLANK], [0, 20], parse_target(CHESS), K_TRUE, D_TRUE), "at least 2 image"),
+]
+
+
+@pytest.mark.parametrize("case", BAD_INPUT, ids=[c[0] for c in BAD_INPUT])
+def test_bad_input(case, four_views):
+    _, call, message = case
+    with pytest.raises(CalibrationError, match=message):
+        call(four_views)
+
+
+def test_image_without_target_is_reported_and_skipped(four_views):
+    result = calibrate(list(four_views) + [BLANK], parse_target(CHESS), names=["a", "b", "c", "d", "empty"])
     assert {"image": "empty", "reason": "target not found"} in result["images_rejected"]
     assert result["images_used"] == 4
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["--target", "nonsense"], "does not parse"),
+    (["--target", "chessboard:9x6:25", "--dot-diameter", "5"], "goes with a circle grid"),
+    (["--target", "circles:7x5:30", "--dot-diameter", "-1"], "must be positive"),
+    (["--target", "net:9x7:25", "--box-margin", "3"], "goes with a box"),
+    (["--target", "chessboard:9x6:25", "--marker", "missing.png"], "missing.png"),
+])
+def test_cli_bad_input(tmp_path, args, message):
+    img = tmp_path / "a.png"
+    cv2.imwrite(str(img), BLANK)
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", str(img), str(tmp_path / "absent.png"), *args], capture_output=True, text=True,
+                          check=False, cwd=tmp_path)
+    assert proc.returncode == 2 and message in proc.stderr, proc.stderr
+
+
+def test_cli_missing_image(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", str(tmp_path / "absent.png"), "--target", CHESS], capture_output=True, text=True,
+                          check=False)
+    assert proc.returncode == 2 and "absent.png: no such file" in proc.stderr, proc.stderr
 
 
 def test_cli_calibrate_and_turntable(tmp_path):
@@ -311,8 +349,6 @@ def test_cli_calibrate_and_turntable(tmp_path):
     assert proc.returncode == 0, proc.stderr
     rig = TurntableRig.load(rig_json)
     assert len(rig.cameras()) == 18
-    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", paths[0], "--target", "nonsense"], capture_output=True, text=True, check=False)
-    assert proc.returncode == 2 and "does not parse" in proc.stderr
 
 
 def test_real_coded_infrared_board():
