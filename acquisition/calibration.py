@@ -565,7 +565,9 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None, axis=
     frame with the turntable at angle 0; ``R``/``t``, the camera's pose in it (world ->
     camera; view i sees the target turned by ``steps[i]`` about the axis, as
     :class:`~thermocarve.camera.TurntableRig` models a ring with ``start_deg`` 0);
-    ``rms`` (px) of the joint fit, the images used and their angles.
+    ``rms`` (px) of the joint fit, the images used and their angles. The fit is robust
+    (soft-L1 loss, 0.3 px scale): a few poorly measured points (a steep face of a box)
+    do not pull the axis.
     """
     import cv2
     from scipy.optimize import least_squares
@@ -641,7 +643,7 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None, axis=
             choose_numbering((R0, t0))
             Q0, q0 = turn(a_w, c_w, angles[0])
             p0 = np.concatenate([cv2.Rodrigues(R0 @ Q0)[0].ravel(), R0 @ q0 + t0])
-            fit = least_squares(lambda p: project_all(_rot(p[:3]), p[3:6], a_w, c_w, dets), p0, method="lm", x_scale="jac")
+            fit = least_squares(lambda p: project_all(_rot(p[:3]), p[3:6], a_w, c_w, dets), p0, method="trf", loss="soft_l1", f_scale=0.3, x_scale="jac")
             if best is None or fit.cost < best[0].cost:
                 best = (fit, list(dets))
         fit, dets[:] = best
@@ -687,7 +689,7 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None, axis=
         theta0 = np.arccos(np.clip(a_w[2], -1, 1))
         phi0 = np.arctan2(a_w[1], a_w[0])
         p0 = np.concatenate([cv2.Rodrigues(Rc0)[0].ravel(), tc0, [theta0, phi0], c_w])
-        fit = least_squares(lambda p: project_all(*unpack(p), dets), p0, method="lm", x_scale="jac")
+        fit = least_squares(lambda p: project_all(*unpack(p), dets), p0, method="trf", loss="soft_l1", f_scale=0.3, x_scale="jac")
         Rc, tc, direction, centre = unpack(fit.x)
         centre = centre - direction * (centre @ direction)  # the axis point nearest the world origin
     r = project_all(Rc, tc, direction, centre, dets).reshape(-1, 2)

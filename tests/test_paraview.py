@@ -33,8 +33,11 @@ def _require_paraview():
 
 def pv(program, args, timeout=600, env=None):
     _require_paraview()
-    cmd = ["xvfb-run", "-a", program, *map(str, args)]
-    return subprocess.run(cmd, env=env or paraview_environment(), capture_output=True, text=True, timeout=timeout, check=False)
+    env = env or paraview_environment()
+    # the suite runs under one virtual display (make test); a display per process would have
+    # two "xvfb-run -a" race for one display number when they start together
+    cmd = [program, *map(str, args)] if env.get("DISPLAY") else ["xvfb-run", "-a", program, *map(str, args)]
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
 
 
 def _result(proc):
