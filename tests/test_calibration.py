@@ -351,6 +351,29 @@ def test_cli_calibrate_and_turntable(tmp_path):
     assert len(rig.cameras()) == 18
 
 
+@pytest.mark.parametrize("fmt", ["pgm8", "tiff-float"])
+def test_cli_reads_frame_formats(tmp_path, fmt):
+    """8-bit PGM frames and float TIFF temperatures calibrate like the 16-bit counts."""
+    spec = parse_target("chessboard:9x6:25")
+    paths = []
+    for i, counts in enumerate(board_views(spec, 8, seed=5)[0]):
+        celsius = counts.astype(np.float32) * 0.04 - 273.15
+        if fmt == "pgm8":
+            p = tmp_path / f"f{i}.pgm"
+            lo, hi = np.percentile(celsius, [0.5, 99.5])
+            cv2.imwrite(str(p), np.clip((celsius - lo) / (hi - lo) * 255, 0, 255).astype(np.uint8))
+        else:
+            p = tmp_path / f"f{i}.tiff"
+            cv2.imwrite(str(p), celsius)
+        paths.append(str(p))
+    out = tmp_path / "camera.json"
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate", *paths, "--target", "chessboard:9x6:25", "-o", str(out)],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 0, proc.stderr
+    K = np.array(json.loads(out.read_text())["K"])
+    assert np.all(np.abs(np.diag(K)[:2] - np.diag(K_TRUE)[:2]) <= 0.005 * np.diag(K_TRUE)[:2])
+
+
 def test_real_coded_infrared_board():
     """61 real infrared images of the MRT coded board (OpenCV's detectors alone find
     nothing): better than the thesis' own [0.177 0.175] px."""
