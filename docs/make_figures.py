@@ -55,5 +55,44 @@ def camera_figure():
     fig.savefig(HERE / "figures" / "camera.png", dpi=90)
 
 
+def targets_figure():
+    """The heated net, a cooled net and a box of nets, rendered from known cameras, with
+    the crossings the detector finds."""
+    from thermocarve.acquisition.calibration import detect_target, parse_target, preprocess
+    from thermocarve.acquisition.targets import render_target
+    from thermocarve.camera import Camera
+
+    dist = np.array([-0.18, 0.09, 0.0008, -0.0005, 0.0])
+    cam = Camera(K=np.array([[520.0, 0, 161.3], [0, 518.0, 118.2], [0, 0, 1]]), distortion=dist, width=320, height=240)
+    box_cam = Camera(K=np.array([[700.0, 0, 318.4], [0, 698.0, 242.1], [0, 0, 1]]), distortion=dist, width=640, height=480)
+    net = parse_target("net:9x7:25")
+    c = net.object_points().mean(axis=0)
+    pose = look_at(c + np.array([120.0, 80.0, -420.0]), c, up=(0, -1, 0))
+    panels = [
+        ("heated net (net:9x7:25)", render_target(cam, net, board_to_camera=pose, seed=3, gradient=8.0), net),
+        ("cooled net", render_target(cam, net, board_to_camera=pose, seed=3, gradient=8.0, hot=26.0, cold=30.0), net),
+        ("box of nets, one image (netbox:7x5:20)",
+         render_target(box_cam, parse_target("netbox:7x5:20"), board_to_camera=look_at([-250.0, -260.0, -270.0], [60.0, 60.0, 60.0], up=(0, 0, 1)), seed=1),
+         parse_target("netbox:7x5:20")),
+    ]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6), gridspec_kw={"width_ratios": [1, 1, 1.33]})
+    for ax, (title, image, spec) in zip(axes, panels):
+        det = detect_target(image, spec)
+        ax.imshow(preprocess(image, clahe=False), cmap="inferno")
+        if spec.is_box:
+            faces = np.argmax(np.abs(det.object_points) < 1e-9, axis=1)  # the coordinate that is 0 names the face's plane
+            for f, colour in zip(range(3), ("cyan", "lime", "white")):
+                pts = det.image_points[faces == f]
+                ax.plot(pts[:, 0], pts[:, 1], "+", color=colour, ms=5, mew=0.8)
+        else:
+            ax.plot(det.image_points[:, 0], det.image_points[:, 1], "+", color="cyan", ms=6, mew=0.8)
+        ax.set_title(f"{title}: {len(det.image_points)} points", fontsize=9)
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(HERE / "figures" / "calibration_targets.png", dpi=90)
+    plt.close(fig)
+
+
 if __name__ == "__main__":
     camera_figure()
+    targets_figure()
