@@ -99,15 +99,16 @@ def _hypothesis_rms(X, x):
     return float(np.sqrt(np.mean(np.sum(r**2, axis=1)))), K
 
 
-def _features(img8, planar):
+def _features(img8, planar, lin=None):
     """Feature points of a pattern kind: chessboard saddles (strongly negative Hessian
-    determinant, local minima), or a net's enclosed cells."""
+    determinant, local minima) in the equalised ``img8``, or a net's enclosed cells (their
+    wires looked for in ``lin``, the frame without equalisation)."""
     import cv2
 
     if planar.kind == "net":
         from .net_target import _enclosed_cells
 
-        return _enclosed_cells(img8)
+        return _enclosed_cells(img8, lin)
     f = cv2.GaussianBlur(img8.astype(np.float32), (0, 0), 1.5)
     fxx = cv2.Sobel(f, cv2.CV_32F, 2, 0, ksize=3)
     fyy = cv2.Sobel(f, cv2.CV_32F, 0, 2, ksize=3)
@@ -129,7 +130,7 @@ def _face_regions(img, planar, *, link=2.0, pad=1.0):
 
     from .calibration import preprocess
 
-    pts = _features(preprocess(img), planar)
+    pts = _features(preprocess(img), planar, preprocess(img, clahe=False))
     need = max(4, int(0.5 * planar.cols * planar.rows) if planar.kind == "chessboard" else int(0.5 * (planar.cols - 1) * (planar.rows - 1)))
     if len(pts) < need:
         return []

@@ -337,7 +337,7 @@ def _refine_corners(image, pts, spec, *, model_fit=True):
     for k, (u, v) in enumerate(refined):
         i, j = divmod(k, spec.cols)
         res = _fit_corner(raw, u, v, radius, du[i, j], dv[i, j])
-        if res is not None and np.hypot(res[0] - u, res[1] - v) < 0.5:
+        if res is not None and np.hypot(res[0] - u, res[1] - v) < 0.25 * spacing:
             out[k] = res
     return out
 

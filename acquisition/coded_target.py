@@ -108,7 +108,8 @@ def _saddle(img, u, v, radius, iterations=4):
 def _fit_corner(img, u, v, radius, e1, e2):
     """Refine a corner by fitting a blurred-corner model: two straight edges through the
     corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
-    checker pattern: ``I = a + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``."""
+    checker pattern, over a linear background (uneven heating):
+    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``."""
     from scipy.optimize import least_squares
     from scipy.special import erf
 
@@ -124,15 +125,15 @@ def _fit_corner(img, u, v, radius, e1, e2):
     t2 = np.arctan2(e2[1], e2[0]) + np.pi / 2
 
     def model(p):
-        cx, cy, a1, a2, sig, a, b = p
+        cx, cy, a1, a2, sig, a, b, gx, gy = p
         d1 = (x - cx) * np.cos(a1) + (y - cy) * np.sin(a1)
         d2 = (x - cx) * np.cos(a2) + (y - cy) * np.sin(a2)
         k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
-        return a + b * erf(d1 * k) * erf(d2 * k)
+        return a + gx * (x - u) + gy * (y - v) + b * erf(d1 * k) * erf(d2 * k)
 
     s1 = np.sign(((x - u) * np.cos(t1) + (y - v) * np.sin(t1)) * ((x - u) * np.cos(t2) + (y - v) * np.sin(t2)))
     b0 = float(np.mean(z * s1)) if np.any(s1) else 1.0
-    p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0]
+    p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0, 0.0, 0.0]
     fit = least_squares(lambda p: model(p) - z, p0, method="lm", max_nfev=200)
     cx, cy = fit.x[0], fit.x[1]
     if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:

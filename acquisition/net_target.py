@@ -39,9 +39,11 @@ def _cell_detector(image_shape, max_cell_fraction=0.05):
     return cv2.SimpleBlobDetector_create(p)
 
 
-def _enclosed_cells(img):
-    """Centres (M, 2) of the dark blobs that wires enclose (not the open notches between
-    the stubs of cut wires)."""
+def _enclosed_cells(img, lin=None):
+    """Centres (M, 2) of the dark blobs in ``img`` (8-bit, equalised) that wires enclose
+    (not the open notches between the stubs of cut wires); the wires are looked for in
+    ``lin`` (the frame without equalisation, which lifts the noise of flat regions), by
+    default ``img``."""
     from scipy.ndimage import map_coordinates
     from scipy.spatial import cKDTree
 
@@ -49,15 +51,25 @@ def _enclosed_cells(img):
     if len(kp) < 4:
         return np.zeros((0, 2))
     P = np.array([k.pt for k in kp], dtype=np.float64)
+    size = np.array([k.size for k in kp], dtype=np.float64)
+    # two cells merged through a faint wire are no cell
+    typical = size <= 1.6 * np.median(size)
+    P, size = P[typical], size[typical]
+    if len(P) < 4:
+        return np.zeros((0, 2))
     # one blob found twice (at two threshold levels) counts once
     nn = cKDTree(P).query(P, k=2)[0][:, 1]
     close = 0.45 * float(np.median(nn))
-    order = np.argsort([-k.size for k in kp])
-    kept = []
-    for m in order:
-        if all(np.linalg.norm(P[m] - P[k]) > close for k in kept):
-            kept.append(m)
-    P = P[sorted(kept)]
+    # (or split in two at some levels): blobs closer than that merge, weighted by their area
+    groups = []
+    for m in np.argsort(-size):
+        for g in groups:
+            if np.linalg.norm(P[m] - P[g[0]]) <= close:
+                g.append(m)
+                break
+        else:
+            groups.append([m])
+    P = np.array([np.average(P[g], axis=0, weights=size[g] ** 2) for g in groups])
     if len(P) < 4:
         return np.zeros((0, 2))
     # rays in eight directions: a cell meets a wire on every one, about as far on opposite
@@ -68,21 +80,25 @@ def _enclosed_cells(img):
     dirs = np.column_stack([np.cos(ang), np.sin(ang)])
     steps = np.arange(1.0, 2.0 * spacing, 0.5)
     q = P[:, None, None, :] + steps[None, None, :, None] * dirs[None, :, None, :]
-    f = img.astype(np.float32)
+    f = (img if lin is None else lin).astype(np.float32)
     vals = map_coordinates(f, [q[..., 1].ravel(), q[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(q.shape[:3])
     base = map_coordinates(f, [P[:, 1], P[:, 0]], order=1)
     rise = vals - base[:, None, None]
-    top = np.nanmax(np.where(np.isfinite(rise), rise, -np.inf), axis=(1, 2))
-    level = 0.5 * float(np.median(top))
-    if not level > 0:
+    # each blob's own wire contrast (the median over its rays of the highest rise: uneven
+    # heating and equalisation change it across the image), half of it is a wire
+    ray_top = np.nanmax(np.where(np.isfinite(rise), rise, -np.inf), axis=2)  # (M, 8)
+    level = 0.5 * np.median(ray_top, axis=1)
+    floor = 0.25 * float(np.median(np.max(ray_top, axis=1)))
+    if not floor > 0:
         return np.zeros((0, 2))
-    hit = np.where(np.isfinite(rise), rise > level, False)
+    level = np.maximum(level, floor)
+    hit = np.where(np.isfinite(rise), rise > level[:, None, None], False)
     first = np.where(hit.any(axis=2), np.argmax(hit, axis=2), -1)  # (M, 8) step index, -1 = none
     # a ray that leaves the image before meeting a wire counts as open
     dist = np.where(first >= 0, steps[np.clip(first, 0, None)], np.inf)
     near, far = np.minimum(dist[:, :4], dist[:, 4:]), np.maximum(dist[:, :4], dist[:, 4:])
     with np.errstate(invalid="ignore"):
-        balanced = np.all(np.isfinite(far) & (near >= 0.5 * far), axis=1)
+        balanced = np.all(np.isfinite(far) & (near >= 0.4 * far), axis=1)
     return P[balanced]
 
 
@@ -134,7 +150,10 @@ def detect_net(image, spec, *, refine=True, polarity=None):
     cells_obj = np.array([((j + 0.5) * s, (i + 0.5) * s) for i in range(rows - 1) for j in range(cols - 1)])
     for invert in inverts:
         img = preprocess(image, invert=invert)
-        centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1)
+        # the wires looked for without equalisation first; a faint, blurred net with them
+        centres = _order_cells(_enclosed_cells(img, preprocess(image, clahe=False, invert=invert)), cols - 1, rows - 1)
+        if centres is None:
+            centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1)
         if centres is None:
             continue
         H, _ = cv2.findHomography(cells_obj, centres)
@@ -161,7 +180,8 @@ def _grid_offset(img, H, cols, rows, s, reach=2):
     A crossing is brighter on its four arms than in its four cells; each point of the
     grid extended by ``reach`` pitches votes +1 (a crossing: its contrast, the dimmest
     arm against the brightest cell, above half the median), -1 (not one) or 0 (out of
-    the image), and the window of ``cols`` x ``rows`` points with the most votes wins."""
+    the image). The window of ``cols`` x ``rows`` points with the most votes wins, but a
+    shift only where the points it takes in vote for it and the ones it leaves against."""
     from scipy.ndimage import map_coordinates
 
     j, i = np.meshgrid(np.arange(-reach, cols + reach), np.arange(-reach, rows + reach))
@@ -179,11 +199,22 @@ def _grid_offset(img, H, cols, rows, s, reach=2):
         return 0, 0
     level = 0.5 * float(np.nanmedian(inner))
     votes = np.where(np.isfinite(contrast), np.where(contrast > level, 1, -1), 0)
-    best, offset = None, (0, 0)
+    home = np.zeros(votes.shape, bool)
+    home[reach : reach + rows, reach : reach + cols] = True
+    best, offset = int(votes[home].sum()), (0, 0)
     for di in range(-reach, reach + 1):
         for dj in range(-reach, reach + 1):
-            score = int(votes[di + reach : di + reach + rows, dj + reach : dj + reach + cols].sum())
-            if best is None or score > best or (score == best and abs(dj) + abs(di) < abs(offset[0]) + abs(offset[1])):
+            if (dj, di) == (0, 0):
+                continue
+            window = np.zeros(votes.shape, bool)
+            window[di + reach : di + reach + rows, dj + reach : dj + reach + cols] = True
+            added, dropped = votes[window & ~home], votes[home & ~window]
+            # a shift needs evidence both ways: the points it takes in are crossings, the ones
+            # it leaves are not (points out of the image, voting 0, support neither)
+            if not (np.count_nonzero(added) >= 0.5 * added.size and added.mean() > 0.5 and dropped.mean() < -0.5):
+                continue
+            score = int(votes[window].sum())
+            if score > best:
                 best, offset = score, (dj, di)
     return offset
 
