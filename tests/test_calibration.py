@@ -181,6 +181,31 @@ TURNTABLE_CASES = {
 }
 
 
+@pytest.mark.parametrize("target", ["chessboard:9x6:25", "net:9x7:25"])
+@pytest.mark.parametrize("condition", [{"blur": 2.0}, {"gradient": 10.0}, {"noise": 0.3}], ids=["blur-2px", "gradient-10K", "noise-0.3K"])
+def test_points_under_blur_uneven_heating_and_noise(target, condition):
+    """Harder infrared frames than the calibration tests' (a smaller camera, stronger lens
+    distortion): points still found in most views, within 0.15 px RMS of the truth."""
+    cam = Camera(K=np.array([[480.0, 0, 154.0], [0, 480.0, 113.0], [0, 0, 1]]), distortion=np.array([-0.25, 0.1, 0, 0, 0]), width=308, height=226)
+    spec = parse_target(target)
+    c = spec.object_points().mean(axis=0)
+    rng = np.random.default_rng(0)
+    found, rms = 0, []
+    views = 0
+    while views < 8:
+        eye = c + np.array([rng.uniform(-300, 300), rng.uniform(-250, 250), -rng.uniform(380, 520)])
+        R, t = look_at(eye, c + rng.normal(0, 10, 3), up=(0, -1, 0))
+        uv = cam.with_pose(R, t).project(spec.object_points())
+        if not (np.all(uv >= 5) and np.all(uv[:, 0] < 303) and np.all(uv[:, 1] < 221)):
+            continue
+        views += 1
+        det = detect_target(render_target(cam, spec, board_to_camera=(R, t), seed=views, **condition), spec)
+        if det is not None:
+            err = det.image_points - cam.with_pose(R, t).project(det.object_points)
+            rms.append(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+    assert len(rms) >= 7 and max(rms) < 0.15 + 0.1 * ("noise" in condition), rms
+
+
 @pytest.mark.parametrize("case", list(TURNTABLE_CASES))
 def test_turntable_axis_and_every_view(case):
     """A tilted, offset axis; the rig's poses of all 18 views (most never photographed)
