@@ -37,14 +37,29 @@ def pv(program, args, timeout=600, env=None):
     # the suite runs under one virtual display (make test); a display per process would have
     # two "xvfb-run -a" race for one display number when they start together
     cmd = [program, *map(str, args)] if env.get("DISPLAY") else ["xvfb-run", "-a", program, *map(str, args)]
-    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+    if proc.returncode in (-6, 134) and "vtkXOpenGLRenderWindow::CreateAWindow" in proc.stderr:
+        # Debian's ParaView 5.11 now and then aborts while opening its first OpenGL window
+        # on the virtual X server, before any of the script's work is shown: that start is
+        # tried once more, and a second abort fails the test with both error outputs
+        first = proc.stderr
+        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
+        if proc.returncode != 0:
+            proc.stderr = f"first try:\n{first[:3000]}\n...\nsecond try:\n{proc.stderr}"
+    return proc
+
+
+def _err(proc):
+    """The head (where the cause is) and the tail (the stack) of a process' error output."""
+    e = proc.stderr
+    return e if len(e) <= 6000 else f"{e[:3000]}\n...\n{e[-3000:]}"
 
 
 def _result(proc):
     for line in proc.stdout.splitlines():
         if line.startswith("RESULT "):
             return json.loads(line[7:])
-    pytest.fail(f"no result from ParaView (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
+    pytest.fail(f"no result from ParaView (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{_err(proc)}")
 
 
 @pytest.fixture(scope="module")
@@ -97,7 +112,7 @@ def _check_screenshot(path):
 def test_pvpython_example_pipeline_equals_plain_python(cup, tmp_path):
     out = tmp_path / "pipeline"
     proc = pv("pvpython", [ROOT / "docs" / "examples" / "pipeline.py", cup, cup / "fea_nominal.vtu", out, LEVEL])
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.returncode == 0, _err(proc)
     numbers = json.loads((out / "numbers.json").read_text())
     _same(numbers, _plain_python_numbers(cup))
     assert any(r["class"] == "hotter" for r in numbers["regions"])
@@ -129,7 +144,7 @@ def test_gui_loads_the_plugin_with_its_menu(tmp_path):
     env["THERMOCARVE_GUI_OUT"] = str(out)
     env["HOME"] = str(tmp_path)  # a clean settings folder
     proc = pv("paraview", ["--dr", f"--script={SCRIPTS / 'gui_check.py'}"], timeout=300, env=env)
-    assert out.exists(), f"the GUI did not run the script (exit {proc.returncode}):\n{proc.stderr[-3000:]}"
+    assert out.exists(), f"the GUI did not run the script (exit {proc.returncode}):\n{_err(proc)}"
     found = json.loads(out.read_text())
     filters = ["ThermoCarveSilhouettes", "ThermoCarveOctreeCarving", "ThermoCarveSurface", "ThermoCarveFusion", "ThermoCarveThermalFromStrain",
                "ThermoCarveRegistration", "ThermoCarveDifference", "ThermoCarveDiagnosis", "ThermoCarveReferenceFusion"]
