@@ -171,8 +171,6 @@ def detect_box(image, spec, *, refine=True, max_rms=None):
     faces are found (one plane does not calibrate from one image)."""
     import itertools
 
-    import cv2
-
     from .calibration import Detection, detect_target
 
     planar = spec.planar()

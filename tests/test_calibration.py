@@ -190,7 +190,7 @@ def test_points_under_blur_uneven_heating_and_noise(target, condition):
     spec = parse_target(target)
     c = spec.object_points().mean(axis=0)
     rng = np.random.default_rng(0)
-    found, rms = 0, []
+    rms = []
     views = 0
     while views < 8:
         eye = c + np.array([rng.uniform(-300, 300), rng.uniform(-250, 250), -rng.uniform(380, 520)])
