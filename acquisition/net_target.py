@@ -132,8 +132,9 @@ def _order_cells(centres, ncols, nrows):
 
 
 def _homography_points(H, pts):
-    q = np.c_[pts, np.ones(len(pts))] @ H.T
-    return q[:, :2] / q[:, 2:3]
+    import cv2
+
+    return cv2.perspectiveTransform(np.asarray(pts, dtype=np.float64).reshape(-1, 1, 2), H).reshape(-1, 2)
 
 
 def detect_net(image, spec, *, refine=True, polarity=None):
@@ -150,8 +151,9 @@ def detect_net(image, spec, *, refine=True, polarity=None):
     cells_obj = np.array([((j + 0.5) * s, (i + 0.5) * s) for i in range(rows - 1) for j in range(cols - 1)])
     for invert in inverts:
         img = preprocess(image, invert=invert)
+        flat = preprocess(image, clahe=False, invert=invert)
         # the wires looked for without equalisation first; a faint, blurred net with them
-        centres = _order_cells(_enclosed_cells(img, preprocess(image, clahe=False, invert=invert)), cols - 1, rows - 1)
+        centres = _order_cells(_enclosed_cells(img, flat), cols - 1, rows - 1)
         if centres is None:
             centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1)
         if centres is None:
@@ -159,8 +161,8 @@ def detect_net(image, spec, *, refine=True, polarity=None):
         H, _ = cv2.findHomography(cells_obj, centres)
         if H is None:
             continue
-        obj = spec.planar().object_points() if hasattr(spec, "planar") else spec.object_points()
-        dj, di = _grid_offset(preprocess(image, clahe=False, invert=invert).astype(np.float32), H, cols, rows, s)
+        obj = spec.planar().object_points()
+        dj, di = _grid_offset(flat.astype(np.float32), H, cols, rows, s)
         pred = _homography_points(H, obj[:, :2] + [dj * s, di * s])
         if refine:
             # on the linearly scaled frame: flattening and equalisation would bend the ridges

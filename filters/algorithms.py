@@ -16,6 +16,7 @@ from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
 from vtkmodules.vtkCommonDataModel import vtkImageData
 
 from ..views import get_field, multiblock_views, read_view, set_field
+from ..vtk_utils import run_guarded
 from .carving import bounds_from_cameras, octree_carve
 from .fusion import FusionView, fuse_temperatures
 from .silhouettes import extract_silhouette
@@ -42,9 +43,9 @@ class ThermoCarveAlgorithm(VTKPythonAlgorithmBase):
         self.UpdateProgress(min(1.0, done / max(total, 1)))
 
     def RequestData(self, request, inInfo, outInfo):
-        self.last_error = None
         output = self.GetOutputData(outInfo, 0)
-        try:
+
+        def work():
             with warnings.catch_warnings(record=True) as caught:
                 warnings.simplefilter("always")
                 self.execute(inInfo, output)
@@ -52,13 +53,8 @@ class ThermoCarveAlgorithm(VTKPythonAlgorithmBase):
             for w in caught:
                 if not self.quiet:
                     warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-        except Exception as exc:  # noqa: BLE001 - reported to VTK / the caller, output emptied
-            output.Initialize()
-            self.last_error = exc
-            if self.quiet:
-                return 1
-            raise
-        return 1
+
+        return run_guarded(self, output, work)
 
 
 def _input(inInfo, port=0):

@@ -6,6 +6,8 @@ from __future__ import annotations
 from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
 from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
 
+from ..vtk_utils import run_guarded
+
 __all__ = ["ReaderAlgorithm", "publish_time_steps"]
 
 
@@ -52,16 +54,11 @@ class ReaderAlgorithm(VTKPythonAlgorithmBase):
 
     def RequestData(self, request, inInfo, outInfo):
         output = self.GetOutputData(outInfo, 0)
-        self.last_error = None
-        try:
+
+        def work():
             if not self.filename:
                 msg = "no file name set"
                 raise ValueError(msg)
             self.produce(output, outInfo)
-        except Exception as exc:  # noqa: BLE001 - reported to VTK / the caller, output emptied
-            output.Initialize()
-            self.last_error = exc
-            if self.quiet:
-                return 1
-            raise
-        return 1
+
+        return run_guarded(self, output, work)

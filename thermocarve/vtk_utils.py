@@ -7,7 +7,7 @@ from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray,
 from vtkmodules.vtkCommonCore import vtkPoints
 from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
 
-__all__ = ["cell_array", "make_points", "polydata", "add_array", "polydata_arrays", "get_array"]
+__all__ = ["cell_array", "make_points", "polydata", "add_array", "polydata_arrays", "get_array", "run_guarded"]
 
 
 def cell_array(cells):
@@ -67,3 +67,19 @@ def polydata_arrays(poly):
         msg = "the mesh must hold triangles only (run vtkTriangleFilter first)"
         raise ValueError(msg)
     return pts, conn.reshape(-1, 3).astype(np.int64)
+
+
+def run_guarded(algorithm, output, work):
+    """A pipeline pass of one of ThermoCarve's algorithms: ``work()``; on an error the output
+    is emptied and the error kept in ``algorithm.last_error``, then raised unless the
+    algorithm is ``quiet``. Returns 1 (VTK's "request handled")."""
+    algorithm.last_error = None
+    try:
+        work()
+    except Exception as exc:  # noqa: BLE001 - reported to VTK / the caller, output emptied
+        output.Initialize()
+        algorithm.last_error = exc
+        if algorithm.quiet:
+            return 1
+        raise
+    return 1
