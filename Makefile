@@ -55,13 +55,17 @@ setup-paraview: paraview-system $(PVVENV)/.installed
 demo: $(VENV)/.installed
 	$(VENV)/bin/thermocarve demo $(DEMO_OUT)
 
+# Xvfb's -noreset: by default the server resets when its last client leaves and drops a
+# client that connects meanwhile (VTK then aborts with "bad X server connection")
+XVFB_RUN := xvfb-run -a -s "-screen 0 1280x1024x24 -noreset"
+
 test-pypi: $(VENV)/.installed setup-paraview
 	@echo "== PyPI world: $$($(VENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages xvfb-run -a $(VENV)/bin/python -m pytest -q
+	THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) $(VENV)/bin/python -m pytest -q
 
 test-paraview: setup-paraview
 	@echo "== ParaView world: $$($(PVVENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	PYTHONPATH=$(PV_SITE) THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages xvfb-run -a $(PVVENV)/bin/python -m pytest -q
+	PYTHONPATH=$(PV_SITE) THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) $(PVVENV)/bin/python -m pytest -q
 
 test: test-pypi test-paraview
 

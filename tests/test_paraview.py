@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
-from thermocarve.paraview_env import paraview_environment, paraview_site, plugin_folder
+from thermocarve.paraview_env import paraview_environment, paraview_site, plugin_folder, xvfb_command
 
 from .conftest import ROOT, shared_data
 
@@ -36,16 +36,8 @@ def pv(program, args, timeout=600, env=None):
     env = env or paraview_environment()
     # the suite runs under one virtual display (make test); a display per process would have
     # two "xvfb-run -a" race for one display number when they start together
-    cmd = [program, *map(str, args)] if env.get("DISPLAY") else ["xvfb-run", "-a", program, *map(str, args)]
+    cmd = [program, *map(str, args)] if env.get("DISPLAY") else [*xvfb_command(), program, *map(str, args)]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
-    if proc.returncode in (-6, 134) and "vtkXOpenGLRenderWindow::CreateAWindow" in proc.stderr:
-        # Debian's ParaView 5.11 now and then aborts while opening its first OpenGL window
-        # on the virtual X server, before any of the script's work is shown: that start is
-        # tried once more, and a second abort fails the test with both error outputs
-        first = proc.stderr
-        proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=timeout, check=False)
-        if proc.returncode != 0:
-            proc.stderr = f"first try:\n{first[:3000]}\n...\nsecond try:\n{proc.stderr}"
     return proc
 
 
@@ -195,3 +187,42 @@ def test_launcher_says_what_is_missing(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "thermocarve", "pvpython", "x.py"], env=env, capture_output=True, text=True, check=False)
     assert proc.returncode == 2
     assert "pvpython" in proc.stderr and "apt-get install paraview" in proc.stderr
+
+
+_CONNECT_CHURN = """
+import ctypes, sys
+x = ctypes.CDLL("libX11.so.6")
+x.XOpenDisplay.restype = ctypes.c_void_p
+x.XCloseDisplay.argtypes = [ctypes.c_void_p]
+failed = 0
+for _ in range(int(sys.argv[1])):
+    d = x.XOpenDisplay(None)
+    if d:
+        x.XCloseDisplay(d)
+    else:
+        failed += 1
+print("FAILED", failed)
+"""
+
+
+def _connect_churn(env, prefix=()):
+    """Three processes each open and close an X connection 400 times at once, the way
+    render windows come and go in a test run or a batch of pvpython scripts: every
+    connection must be accepted."""
+    script = " ".join(f"{sys.executable} -c \"$CHURN\" 400 &" for _ in range(3)) + " wait"
+    env = {**env, "CHURN": _CONNECT_CHURN}
+    proc = subprocess.run([*prefix, "bash", "-c", script], env=env, capture_output=True, text=True, timeout=120, check=False)
+    counts = [int(line.split()[1]) for line in proc.stdout.splitlines() if line.startswith("FAILED ")]
+    assert len(counts) == 3, proc.stdout + proc.stderr
+    return counts
+
+
+def test_virtual_display_accepts_every_connection():
+    _require_paraview()
+    # the launcher's own virtual display (thermocarve pvpython/paraview without DISPLAY)
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "XAUTHORITY")}
+    hint = "X connections were dropped: the virtual X server resets when its last client leaves (start Xvfb with -noreset)"
+    assert _connect_churn(env, xvfb_command()) == [0, 0, 0], hint
+    # and the one the suite runs under (make test)
+    assert os.environ.get("DISPLAY"), "the suite runs under a display (make test starts one)"
+    assert _connect_churn(dict(os.environ)) == [0, 0, 0], hint

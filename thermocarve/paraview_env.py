@@ -79,6 +79,17 @@ def find_executable(name):
     return path
 
 
+# Xvfb resets itself when its last client disconnects, and a client that connects during
+# that reset is dropped: XOpenDisplay fails and VTK aborts ("bad X server connection").
+# Programs that open and close render windows one after another hit it now and then.
+XVFB_SERVER_ARGS = "-screen 0 1280x1024x24 -noreset"
+
+
+def xvfb_command(xvfb="xvfb-run"):
+    """``xvfb-run`` with a free display number and a server that never resets."""
+    return [xvfb, "-a", "-s", XVFB_SERVER_ARGS]
+
+
 def run(program, args, *, virtual_display=None):
     """Run ``pvpython``, ``pvbatch``, ``pvserver`` or ``paraview`` with ThermoCarve's
     environment; without a display (no ``DISPLAY``) it runs under ``xvfb-run`` when that
@@ -94,7 +105,7 @@ def run(program, args, *, virtual_display=None):
             msg = f"no display and no xvfb-run to start the ParaView GUI: {INSTALL_HINT}"
             raise ParaViewMissing(msg)
         if xvfb is not None:
-            cmd = [xvfb, "-a", *cmd]
+            cmd = [*xvfb_command(xvfb), *cmd]
     return subprocess.call(cmd, env=paraview_environment())
 
 
