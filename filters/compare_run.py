@@ -16,8 +16,6 @@ __all__ = ["run_compare", "report_cameras"]
 def report_cameras(points, axis, axis_point, angle_deg=0.0):
     """Two cameras around the part: from the side, a little above, facing ``angle_deg``;
     and from above-inclined on the opposite side."""
-    from .diagnosis import part_angle  # noqa: F401 - same angle convention
-
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = ref - axis * (ref @ axis)

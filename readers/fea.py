@@ -206,7 +206,7 @@ def _read_lsdyna(path, step):
     coords = np.asarray(arrays[ArrayType.node_coordinates], dtype=np.float64)
     if ArrayType.node_displacement in arrays and len(arrays[ArrayType.node_displacement]):
         coords = np.asarray(arrays[ArrayType.node_displacement][index], dtype=np.float64)
-    cells, types, cell_values = [], [], {}
+    cells, types = [], []
     blocks = (
         (ArrayType.element_solid_node_indexes, 12, ArrayType.element_solid_effective_plastic_strain, None),
         (ArrayType.element_shell_node_indexes, 9, ArrayType.element_shell_effective_plastic_strain, ArrayType.element_shell_thickness),
