@@ -196,6 +196,8 @@ def detect_target(image, spec, *, refine=True, partial=False):
         ok, centres = cv2.findCirclesGrid(img, shape, flags=flags)
         if ok:
             centres = centres.reshape(-1, 2).astype(np.float64)
+            if spec.kind == "circles":
+                centres = _front_numbering(centres, spec)
             obj = spec.object_points()
             if refine:
                 # dots too close to the image's edge to be measured are left out
@@ -205,6 +207,27 @@ def detect_target(image, spec, *, refine=True, partial=False):
                     continue
             return Detection(centres, obj, invert)
     return None
+
+
+def seen_from_front(H, at):
+    """Whether the board-to-image homography ``H`` keeps the board's handedness at board
+    point ``at`` (x to the right of y, seen from the front, where the camera is)."""
+    import cv2
+
+    p = cv2.perspectiveTransform(np.array([[at, at + [1.0, 0.0], at + [0.0, 1.0]]], dtype=np.float64), H)[0]
+    return float(np.linalg.det(np.column_stack([p[1] - p[0], p[2] - p[0]]))) > 0
+
+
+def _front_numbering(pts, spec):
+    """A symmetric grid's points numbered as seen from its front: the grid search may
+    number it as in a mirror, which a turntable or a box face cannot take."""
+    import cv2
+
+    obj = spec.object_points()[:, :2]
+    H, _ = cv2.findHomography(obj, pts)
+    if H is None or seen_from_front(H, obj.mean(axis=0)):
+        return pts
+    return pts.reshape(spec.rows, spec.cols, 2)[:, ::-1].reshape(-1, 2)
 
 
 def _partial_chessboard(image, img, spec, refine, min_side=3):
@@ -524,8 +547,9 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
 def symmetric_labellings(spec, object_points):
     """The object points of one detection under each numbering that the target's own
     symmetry allows (the first is the detection's): a half turn of a symmetric planar
-    grid (a chessboard with cols + rows even, a symmetric circle grid, a net), the
-    three-fold turn about a three-faced box's diagonal."""
+    grid (a chessboard with cols + rows even, a symmetric circle grid, a net), quarter
+    turns as well when it is square, the three-fold turn about a three-faced box's
+    diagonal."""
     out = [object_points]
     if spec.is_box:
         if spec.faces == 3:
@@ -533,10 +557,15 @@ def symmetric_labellings(spec, object_points):
         return out
     symmetric = spec.kind in ("circles", "net") or (spec.kind == "chessboard" and (spec.cols + spec.rows) % 2 == 0)
     if symmetric:
-        far = np.array([(spec.cols - 1) * spec.size, (spec.rows - 1) * spec.size, 0.0])
+        far = np.array([(spec.cols - 1) * spec.size, (spec.rows - 1) * spec.size])
         turned = object_points.copy()
-        turned[:, :2] = far[:2] - object_points[:, :2]
+        turned[:, :2] = far - object_points[:, :2]
         out.append(turned)
+        if spec.cols == spec.rows:  # a square grid: quarter turns as well
+            for q in (object_points, turned):
+                quarter = q.copy()
+                quarter[:, 0], quarter[:, 1] = q[:, 1], far[0] - q[:, 0]
+                out.append(quarter)
     return out
 
 

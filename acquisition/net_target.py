@@ -9,15 +9,16 @@ measured from the wires themselves: across each wire, on its arms either side of
 crossing, the ridge's sub-pixel centre is found (the centroid of the profile above its
 linear baseline); a quadratic through the ridge points of each wire (distortion bends
 them) and the crossing of the two curves give the point. Two passes: the second with
-the directions measured between neighbouring crossings.
+the directions measured between neighbouring crossings. Last, each crossing is checked
+against where its neighbours put it; a grid that does not hang together is refused.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from .calibration import Detection, preprocess
+from .calibration import Detection, preprocess, seen_from_front
 
-__all__ = ["detect_net", "refine_crossings"]
+__all__ = ["detect_net", "refine_crossings", "consistent_crossings"]
 
 
 def _cell_detector(image_shape, max_cell_fraction=0.05):
@@ -161,6 +162,11 @@ def detect_net(image, spec, *, refine=True, polarity=None):
         H, _ = cv2.findHomography(cells_obj, centres)
         if H is None:
             continue
+        if not seen_from_front(H, cells_obj.mean(axis=0)):
+            # the cells numbered as in a mirror (the grid search may start from either
+            # side): a board is seen from its front, as the box's faces and turntable assume
+            centres = centres.reshape(rows - 1, cols - 1, 2)[:, ::-1].reshape(-1, 2)
+            H, _ = cv2.findHomography(cells_obj, centres)
         obj = spec.planar().object_points()
         dj, di = _grid_offset(flat.astype(np.float32), H, cols, rows, s)
         pred = _homography_points(H, obj[:, :2] + [dj * s, di * s])
@@ -168,7 +174,8 @@ def detect_net(image, spec, *, refine=True, polarity=None):
             # on the linearly scaled frame: flattening and equalisation would bend the ridges
             lin = preprocess(image, clahe=False, invert=invert, flatten_sigma=0).astype(np.float32)
             pts, good = refine_crossings(lin, pred, cols, rows)
-            if good.sum() < 6:
+            good = consistent_crossings(pts, good, cols, rows)
+            if good is None or good.sum() < 6:
                 continue
             return Detection(pts[good], obj[good], invert, {"cells": centres})
         return Detection(pred, obj, invert, {"cells": centres})
@@ -223,17 +230,19 @@ def _grid_offset(img, H, cols, rows, s, reach=2):
 
 def _ridge_offsets(img, centres, across, half_width):
     """Sub-pixel offset (px, along ``across``) of a bright ridge at each of ``centres``
-    (M, 2), sampled over +-``half_width`` px; NaN where no clear ridge is there."""
+    (M, 2), sampled over +-``half_width`` px (one value, or one per centre); NaN where
+    no clear ridge is there."""
     from scipy.ndimage import map_coordinates
 
-    n = max(9, int(np.ceil(2 * half_width)) * 2 + 1)
-    o = np.linspace(-half_width, half_width, n)
-    p = centres[:, None, :] + o[None, :, None] * across[:, None, :]
+    half = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (len(centres),))
+    n = max(9, int(np.ceil(2 * half.max())) * 2 + 1)
+    o = np.linspace(-1.0, 1.0, n)[None, :] * half[:, None]
+    p = centres[:, None, :] + o[:, :, None] * across[:, None, :]
     prof = map_coordinates(img, [p[..., 1].ravel(), p[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(p.shape[:2])
     # linear baseline through the two ends (uneven heating), then the centroid above half height
     k = max(2, n // 8)
     left, right = prof[:, :k].mean(axis=1), prof[:, -k:].mean(axis=1)
-    base = left[:, None] + (right - left)[:, None] * (o - o[0])[None, :] / (o[-1] - o[0])
+    base = left[:, None] + (right - left)[:, None] * np.linspace(0.0, 1.0, n)[None, :]
     r = prof - base
     peak = r.max(axis=1)
     noise = np.std(np.diff(prof[:, :k], axis=1), axis=1) + 1e-6
@@ -256,23 +265,78 @@ def _ridge_offsets(img, centres, across, half_width):
     w = w * run
     tot = w.sum(axis=1)
     with np.errstate(invalid="ignore", divide="ignore"):
-        off = (w * o[None, :]).sum(axis=1) / tot
+        off = (w * o).sum(axis=1) / tot
     clear = np.isfinite(prof).all(axis=1) & (peak > 6 * noise) & (tot > 0) & (imax > 0) & (imax < n - 1)
     off[~clear] = np.nan
     return off
 
 
-def _fit_wire(ts, offs):
+def _fit_wire(ts, offs, tol=0.25):
     """Quadratic ``offset(t)`` through the ridge points of one wire (t along ``direction``
-    from ``q``); returns its coefficients (c0, c1, c2) or None."""
+    from ``q``); returns its coefficients (c0, c1, c2) or None. Points further off the
+    curve than ``tol`` px, or 3.5 robust standard deviations of the first fit's residuals
+    when that is more (noise), are dropped one at a time, worst first: a wire's blurred
+    end, the crossing wire too near."""
     good = np.isfinite(offs)
-    if good.sum() < 3:
-        return None
-    t, d = ts[good], offs[good]
-    has_both_arms = (t < 0).any() and (t > 0).any()
-    deg = 2 if has_both_arms and good.sum() >= 5 else 1
-    c = np.polyfit(t, d, deg)[::-1]
-    return np.r_[c, np.zeros(3 - len(c))]
+    limit = None
+    while good.sum() >= 3:
+        t, d = ts[good], offs[good]
+        has_both_arms = (t < 0).any() and (t > 0).any()
+        deg = 2 if has_both_arms and good.sum() >= 5 else 1
+        c = np.polyfit(t, d, deg)
+        res = np.abs(np.polyval(c, t) - d)
+        if limit is None:  # noisy frames scatter the ridge points more
+            limit = max(tol, 3.5 * 1.4826 * float(np.median(res)))
+        if res.max() <= limit:
+            c = c[::-1]
+            return np.r_[c, np.zeros(3 - len(c))]
+        good[np.flatnonzero(good)[np.argmax(res)]] = False
+    return None
+
+
+def local_residuals(pts, ok, cols, rows, reach=2, min_neighbours=8):
+    """How far (px) each point lies from where its good neighbours (within ``reach``
+    grid steps, the point itself left out) put it: a quadratic map from grid to image
+    fitted to them, which follows perspective and lens distortion over a few pitches.
+    NaN where too few neighbours are good."""
+    P = pts.reshape(rows, cols, 2)
+    G = ok.reshape(rows, cols)
+    res = np.full((rows, cols), np.nan)
+    for i, j in zip(*np.nonzero(G)):
+        ii, jj = np.mgrid[max(0, i - reach):min(rows, i + reach + 1), max(0, j - reach):min(cols, j + reach + 1)]
+        m = G[ii, jj] & ~((ii == i) & (jj == j))
+        if m.sum() < min_neighbours:
+            continue
+        x, y = (jj[m] - j).astype(np.float64), (ii[m] - i).astype(np.float64)
+        A = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
+        if np.linalg.matrix_rank(A) < 6:
+            continue
+        coef = np.linalg.lstsq(A, P[ii[m], jj[m]], rcond=None)[0]
+        res[i, j] = np.linalg.norm(coef[0] - P[i, j])
+    return res.ravel()
+
+
+def consistent_crossings(pts, ok, cols, rows, *, limit=0.8, max_median=0.6, max_dropped=0.2):
+    """The crossings that agree with their neighbours: the worst point is dropped while
+    it lies more than ``limit`` px from where its neighbours put it. ``None`` when the
+    grid does not hang together (median disagreement above ``max_median`` px, or more
+    than ``max_dropped`` of the points dropped): wires taken for their neighbours, as on
+    a face seen too obliquely."""
+    ok = ok.copy()
+    n0 = int(ok.sum())
+    while True:
+        res = local_residuals(pts, ok, cols, rows)
+        finite = np.isfinite(res)
+        if not finite.any():
+            return ok
+        if float(np.median(res[finite])) > max_median:
+            return None
+        worst = int(np.nanargmax(res))
+        if res[worst] <= limit:
+            return ok
+        ok[worst] = False
+        if n0 - ok.sum() > max_dropped * n0:
+            return None
 
 
 def refine_crossings(img, pred, cols, rows, *, passes=2):
@@ -301,7 +365,7 @@ def refine_crossings(img, pred, cols, rows, *, passes=2):
             ts = np.r_[-np.linspace(0.44, 0.24, 6), np.linspace(0.24, 0.44, 6)]  # in pitches, both arms (clear of the crossing wire)
             centres = q[:, None, :] + (ts[None, :, None] * pitch[:, None, None]) * t_hat[:, None, :]
             # across a wire, the next parallel one is a pitch of the other direction away
-            half = float(np.clip(0.3 * np.median(np.linalg.norm(d_across, axis=1)), 3.0, 40.0))
+            half = np.clip(0.3 * np.linalg.norm(d_across, axis=1), 3.0, 40.0)
             offs = np.column_stack([_ridge_offsets(img, centres[:, k], n_hat, half) for k in range(len(ts))])
             coeffs = [_fit_wire(ts * pitch[m], offs[m]) for m in range(len(q))]
             fits.append((t_hat, n_hat, coeffs))

@@ -143,6 +143,58 @@ def test_net_crossings_either_polarity(polarity):
     assert np.sqrt(np.mean(np.sum(err**2, axis=1))) < 0.15 and np.abs(err).max() < 0.4
 
 
+@pytest.mark.parametrize("target", ["net:9x7:25", "circles:7x5:30", "chessboard:8x6:25"])
+def test_numbered_as_seen_from_the_front(target):
+    """A board turned in its own plane, all the way round: its points are numbered from
+    one corner or another (the grid's own symmetry), never as in a mirror, which would
+    put the board's back towards the camera (OpenCV's grid search on its own numbers
+    half of these nets and circle grids as in a mirror)."""
+    spec = parse_target(target)
+    obj = spec.object_points()
+    idx = np.arange(spec.rows * spec.cols).reshape(spec.rows, spec.cols)
+    turns = {"none": idx.ravel(), "half turn": idx[::-1, ::-1].ravel()}
+    mirrors = {"mirror in x": idx[:, ::-1].ravel(), "mirror in y": idx[::-1].ravel()}
+    seen = []
+    for k, roll in enumerate(range(0, 360, 30)):
+        R = axis_angle_matrix([1.0, 0.3, 0.0], np.deg2rad(25)) @ axis_angle_matrix([0.0, 0.0, 1.0], np.deg2rad(roll))
+        t = np.array([0.0, 0.0, 650.0]) - R @ obj.mean(axis=0)
+        truth = CAM.with_pose(R, t).project(obj)
+        det = detect_target(render_target(CAM, spec, board_to_camera=(R, t), seed=k), spec)
+        assert det is not None, roll
+        grid = np.round(det.object_points[:, :2] / spec.size).astype(int)
+        label = grid[:, 1] * spec.cols + grid[:, 0]
+        err = {name: np.abs(det.image_points - truth[perm[label]]).max() for name, perm in {**turns, **mirrors}.items()}
+        best = min(err, key=err.get)
+        assert best in turns and err[best] < 0.6, (roll, best, err[best])
+        seen.append(best)
+    assert set(seen) == set(turns)  # the turns do occur: the test sees both numberings
+
+
+def test_crossings_that_do_not_fit_their_neighbours():
+    """The net's consistency check on projected grids (a tilted board, strong barrel
+    distortion, 0.1 px noise): a crossing moved by 1.5 px is dropped and no other; a grid
+    whose every other row is a third of a pitch off (wires taken for their neighbours)
+    is refused."""
+    from thermocarve.acquisition.net_target import consistent_crossings
+
+    spec = parse_target("net:9x7:25")
+    cam = Camera(K=np.array([[374.0, 0, 191.0], [0, 374.0, 144.0], [0, 0, 1]]), distortion=np.array([-0.42, 0.2, 0, 0, 0]), width=382, height=288)
+    c = spec.object_points().mean(axis=0)
+    R, t = look_at(c + np.array([150.0, -90.0, -330.0]), c, up=(0, -1, 0))
+    rng = np.random.default_rng(4)
+    pts = cam.with_pose(R, t).project(spec.object_points()) + rng.normal(0, 0.1, (63, 2))
+    ok = np.ones(63, bool)
+    assert consistent_crossings(pts, ok, 9, 7).all()
+    moved = pts.copy()
+    moved[30] += [1.2, -0.9]
+    kept = consistent_crossings(moved, ok, 9, 7)
+    assert not kept[30] and kept.sum() == 62
+    slipped = pts.reshape(7, 9, 2).copy()
+    pitch = slipped[:, 1:] - slipped[:, :-1]
+    slipped[1::2, :-1] += pitch[1::2] / 3
+    assert consistent_crossings(slipped.reshape(-1, 2), ok, 9, 7) is None
+
+
 BOX_CAM = Camera(K=np.array([[700.0, 0.0, 318.4], [0.0, 698.0, 242.1], [0.0, 0.0, 1.0]]), distortion=D_TRUE, width=640, height=480)
 
 
@@ -173,11 +225,27 @@ def test_box_calibrates_from_one_image(target):
     assert result["rms"] < 0.25
 
 
+def flat_pose(spec):
+    """A board lying on the turntable, face up, seen from 45 degrees above: the turntable
+    turns it in its own plane."""
+    s = np.sqrt(0.5)
+    R = np.column_stack([[1.0, 0.0, 0.0], [0.0, s, -s], [0.0, s, s]])
+    return R, np.array([0.0, 0.0, 520.0]) - R @ spec.object_points().mean(axis=0)
+
+
+UPRIGHT = np.array([0.05, -1.0, 0.08])  # the axis, tilted from the camera's vertical
+FLAT = np.array([0.03, -np.sqrt(0.5), -np.sqrt(0.5)])  # the axis of a camera looking down at 45 degrees
 TURNTABLE_CASES = {
-    # target, camera, board pose in the first camera, axis point (camera frame), turntable angles, supersampling
-    "chessboard": ("chessboard:9x6:25", CAM, (np.eye(3), np.array([-100.0, -60.0, 470.0])), np.array([15.0, 0.0, 520.0]), [-30, -20, -10, 0, 10, 20, 30], 3),
-    "net": ("net:9x7:25", CAM, (np.eye(3), np.array([-100.0, -75.0, 470.0])), np.array([15.0, 0.0, 520.0]), [-30, -20, -10, 0, 10, 20, 30], 3),
-    "box": ("box:7x5:20", BOX_CAM, box_pose(), None, [-20, -10, 0, 10, 20], 2),
+    # target, camera, board pose in the first camera, axis point (camera frame; None: near the
+    # target's centre), axis direction, turntable angles, supersampling
+    "chessboard": ("chessboard:9x6:25", CAM, (np.eye(3), np.array([-100.0, -60.0, 470.0])), np.array([15.0, 0.0, 520.0]), UPRIGHT, [-30, -20, -10, 0, 10, 20, 30], 3),
+    "net": ("net:9x7:25", CAM, (np.eye(3), np.array([-100.0, -75.0, 470.0])), np.array([15.0, 0.0, 520.0]), UPRIGHT, [-30, -20, -10, 0, 10, 20, 30], 3),
+    "box": ("box:7x5:20", BOX_CAM, box_pose(), None, UPRIGHT, [-20, -10, 0, 10, 20], 2),
+    "netbox": ("netbox:7x5:20", BOX_CAM, box_pose(), None, UPRIGHT, [-20, -10, 0, 10, 20], 2),
+    # flat on the turntable, turned by up to 150 degrees: the detectors number a square grid
+    # from any corner, and the turntable must keep one numbering
+    **{f"flat-{kind}": (t, CAM, flat_pose(parse_target(t)), None, FLAT, [0, 30, 60, 90, 120, 150], 2)
+       for kind, t in (("net", "net:9x7:25"), ("square-net", "net:7x7:25"), ("square-chessboard", "chessboard:8x8:20"), ("square-circles", "circles:6x6:30"))},
 }
 
 
@@ -212,10 +280,9 @@ def test_turntable_axis_and_every_view(case):
     against the truth, compared in the frame of the camera at turntable angle 0 (a
     symmetric target may be numbered from another corner, which moves the rig's world
     frame but not the cameras)."""
-    target, cam, (Rb, tb), c, angles, ss = TURNTABLE_CASES[case]
+    target, cam, (Rb, tb), c, a, angles, ss = TURNTABLE_CASES[case]
     spec = parse_target(target)
-    a = np.array([0.05, -1.0, 0.08])
-    a /= np.linalg.norm(a)
+    a = a / np.linalg.norm(a)
     centre = spec.object_points().mean(axis=0)
     if c is None:
         c = Rb @ centre + tb + np.array([10.0, 0.0, 30.0])
