@@ -155,7 +155,8 @@ def detect_target(image, spec, *, refine=True, partial=False):
     ``partial``, a board partly out of view (or hidden) is taken as the largest grid of
     at least 3x3 corners that the sector-based detector finds, numbered from its own
     first corner (enough for the intrinsics, not for a turntable). Circle grids:
-    ``findCirclesGrid`` on both polarities. Nets: :func:`~.net_target.detect_net`. Boxes:
+    ``findCirclesGrid`` on both polarities. Nets: :func:`~.net_target.detect_net` (with
+    ``partial``, the crossings around the cells in view). Boxes:
     :func:`~.box_target.detect_box` (the points of every face found).
     """
     import cv2
@@ -163,7 +164,7 @@ def detect_target(image, spec, *, refine=True, partial=False):
     if spec.kind == "net":
         from .net_target import detect_net
 
-        return detect_net(image, spec, refine=refine)
+        return detect_net(image, spec, refine=refine, partial=partial)
     if spec.is_box:
         from .box_target import detect_box
 

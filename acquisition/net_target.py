@@ -53,8 +53,10 @@ def _enclosed_cells(img, lin=None):
         return np.zeros((0, 2))
     P = np.array([k.pt for k in kp], dtype=np.float64)
     size = np.array([k.size for k in kp], dtype=np.float64)
-    # two cells merged through a faint wire are no cell
-    typical = size <= 1.6 * np.median(size)
+    # specks of noise inside the cells are no cells, nor are two cells merged through a
+    # faint wire: sizes within a factor of the cells' (the larger blobs') typical size
+    cell_size = float(np.median(size[size >= 0.5 * np.percentile(size, 90)]))
+    typical = (size >= 0.5 * cell_size) & (size <= 1.6 * cell_size)
     P, size = P[typical], size[typical]
     if len(P) < 4:
         return np.zeros((0, 2))
@@ -138,10 +140,19 @@ def _homography_points(H, pts):
     return cv2.perspectiveTransform(np.asarray(pts, dtype=np.float64).reshape(-1, 1, 2), H).reshape(-1, 2)
 
 
-def detect_net(image, spec, *, refine=True, polarity=None):
+def detect_net(image, spec, *, refine=True, polarity=None, partial=False):
     """Find a net of ``spec.cols`` x ``spec.rows`` crossings (pitch ``spec.size``) in one
     image; ``None`` when it is not found. ``polarity``: ``"bright"`` (a heated net),
-    ``"dark"`` (a cooled one) or ``None`` (try both)."""
+    ``"dark"`` (a cooled one) or ``None`` (try both). With ``partial``, a net partly out
+    of view is taken as the crossings of the cells in view (at least 2x2 cells), numbered
+    from its own first crossing (enough for the intrinsics, not for a turntable)."""
+    det = _whole_net(image, spec, refine, polarity)
+    if det is None and partial:
+        det = _partial_net(image, spec, refine, polarity)
+    return det
+
+
+def _whole_net(image, spec, refine, polarity):
     import cv2
 
     cols, rows = spec.cols, spec.rows
@@ -179,6 +190,189 @@ def detect_net(image, spec, *, refine=True, polarity=None):
                 continue
             return Detection(pts[good], obj[good], invert, {"cells": centres})
         return Detection(pred, obj, invert, {"cells": centres})
+    return None
+
+
+def _label_cells(P):
+    """Integer lattice coordinates {cell index: (i, j)} of cell centres ``P`` (M, 2),
+    grown from the cell nearest their middle: each labelled cell predicts its four
+    neighbours one local lattice step away (the steps measured between cells already
+    labelled, so that perspective and distortion are followed)."""
+    from collections import deque
+
+    from scipy.spatial import cKDTree
+
+    if len(P) < 4:
+        return {}
+    tree = cKDTree(P)
+    d, nb = tree.query(P, k=min(9, len(P)))
+    spacing = float(np.median(d[:, 1]))
+    order = np.argsort(np.linalg.norm(P - np.median(P, axis=0), axis=1))
+    for seed in order[: max(1, len(P) // 4)]:
+        vecs = P[nb[seed, 1:]] - P[seed]
+        lens = np.linalg.norm(vecs, axis=1)
+        close = lens < 1.5 * spacing
+        if close.sum() < 2:
+            continue
+        e1 = vecs[close][np.argmin(lens[close])]
+        cosang = np.abs(vecs @ e1) / (lens * np.linalg.norm(e1) + 1e-12)
+        cand = close & (cosang < 0.5)
+        if cand.any():
+            e2 = vecs[cand][np.argmin(lens[cand])]
+            break
+    else:
+        return {}
+    label = {int(seed): (0, 0)}
+    at = {(0, 0): int(seed)}
+    steps = {int(seed): (e1, e2)}
+
+    def step_vectors(m):
+        i, j = label[m]
+        e = list(steps[m])
+        for axis, (di, dj) in enumerate(((1, 0), (0, 1))):
+            if (i + di, j + dj) in at:
+                e[axis] = P[at[(i + di, j + dj)]] - P[m]
+            elif (i - di, j - dj) in at:
+                e[axis] = P[m] - P[at[(i - di, j - dj)]]
+        return e
+
+    queue = deque([int(seed)])
+    while queue:
+        m = queue.popleft()
+        e1, e2 = step_vectors(m)
+        i, j = label[m]
+        for key, step in (((i + 1, j), e1), ((i - 1, j), -e1), ((i, j + 1), e2), ((i, j - 1), -e2)):
+            if key in at:
+                continue
+            dist, k = tree.query(P[m] + step)
+            if dist > 0.3 * np.linalg.norm(step) or int(k) in label:
+                continue
+            k = int(k)
+            label[k], at[key] = key, k
+            steps[k] = (e1, e2)
+            queue.append(k)
+    return label
+
+
+def _cell_steps(centre, have):
+    """Each cell's lattice steps (nr, nc, 2, 2): to its next cell along i and along j,
+    from its neighbours (central differences where it has both); NaN where it has none."""
+    nr, nc = have.shape
+    e = np.full((nr, nc, 2, 2), np.nan)
+    for j, i in zip(*np.nonzero(have)):
+        for axis, (di, dj) in enumerate(((1, 0), (0, 1))):
+            fwd = j + dj < nr and i + di < nc and have[j + dj, i + di]
+            back = j - dj >= 0 and i - di >= 0 and have[j - dj, i - di]
+            if fwd and back:
+                e[j, i, axis] = 0.5 * (centre[j + dj, i + di] - centre[j - dj, i - di])
+            elif fwd:
+                e[j, i, axis] = centre[j + dj, i + di] - centre[j, i]
+            elif back:
+                e[j, i, axis] = centre[j, i] - centre[j - dj, i - di]
+    return e
+
+
+def _closed_cells(img, centre, e, have):
+    """Which cells (nr, nc) have a wire on all four sides: along each side (between the
+    cell's predicted corners) the brightest value across it, against the cell's own
+    interior, at least half the cells' typical wire contrast. ``None`` when no contrast."""
+    from scipy.ndimage import map_coordinates
+
+    nr, nc = have.shape
+    along = np.linspace(-0.3, 0.3, 7)
+    across = np.linspace(-0.2, 0.2, 9)
+    rise = np.full((nr, nc, 4), np.nan)
+    cj, ci = np.nonzero(have)
+    for j, i in zip(cj, ci):
+        c, e1, e2 = centre[j, i], e[j, i, 0], e[j, i, 1]
+        if not (np.isfinite(e1).all() and np.isfinite(e2).all()):
+            continue
+        inner = c + np.outer(np.linspace(-0.2, 0.2, 5), e1)[:, None, :] + np.outer(np.linspace(-0.2, 0.2, 5), e2)[None, :, :]
+        inner = inner.reshape(-1, 2)
+        base = np.median(map_coordinates(img, [inner[:, 1], inner[:, 0]], order=1, mode="constant", cval=np.nan))
+        for k, (normal, tangent) in enumerate(((e1, e2), (-e1, e2), (e2, e1), (-e2, e1))):
+            q = c + 0.5 * normal + along[:, None, None] * tangent + across[None, :, None] * normal
+            v = map_coordinates(img, [q[..., 1].ravel(), q[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(q.shape[:2])
+            rise[j, i, k] = np.median(np.max(v, axis=1)) - base
+    typical = np.nanmedian(rise[have])
+    if not typical > 0:
+        return None
+    return np.all(np.where(np.isfinite(rise), rise > 0.5 * typical, False), axis=2) & have
+
+
+def _partial_net(image, spec, refine, polarity, min_cells=2):
+    """The crossings of the net's cells in view, numbered from the first crossing of the
+    cells found; see :func:`detect_net`."""
+    cols, rows = spec.cols, spec.rows
+    s = spec.size
+    inverts = {None: (False, True), "bright": (False,), "dark": (True,)}[polarity]
+    for invert in inverts:
+        img = preprocess(image, invert=invert)
+        flat = preprocess(image, clahe=False, invert=invert)
+        P = _enclosed_cells(img, flat)
+        label = _label_cells(P)
+        if len(label) < min_cells * min_cells:
+            continue
+        idx = np.array(list(label))
+        ij = np.array([label[k] for k in idx])
+        ij -= ij.min(axis=0)
+        nc, nr = ij.max(axis=0) + 1
+        fits = (nc <= cols - 1 and nr <= rows - 1) or (nc <= rows - 1 and nr <= cols - 1)
+        if not fits or min(nc, nr) < min_cells:
+            continue  # more cells than the net has: other things taken for cells
+        centre = np.zeros((nr, nc, 2))
+        have = np.zeros((nr, nc), bool)
+        centre[ij[:, 1], ij[:, 0]] = P[idx]
+        have[ij[:, 1], ij[:, 0]] = True
+        e = _cell_steps(centre, have)
+        mean_e = np.nanmean(e[have], axis=0)
+        for axis in (0, 1):  # a cell with no neighbour along an axis: the mean step
+            bad = have & ~np.isfinite(e[..., axis, 0])
+            e[bad, axis] = mean_e[axis]
+        # a notch between cut wires taken for a cell has a side without a wire (looked for
+        # on the unflattened frame: flattening brightens the board along its edge)
+        lin = preprocess(image, clahe=False, invert=invert, flatten_sigma=0).astype(np.float32)
+        closed = _closed_cells(lin, centre, e, have)
+        if closed is None:
+            continue
+        if not closed[have].all():
+            keep = closed[ij[:, 1], ij[:, 0]]
+            if keep.sum() < min_cells * min_cells:
+                continue
+            ij = ij[keep]
+            idx = idx[keep]
+            lo = ij.min(axis=0)
+            ij -= lo
+            nc, nr = ij.max(axis=0) + 1
+            if min(nc, nr) < min_cells:
+                continue
+            centre, have, e = centre[lo[1]:lo[1] + nr, lo[0]:lo[0] + nc], np.zeros((nr, nc), bool), e[lo[1]:lo[1] + nr, lo[0]:lo[0] + nc]
+            have[ij[:, 1], ij[:, 0]] = True
+        # a board is seen from its front: number it so
+        if np.linalg.det(np.column_stack([mean_e[0], mean_e[1]])) < 0:
+            centre, have, e = centre[::-1], have[::-1], e[::-1].copy()
+            e[..., 1, :] *= -1
+        # every crossing of the cells' rectangle, from the cells that share it (or the nearest)
+        cj, ci = np.nonzero(have)
+        pred = np.zeros((nr + 1, nc + 1, 2))
+        for b in range(nr + 1):
+            for a in range(nc + 1):
+                near = [(j, i) for j in (b - 1, b) for i in (a - 1, a) if 0 <= j < nr and 0 <= i < nc and have[j, i]]
+                if not near:
+                    k = np.argmin((ci - a + 0.5) ** 2 + (cj - b + 0.5) ** 2)
+                    near = [(cj[k], ci[k])]
+                pred[b, a] = np.mean([centre[j, i] + (a - i - 0.5) * e[j, i, 0] + (b - j - 0.5) * e[j, i, 1] for j, i in near], axis=0)
+        pred = pred.reshape(-1, 2)
+        sub_obj = np.array([(a * s, b * s, 0.0) for b in range(nr + 1) for a in range(nc + 1)])
+        if not refine:
+            return Detection(pred, sub_obj, invert, {"partial": [int(nc + 1), int(nr + 1)]})
+        inside = np.all((pred >= 0) & (pred <= np.array(lin.shape[::-1]) - 1), axis=1)
+        pts, good = refine_crossings(lin, np.where(inside[:, None], pred, np.clip(pred, 0, np.array(lin.shape[::-1]) - 1)), nc + 1, nr + 1)
+        good &= inside
+        good = consistent_crossings(pts, good, nc + 1, nr + 1)
+        if good is None or good.sum() < (min_cells + 1) ** 2:
+            continue
+        return Detection(pts[good], sub_obj[good], invert, {"partial": [int(nc + 1), int(nr + 1)]})
     return None
 
 

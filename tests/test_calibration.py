@@ -91,14 +91,20 @@ def test_rms_matches_injected_corner_noise():
     assert abs(result["rms"] - expected) < 0.05 * expected, (result["rms"], expected)
 
 
-def test_partial_chessboards_calibrate():
-    """Boards partly out of view: the corners in view (a grid of at least 3x3) still
-    calibrate the camera."""
-    spec = parse_target("chessboard:9x6:25")
+HARD = {"blur": 2.0, "noise": 0.3, "gradient": 10.0}
+
+
+@pytest.mark.parametrize(("target", "frames"), [("chessboard:9x6:25", {}), ("net:9x7:25", {}), ("net:9x7:25", HARD)],
+                         ids=["chessboard", "net", "net-blurred-noisy-uneven"])
+def test_partial_boards_calibrate(target, frames):
+    """Boards partly out of view: the corners in view (a grid of at least 3x3; a net's
+    crossings around at least 2x2 cells) still calibrate the camera; a net also from
+    close, blurred (2 px), noisy (0.3 K) and unevenly heated (10 K) frames."""
+    spec = parse_target(target)
     pts = spec.object_points()
     c = pts.mean(axis=0)
     rng = np.random.default_rng(4)
-    images, n_inside = [], []
+    images, poses, n_inside = [], [], []
     while len(images) < 12:
         eye = c + np.array([rng.uniform(-200, 200), rng.uniform(-150, 150), -rng.uniform(250, 300)])
         R, t = look_at(eye, c + np.array([rng.uniform(-90, 90), rng.uniform(-60, 60), 0.0]), up=(0, -1, 0))
@@ -106,17 +112,22 @@ def test_partial_chessboards_calibrate():
         inside = (uv[:, 0] > 3) & (uv[:, 0] < 317) & (uv[:, 1] > 3) & (uv[:, 1] < 237)
         if inside.all() or inside.sum() < 16:
             continue  # only boards cut by the image's edge
-        images.append(render_target(CAM, spec, board_to_camera=(R, t), seed=len(images)))
+        images.append(render_target(CAM, spec, board_to_camera=(R, t), seed=len(images), **frames))
+        poses.append((R, t))
         n_inside.append(int(inside.sum()))
     assert all(detect_target(im, spec) is None for im in images[:3])  # the whole board is not there
-    det = detect_target(images[0], spec, partial=True)
-    assert det is not None and 9 <= len(det.image_points) <= n_inside[0]
+    for image, (R, t), n in list(zip(images, poses, n_inside))[:4]:
+        det = detect_target(image, spec, partial=True)
+        assert det is not None and 9 <= len(det.image_points) <= n
+        # each point on a true corner or crossing (its numbering is the part's own)
+        truth = CAM.with_pose(R, t).project(pts)
+        assert np.linalg.norm(det.image_points[:, None] - truth[None], axis=2).min(axis=1).max() < (0.4 if frames else 0.3)
     result = calibrate(images, spec)
     K = np.array(result["K"])
     assert result["images_used"] >= 9
     assert np.all(np.abs(np.diag(K)[:2] - np.diag(K_TRUE)[:2]) <= 0.005 * np.diag(K_TRUE)[:2])
     assert np.all(np.abs(K[:2, 2] - K_TRUE[:2, 2]) <= 0.005 * np.diag(K_TRUE)[:2])
-    assert result["rms"] < 0.1
+    assert result["rms"] < (0.15 if frames else 0.1)
 
 
 def test_corners_carry_board_coordinates_and_one_labelling():
