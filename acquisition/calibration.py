@@ -155,8 +155,9 @@ def detect_target(image, spec, *, refine=True, partial=False):
     ``partial``, a board partly out of view (or hidden) is taken as the largest grid of
     at least 3x3 corners that the sector-based detector finds, numbered from its own
     first corner (enough for the intrinsics, not for a turntable). Circle grids:
-    ``findCirclesGrid`` on both polarities. Nets: :func:`~.net_target.detect_net` (with
-    ``partial``, the crossings around the cells in view). Boxes:
+    ``findCirclesGrid`` on both polarities (with ``partial``, the dots in view). Nets:
+    :func:`~.net_target.detect_net` (with ``partial``, the crossings around the cells in
+    view). Boxes:
     :func:`~.box_target.detect_box` (the points of every face found).
     """
     import cv2
@@ -207,6 +208,59 @@ def detect_target(image, spec, *, refine=True, partial=False):
                 if len(centres) < 6:
                     continue
             return Detection(centres, obj, invert)
+    if partial and spec.kind in ("circles", "acircles"):
+        return _partial_circles(image, spec, refine)
+    return None
+
+
+def _partial_circles(image, spec, refine, min_dots=9):
+    """A circle grid partly out of view: the dots in view (at least 3x3 of a symmetric
+    grid, 9 of an asymmetric one) placed on the board by growing their lattice from the
+    middle (:func:`~.net_target.label_lattice`), as seen from the front, and numbered
+    from their own first dot."""
+    import cv2
+
+    from .net_target import label_lattice
+
+    blobs = cv2.SimpleBlobDetector_create(cv2.SimpleBlobDetector_Params())  # findCirclesGrid's own
+    for invert in (False, True):
+        kp = blobs.detect(preprocess(image, invert=invert))
+        if len(kp) < min_dots:
+            continue
+        P = np.array([k.pt for k in kp], dtype=np.float64)
+        size = np.array([k.size for k in kp], dtype=np.float64)
+        dot = float(np.median(size[size >= 0.5 * np.percentile(size, 90)]))
+        P = P[(size >= 0.5 * dot) & (size <= 1.6 * dot)]
+        label = label_lattice(P)
+        if not min_dots <= len(label) <= spec.cols * spec.rows:
+            continue
+        idx = np.array(list(label))
+        ab = np.array([label[k] for k in idx], dtype=np.float64)
+        if spec.kind == "circles":
+            if min(len(np.unique(ab[:, 0])), len(np.unique(ab[:, 1]))) < 3:
+                continue
+            xy = ab * spec.size
+        else:  # an asymmetric grid's nearest dots are diagonal neighbours: (s, s) and (s, -s) apart
+            xy = np.column_stack([ab[:, 0] + ab[:, 1], ab[:, 0] - ab[:, 1]]) * spec.size
+        extent = np.ptp(xy, axis=0)
+        board = np.ptp(spec.object_points()[:, :2], axis=0)
+        if not (np.all(extent <= board + 1e-6) or np.all(extent[::-1] <= board + 1e-6)):
+            continue  # more than the grid has: other things taken for dots
+        centres = P[idx]
+        H, _ = cv2.findHomography(xy, centres)
+        if H is None:
+            continue
+        if not seen_from_front(H, xy.mean(axis=0)):
+            xy[:, 1] = -xy[:, 1]
+        xy -= xy.min(axis=0)
+        order = np.lexsort((xy[:, 0], xy[:, 1]))
+        centres, obj = centres[order], np.column_stack([xy[order], np.zeros(len(order))])
+        if refine:
+            centres, ok = _refine_dots(image, centres, invert)
+            centres, obj = centres[ok], obj[ok]
+            if len(centres) < min_dots:
+                continue
+        return Detection(centres, obj, invert, {"partial": True})
     return None
 
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from .calibration import Detection, preprocess, seen_from_front
 
-__all__ = ["detect_net", "refine_crossings", "consistent_crossings"]
+__all__ = ["detect_net", "refine_crossings", "consistent_crossings", "label_lattice"]
 
 
 def _cell_detector(image_shape, max_cell_fraction=0.05):
@@ -193,11 +193,12 @@ def _whole_net(image, spec, refine, polarity):
     return None
 
 
-def _label_cells(P):
-    """Integer lattice coordinates {cell index: (i, j)} of cell centres ``P`` (M, 2),
-    grown from the cell nearest their middle: each labelled cell predicts its four
-    neighbours one local lattice step away (the steps measured between cells already
-    labelled, so that perspective and distortion are followed)."""
+def label_lattice(P):
+    """Integer lattice coordinates {index: (i, j)} of points ``P`` (M, 2) on a grid seen
+    in perspective (a net's cell centres, a circle grid's dots), grown from the point
+    nearest their middle: each labelled point predicts its four neighbours one local
+    lattice step away (the steps measured between points already labelled, so that
+    perspective and distortion are followed)."""
     from collections import deque
 
     from scipy.spatial import cKDTree
@@ -310,7 +311,7 @@ def _partial_net(image, spec, refine, polarity, min_cells=2):
         img = preprocess(image, invert=invert)
         flat = preprocess(image, clahe=False, invert=invert)
         P = _enclosed_cells(img, flat)
-        label = _label_cells(P)
+        label = label_lattice(P)
         if len(label) < min_cells * min_cells:
             continue
         idx = np.array(list(label))

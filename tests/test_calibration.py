@@ -94,13 +94,17 @@ def test_rms_matches_injected_corner_noise():
 HARD = {"blur": 2.0, "noise": 0.3, "gradient": 10.0}
 
 
-@pytest.mark.parametrize(("target", "frames"), [("chessboard:9x6:25", {}), ("net:9x7:25", {}), ("net:9x7:25", HARD)],
-                         ids=["chessboard", "net", "net-blurred-noisy-uneven"])
+@pytest.mark.parametrize(("target", "frames"), [("chessboard:9x6:25", {}), ("net:9x7:25", {}), ("net:9x7:25", HARD), ("circles:7x5:30", {}), ("acircles:4x9:20", {})],
+                         ids=["chessboard", "net", "net-blurred-noisy-uneven", "circles", "acircles"])
 def test_partial_boards_calibrate(target, frames):
-    """Boards partly out of view: the corners in view (a grid of at least 3x3; a net's
-    crossings around at least 2x2 cells) still calibrate the camera; a net also from
-    close, blurred (2 px), noisy (0.3 K) and unevenly heated (10 K) frames."""
+    """Boards partly out of view: the points in view (a chessboard's grid of at least
+    3x3 corners, a net's crossings around at least 2x2 cells, at least 9 dots) still
+    calibrate the camera; a net also from close, blurred (2 px), noisy (0.3 K) and
+    unevenly heated (10 K) frames."""
     spec = parse_target(target)
+    dots = spec.kind in ("circles", "acircles")
+    if dots:
+        spec = dataclasses.replace(spec, dot_diameter=0.6 * spec.size)  # the renderer's dots
     pts = spec.object_points()
     c = pts.mean(axis=0)
     rng = np.random.default_rng(4)
@@ -119,9 +123,11 @@ def test_partial_boards_calibrate(target, frames):
     for image, (R, t), n in list(zip(images, poses, n_inside))[:4]:
         det = detect_target(image, spec, partial=True)
         assert det is not None and 9 <= len(det.image_points) <= n
-        # each point on a true corner or crossing (its numbering is the part's own)
+        # each point on a true corner, crossing or dot (a dot's centroid is up to about
+        # 0.25 px off its centre's image, which the calibration corrects; the numbering is
+        # the part's own)
         truth = CAM.with_pose(R, t).project(pts)
-        assert np.linalg.norm(det.image_points[:, None] - truth[None], axis=2).min(axis=1).max() < (0.4 if frames else 0.3)
+        assert np.linalg.norm(det.image_points[:, None] - truth[None], axis=2).min(axis=1).max() < (0.4 if frames or dots else 0.3)
     result = calibrate(images, spec)
     K = np.array(result["K"])
     assert result["images_used"] >= 9
