@@ -277,6 +277,8 @@ def _closed_cells(img, centre, e, have):
     """Which cells (nr, nc) have a wire on all four sides: along each side (between the
     cell's predicted corners) the brightest value across it, against the cell's own
     interior, at least half the cells' typical wire contrast. ``None`` when no contrast."""
+    import warnings
+
     from scipy.ndimage import map_coordinates
 
     nr, nc = have.shape
@@ -294,7 +296,9 @@ def _closed_cells(img, centre, e, have):
         for k, (normal, tangent) in enumerate(((e1, e2), (-e1, e2), (e2, e1), (-e2, e1))):
             q = c + 0.5 * normal + along[:, None, None] * tangent + across[None, :, None] * normal
             v = map_coordinates(img, [q[..., 1].ravel(), q[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(q.shape[:2])
-            rise[j, i, k] = np.median(np.max(v, axis=1)) - base
+            with warnings.catch_warnings():  # samples beyond the image's edge are NaN
+                warnings.simplefilter("ignore", RuntimeWarning)
+                rise[j, i, k] = np.nanmedian(np.nanmax(v, axis=1)) - base
     typical = np.nanmedian(rise[have])
     if not typical > 0:
         return None

@@ -56,8 +56,8 @@ def camera_figure():
 
 
 def targets_figure():
-    """The heated net, a cooled net and a box of nets, rendered from known cameras, with
-    the crossings the detector finds."""
+    """The heated net, a cooled net, a net partly out of view and a box of nets, rendered
+    from known cameras, with the crossings the detector finds."""
     from thermocarve.acquisition.calibration import detect_target, parse_target, preprocess
     from thermocarve.acquisition.targets import render_target
     from thermocarve.camera import Camera
@@ -68,16 +68,18 @@ def targets_figure():
     net = parse_target("net:9x7:25")
     c = net.object_points().mean(axis=0)
     pose = look_at(c + np.array([120.0, 80.0, -420.0]), c, up=(0, -1, 0))
+    close = look_at(c + np.array([-60.0, 40.0, -250.0]), c + np.array([-70.0, 30.0, 0.0]), up=(0, -1, 0))
     panels = [
         ("heated net (net:9x7:25)", render_target(cam, net, board_to_camera=pose, seed=3, gradient=8.0), net),
         ("cooled net", render_target(cam, net, board_to_camera=pose, seed=3, gradient=8.0, hot=26.0, cold=30.0), net),
+        ("net partly out of view", render_target(cam, net, board_to_camera=close, seed=4, gradient=8.0), net),
         ("box of nets, one image (netbox:7x5:20)",
          render_target(box_cam, parse_target("netbox:7x5:20"), board_to_camera=look_at([-250.0, -260.0, -270.0], [60.0, 60.0, 60.0], up=(0, 0, 1)), seed=1),
          parse_target("netbox:7x5:20")),
     ]
-    fig, axes = plt.subplots(1, 3, figsize=(14, 3.6), gridspec_kw={"width_ratios": [1, 1, 1.33]})
+    fig, axes = plt.subplots(1, 4, figsize=(18, 3.6), gridspec_kw={"width_ratios": [1, 1, 1, 1.33]})
     for ax, (title, image, spec) in zip(axes, panels):
-        det = detect_target(image, spec)
+        det = detect_target(image, spec, partial=True)
         ax.imshow(preprocess(image, clahe=False), cmap="inferno")
         if spec.is_box:
             faces = np.argmax(np.abs(det.object_points) < 1e-9, axis=1)  # the coordinate that is 0 names the face's plane
