@@ -82,6 +82,7 @@ $(BENCHVENV)/.installed: requirements/pypi.txt requirements/bench.txt
 
 benchmark: $(BENCHVENV)/.installed
 	$(BENCHVENV)/bin/python benchmarks/bench_reconstruction.py
+	$(BENCHVENV)/bin/python benchmarks/bench_calibration.py
 
 clean:
 	rm -rf $(VENV) $(PVVENV) $(DEMO_OUT) build *.egg-info
