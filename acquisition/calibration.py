@@ -199,7 +199,7 @@ def detect_target(image, spec, *, refine=True, partial=False):
         if ok:
             centres = centres.reshape(-1, 2).astype(np.float64)
             if spec.kind == "circles":
-                centres = _front_numbering(centres, spec)
+                centres = front_numbering(centres, spec.cols, spec.rows)
             obj = spec.object_points()
             if refine:
                 # dots too close to the image's edge to be measured are left out
@@ -220,7 +220,7 @@ def _partial_circles(image, spec, refine, min_dots=9):
     from their own first dot."""
     import cv2
 
-    from .net_target import label_lattice
+    from .net_target import label_lattice, similar_sized
 
     blobs = cv2.SimpleBlobDetector_create(cv2.SimpleBlobDetector_Params())  # findCirclesGrid's own
     for invert in (False, True):
@@ -228,9 +228,7 @@ def _partial_circles(image, spec, refine, min_dots=9):
         if len(kp) < min_dots:
             continue
         P = np.array([k.pt for k in kp], dtype=np.float64)
-        size = np.array([k.size for k in kp], dtype=np.float64)
-        dot = float(np.median(size[size >= 0.5 * np.percentile(size, 90)]))
-        P = P[(size >= 0.5 * dot) & (size <= 1.6 * dot)]
+        P = P[similar_sized(np.array([k.size for k in kp], dtype=np.float64))]
         label = label_lattice(P)
         if not min_dots <= len(label) <= spec.cols * spec.rows:
             continue
@@ -273,16 +271,18 @@ def seen_from_front(H, at):
     return float(np.linalg.det(np.column_stack([p[1] - p[0], p[2] - p[0]]))) > 0
 
 
-def _front_numbering(pts, spec):
-    """A symmetric grid's points numbered as seen from its front: the grid search may
-    number it as in a mirror, which a turntable or a box face cannot take."""
+def front_numbering(pts, cols, rows):
+    """The points (cols*rows, 2) of a symmetric grid, numbered row by row, as seen from
+    its front: the grid search may number it as in a mirror, which a turntable or a box
+    face cannot take."""
     import cv2
 
-    obj = spec.object_points()[:, :2]
+    j, i = np.meshgrid(np.arange(cols, dtype=np.float64), np.arange(rows, dtype=np.float64))
+    obj = np.column_stack([j.ravel(), i.ravel()])
     H, _ = cv2.findHomography(obj, pts)
     if H is None or seen_from_front(H, obj.mean(axis=0)):
         return pts
-    return pts.reshape(spec.rows, spec.cols, 2)[:, ::-1].reshape(-1, 2)
+    return pts.reshape(rows, cols, 2)[:, ::-1].reshape(-1, 2)
 
 
 def _partial_chessboard(image, img, spec, refine, min_side=3):

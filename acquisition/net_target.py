@@ -16,9 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .calibration import Detection, preprocess, seen_from_front
+from .calibration import Detection, front_numbering, preprocess
 
-__all__ = ["detect_net", "refine_crossings", "consistent_crossings", "label_lattice"]
+__all__ = ["detect_net", "refine_crossings", "consistent_crossings", "label_lattice", "similar_sized"]
 
 
 def _cell_detector(image_shape, max_cell_fraction=0.05):
@@ -40,6 +40,13 @@ def _cell_detector(image_shape, max_cell_fraction=0.05):
     return cv2.SimpleBlobDetector_create(p)
 
 
+def similar_sized(size):
+    """Which blobs are of the pattern's size: within a factor of the typical size of the
+    larger ones (specks of noise and merged pairs are not)."""
+    typical = float(np.median(size[size >= 0.5 * np.percentile(size, 90)]))
+    return (size >= 0.5 * typical) & (size <= 1.6 * typical)
+
+
 def _enclosed_cells(img, lin=None):
     """Centres (M, 2) of the dark blobs in ``img`` (8-bit, equalised) that wires enclose
     (not the open notches between the stubs of cut wires); the wires are looked for in
@@ -53,10 +60,8 @@ def _enclosed_cells(img, lin=None):
         return np.zeros((0, 2))
     P = np.array([k.pt for k in kp], dtype=np.float64)
     size = np.array([k.size for k in kp], dtype=np.float64)
-    # specks of noise inside the cells are no cells, nor are two cells merged through a
-    # faint wire: sizes within a factor of the cells' (the larger blobs') typical size
-    cell_size = float(np.median(size[size >= 0.5 * np.percentile(size, 90)]))
-    typical = (size >= 0.5 * cell_size) & (size <= 1.6 * cell_size)
+    # specks of noise inside the cells are no cells, nor are two cells merged through a faint wire
+    typical = similar_sized(size)
     P, size = P[typical], size[typical]
     if len(P) < 4:
         return np.zeros((0, 2))
@@ -173,10 +178,11 @@ def _whole_net(image, spec, refine, polarity):
         H, _ = cv2.findHomography(cells_obj, centres)
         if H is None:
             continue
-        if not seen_from_front(H, cells_obj.mean(axis=0)):
-            # the cells numbered as in a mirror (the grid search may start from either
-            # side): a board is seen from its front, as the box's faces and turntable assume
-            centres = centres.reshape(rows - 1, cols - 1, 2)[:, ::-1].reshape(-1, 2)
+        # the grid search may number the cells as in a mirror: a board is seen from its
+        # front, as the box's faces and the turntable assume
+        front = front_numbering(centres, cols - 1, rows - 1)
+        if front is not centres:
+            centres = front
             H, _ = cv2.findHomography(cells_obj, centres)
         obj = spec.planar().object_points()
         dj, di = _grid_offset(flat.astype(np.float32), H, cols, rows, s)
