@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
+from ..camera import Ring, TurntableRig, axis_angle_matrix, look_at
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
 from .objects import DeepDrawnCup, Defect, Sphere, Torus, capped_cylinder
 
@@ -301,9 +301,3 @@ def write_fea_vtu(cup, path, *, n_around=120):
         msg = f"{path}: could not write the FEA file"
         raise OSError(msg)
     return Path(path)
-
-
-def camera_for(rig, ring_index, view_index):
-    """Convenience: the :class:`Camera` of one view of a rig."""
-    R, t = rig.view_pose(rig.rings[ring_index], view_index)
-    return Camera(K=rig.K, R=R, t=t, distortion=rig.distortion, width=rig.width, height=rig.height)
