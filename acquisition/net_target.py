@@ -14,6 +14,8 @@ against where its neighbours put it; a grid that does not hang together is refus
 """
 from __future__ import annotations
 
+from functools import cached_property
+
 import numpy as np
 
 from .calibration import Detection, front_numbering, preprocess
@@ -151,28 +153,55 @@ def detect_net(image, spec, *, refine=True, polarity=None, partial=False):
     ``"dark"`` (a cooled one) or ``None`` (try both). With ``partial``, a net partly out
     of view is taken as the crossings of the cells in view (at least 2x2 cells), numbered
     from its own first crossing (enough for the intrinsics, not for a turntable)."""
-    det = _whole_net(image, spec, refine, polarity)
+    inverts = {None: (False, True), "bright": (False,), "dark": (True,)}[polarity]
+    frames = [_Frames(image, invert) for invert in inverts]  # shared by both searches
+    det = _whole_net(frames, spec, refine)
     if det is None and partial:
-        det = _partial_net(image, spec, refine, polarity)
+        det = _partial_net(frames, spec, refine)
     return det
 
 
-def _whole_net(image, spec, refine, polarity):
+class _Frames:
+    """One polarity's views of the frame, each made when first needed: equalised
+    (``img``), flattened (``flat``), linearly scaled (``lin``, for measuring), and the
+    enclosed cells found in them."""
+
+    def __init__(self, image, invert):
+        self.image, self.invert = image, invert
+
+    @cached_property
+    def img(self):
+        return preprocess(self.image, invert=self.invert)
+
+    @cached_property
+    def flat(self):
+        return preprocess(self.image, clahe=False, invert=self.invert)
+
+    @cached_property
+    def lin(self):
+        # flattening and equalisation would bend the ridges
+        return preprocess(self.image, clahe=False, invert=self.invert, flatten_sigma=0).astype(np.float32)
+
+    @cached_property
+    def cells(self):
+        """Cells found with the wires looked for without equalisation."""
+        return _enclosed_cells(self.img, self.flat)
+
+
+def _whole_net(frames, spec, refine):
     import cv2
 
     cols, rows = spec.cols, spec.rows
     if cols < 2 or rows < 2:
         return None
-    inverts = {None: (False, True), "bright": (False,), "dark": (True,)}[polarity]
     s = spec.size
     cells_obj = np.array([((j + 0.5) * s, (i + 0.5) * s) for i in range(rows - 1) for j in range(cols - 1)])
-    for invert in inverts:
-        img = preprocess(image, invert=invert)
-        flat = preprocess(image, clahe=False, invert=invert)
+    for f in frames:
+        invert = f.invert
         # the wires looked for without equalisation first; a faint, blurred net with them
-        centres = _order_cells(_enclosed_cells(img, flat), cols - 1, rows - 1)
+        centres = _order_cells(f.cells, cols - 1, rows - 1)
         if centres is None:
-            centres = _order_cells(_enclosed_cells(img), cols - 1, rows - 1)
+            centres = _order_cells(_enclosed_cells(f.img), cols - 1, rows - 1)
         if centres is None:
             continue
         H, _ = cv2.findHomography(cells_obj, centres)
@@ -185,12 +214,10 @@ def _whole_net(image, spec, refine, polarity):
             centres = front
             H, _ = cv2.findHomography(cells_obj, centres)
         obj = spec.planar().object_points()
-        dj, di = _grid_offset(flat.astype(np.float32), H, cols, rows, s)
+        dj, di = _grid_offset(f.flat.astype(np.float32), H, cols, rows, s)
         pred = _homography_points(H, obj[:, :2] + [dj * s, di * s])
         if refine:
-            # on the linearly scaled frame: flattening and equalisation would bend the ridges
-            lin = preprocess(image, clahe=False, invert=invert, flatten_sigma=0).astype(np.float32)
-            pts, good = refine_crossings(lin, pred, cols, rows)
+            pts, good = refine_crossings(f.lin, pred, cols, rows)
             good = consistent_crossings(pts, good, cols, rows)
             if good is None or good.sum() < 6:
                 continue
@@ -311,16 +338,13 @@ def _closed_cells(img, centre, e, have):
     return np.all(np.where(np.isfinite(rise), rise > 0.5 * typical, False), axis=2) & have
 
 
-def _partial_net(image, spec, refine, polarity, min_cells=2):
+def _partial_net(frames, spec, refine, min_cells=2):
     """The crossings of the net's cells in view, numbered from the first crossing of the
     cells found; see :func:`detect_net`."""
     cols, rows = spec.cols, spec.rows
     s = spec.size
-    inverts = {None: (False, True), "bright": (False,), "dark": (True,)}[polarity]
-    for invert in inverts:
-        img = preprocess(image, invert=invert)
-        flat = preprocess(image, clahe=False, invert=invert)
-        P = _enclosed_cells(img, flat)
+    for f in frames:
+        invert, lin, P = f.invert, f.lin, f.cells
         label = label_lattice(P)
         if len(label) < min_cells * min_cells:
             continue
@@ -342,7 +366,6 @@ def _partial_net(image, spec, refine, polarity, min_cells=2):
             e[bad, axis] = mean_e[axis]
         # a notch between cut wires taken for a cell has a side without a wire (looked for
         # on the unflattened frame: flattening brightens the board along its edge)
-        lin = preprocess(image, clahe=False, invert=invert, flatten_sigma=0).astype(np.float32)
         closed = _closed_cells(lin, centre, e, have)
         if closed is None:
             continue
