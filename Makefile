@@ -8,7 +8,7 @@ PVVENV := .venv-pv
 PV_SITE := $(CURDIR)/thermocarve/_paraview_site
 DEMO_OUT ?= demo-output
 
-.PHONY: all demo test test-pypi test-paraview setup setup-paraview paraview-system benchmark clean
+.PHONY: all demo test lint test-pypi test-paraview setup setup-paraview paraview-system benchmark clean
 
 all: test
 
@@ -67,7 +67,11 @@ test-paraview: setup-paraview
 	@echo "== ParaView world: $$($(PVVENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
 	PYTHONPATH=$(PV_SITE) THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) $(PVVENV)/bin/python -m pytest -q
 
-test: test-pypi test-paraview
+# ruff (configured in pyproject.toml) over the whole tree
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check .
+
+test: lint test-pypi test-paraview
 
 # Benchmarks run in their own environment: Open3D (a baseline) brings packages that
 # must not reach the test environment.
@@ -83,6 +87,7 @@ $(BENCHVENV)/.installed: requirements/pypi.txt requirements/bench.txt
 benchmark: $(BENCHVENV)/.installed
 	$(BENCHVENV)/bin/python benchmarks/bench_reconstruction.py
 	$(BENCHVENV)/bin/python benchmarks/bench_calibration.py
+	$(BENCHVENV)/bin/python benchmarks/bench_demo.py
 
 clean:
 	rm -rf $(VENV) $(PVVENV) $(DEMO_OUT) build *.egg-info

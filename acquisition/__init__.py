@@ -1,2 +1,3 @@
-"""Acquisition: the synthetic rig (:mod:`.simulator`, :mod:`.objects`), and the
-calibration and capture of real rigs."""
+"""Acquisition hardware: turntable and camera drivers, capture sessions, and their
+emulators (the calibration lives in :mod:`thermocarve.calibration`, the synthetic rig in
+:mod:`thermocarve.simulation`)."""

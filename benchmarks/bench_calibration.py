@@ -32,9 +32,9 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parents[1] / "shared" / "data" / "calibration" / "mrt_coded_checkerboard_ir"
 
-from thermocarve.acquisition.calibration import calibrate, calibrate_turntable, detect_target, parse_target, preprocess  # noqa: E402
-from thermocarve.acquisition.targets import render_target  # noqa: E402
-from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at  # noqa: E402
+from thermocarve.calibration import calibrate, calibrate_turntable, detect_target, parse_target, preprocess
+from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
+from thermocarve.simulation.target_renderer import render_target
 
 CAM = Camera(K=np.array([[520.0, 0.0, 161.3], [0.0, 518.0, 118.2], [0.0, 0.0, 1.0]]), distortion=np.array([-0.18, 0.09, 0.0008, -0.0005, 0.0]), width=320, height=240)
 HARD_CAM = Camera(K=np.array([[480.0, 0, 154.0], [0, 480.0, 113.0], [0, 0, 1]]), distortion=np.array([-0.25, 0.1, 0, 0, 0]), width=308, height=226)
@@ -125,7 +125,7 @@ def planar_rows(n_views):
         found = [(d, tr) for d, tr in zip(dets, truths) if d is not None]
         rows.append({"case": text, "method": "ThermoCarve", "views": len(images), "found": len(found),
                      "point_rms_px": float(np.sqrt(np.mean([point_rms(d.image_points, tr) ** 2 for d, tr in found]))),
-                     "calib_rms_px": result["rms"], "K_error_pct": k_error(result["K"], CAM), "s_per_image": t_ours})
+                     "calib_rms_px": result.rms, "K_error_pct": k_error(result.K, CAM), "s_per_image": t_ours})
         if spec.kind == "net":
             continue  # OpenCV has no net detector
         t0 = time.perf_counter()
@@ -160,13 +160,14 @@ def harder_rows(n_views):
 
 def partial_rows(n_views):
     rows = []
-    for text, frames in (("chessboard:9x6:25", {}), ("net:9x7:25", {}), ("net:9x7:25", {"blur": 2.0, "noise": 0.3, "gradient": 10.0}), ("circles:7x5:30", {}), ("acircles:4x9:20", {})):
+    for text, frames in (("chessboard:9x6:25", {}), ("net:9x7:25", {}), ("net:9x7:25", {"blur": 2.0, "noise": 0.3, "gradient": 10.0}),
+                         ("circles:7x5:30", {}), ("acircles:4x9:20", {})):
         spec = spec_of(text)
         shots = views(spec, CAM, n_views, seed=4, distance=None, partial=True, **frames)
         images = [im for im, _ in shots]
         result = calibrate(images, spec)
         rows.append({"case": text, "frames": "blur 2 px, 0.3 K, 10 K" if frames else "standard", "views": len(images),
-                     "used": result["images_used"], "points": result["corners_used"], "calib_rms_px": result["rms"], "K_error_pct": k_error(result["K"], CAM)})
+                     "used": result.images_used, "points": result.corners_used, "calib_rms_px": result.rms, "K_error_pct": k_error(result.K, CAM)})
     return rows
 
 
@@ -178,7 +179,7 @@ def box_rows():
         image = render_target(BOX_CAM, spec, board_to_camera=(R, t), seed=1)
         t0 = time.perf_counter()
         result = calibrate([image], spec)
-        rows.append({"case": text, "views": 1, "points": result["corners_used"], "calib_rms_px": result["rms"], "K_error_pct": k_error(result["K"], BOX_CAM),
+        rows.append({"case": text, "views": 1, "points": result.corners_used, "calib_rms_px": result.rms, "K_error_pct": k_error(result.K, BOX_CAM),
                      "s": time.perf_counter() - t0})
     return rows
 
@@ -188,7 +189,8 @@ def turntable_rows():
     flat_R = np.column_stack([[1.0, 0.0, 0.0], [0.0, s, -s], [0.0, s, s]])
     box_R, box_t = look_at(np.array([-250.0, -260.0, -270.0]), np.array([60.0, 60.0, 60.0]), up=(0, 0, 1))
     cases = [
-        ("net:9x7:25 standing", "net:9x7:25", CAM, (np.eye(3), np.array([-100.0, -75.0, 470.0])), np.array([15.0, 0.0, 520.0]), np.array([0.05, -1.0, 0.08]), [-30, -20, -10, 0, 10, 20, 30], 3),
+        ("net:9x7:25 standing", "net:9x7:25", CAM, (np.eye(3), np.array([-100.0, -75.0, 470.0])), np.array([15.0, 0.0, 520.0]),
+         np.array([0.05, -1.0, 0.08]), [-30, -20, -10, 0, 10, 20, 30], 3),
         ("netbox:7x5:20 standing", "netbox:7x5:20", BOX_CAM, (box_R, box_t), None, np.array([0.05, -1.0, 0.08]), [-20, -10, 0, 10, 20], 2),
         ("net:7x7:25 lying flat", "net:7x7:25", CAM, (flat_R, None), None, np.array([0.03, -s, -s]), [0, 30, 60, 90, 120, 150], 2),
     ]
@@ -223,7 +225,7 @@ def turntable_rows():
 
 
 def real_rows():
-    from thermocarve.acquisition.coded_target import coded_target_from_image, detect_coded
+    from thermocarve.calibration.coded import coded_target_from_image, detect_coded
 
     images = sorted((SHARED / "imageDataset").glob("*.png"))
     frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in images]
@@ -231,9 +233,9 @@ def real_rows():
     t0 = time.perf_counter()
     result = calibrate(frames, parse_target(f"chessboard:{target.cols}x{target.rows}:50.5"), names=[p.name for p in images], detector=lambda im: detect_coded(im, target))
     elapsed = time.perf_counter() - t0
-    return [{"case": "MRT coded board, 61 real images", "found": 61 - sum(r["reason"] == "target not found" for r in result["images_rejected"]),
-             "used": result["images_used"], "points": result["corners_used"], "rms_px": result["rms"],
-             "mean_abs_dx_px": result["mean_abs_dx"], "mean_abs_dy_px": result["mean_abs_dy"], "s_per_image": elapsed / len(frames)}]
+    return [{"case": "MRT coded board, 61 real images", "found": 61 - sum(r["reason"] == "target not found" for r in result.images_rejected),
+             "used": result.images_used, "points": result.corners_used, "rms_px": result.rms,
+             "mean_abs_dx_px": result.mean_abs_dx, "mean_abs_dy_px": result.mean_abs_dy, "s_per_image": elapsed / len(frames)}]
 
 
 def table(title, rows, columns):
@@ -260,7 +262,8 @@ def main(argv=None):
            "targets": {"K_error_pct": "<= 0.5", "calib_rms_px": "< 0.1 (planar), < 0.25 (box)", "axis_error_deg": "< 0.1", "worst_centre_error_pct": "< 0.2",
                        "real": "found >= 55 of 61, rms <= 0.25 px, mean |dx|, |dy| <= 0.15 px"}}
     out["planar"] = planar_rows(n)
-    table("Whole boards, 320x240 (k1 = -0.18), against OpenCV alone", out["planar"], ["case", "method", "views", "found", "point_rms_px", "calib_rms_px", "K_error_pct", "s_per_image"])
+    table("Whole boards, 320x240 (k1 = -0.18), against OpenCV alone", out["planar"],
+          ["case", "method", "views", "found", "point_rms_px", "calib_rms_px", "K_error_pct", "s_per_image"])
     out["harder"] = harder_rows(8 if args.quick else 15)
     table("Harder frames, 308x226 (k1 = -0.25)", out["harder"], ["case", "frames", "views", "found", "point_rms_median_px", "point_rms_max_px"])
     out["partial"] = partial_rows(8 if args.quick else 12)

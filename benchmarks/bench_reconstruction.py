@@ -23,14 +23,14 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from dense_carving import dense_centre_carve  # noqa: E402
-from open3d_carving import available as open3d_available  # noqa: E402
-from open3d_carving import open3d_carve  # noqa: E402
+from dense_carving import dense_centre_carve
+from open3d_carving import available as open3d_available
+from open3d_carving import open3d_carve
 
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan  # noqa: E402
-from thermocarve.filters.carving import carve_grid, octree_carve  # noqa: E402
-from thermocarve.filters.pipeline import reconstruct  # noqa: E402
-from thermocarve.scan import load_scan  # noqa: E402
+from thermocarve.filters.carving import carve_grid, octree_carve
+from thermocarve.filters.pipeline import reconstruct
+from thermocarve.scan import load_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 
 def best_of(fn, repeat):
@@ -93,7 +93,8 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for kind in ("sphere", "torus"):
             rows.append(run_case(kind, Path(tmp) / kind, size=size, views=18, level=level, repeat=args.repeat, with_open3d=with_o3d, with_level9=not args.no_level9))
-    header = f"{'case':8} {'octree s':>9} {'dense s':>8} {'x dense':>8} {'open3d s':>9} {'x o3d':>7} {'recon s':>8} {'recon/dense':>11} {'L9 oct s':>9} {'L9 x dense':>10} {'L9 MB':>7}"
+    header = (f"{'case':8} {'octree s':>9} {'dense s':>8} {'x dense':>8} {'open3d s':>9} {'x o3d':>7} {'recon s':>8} {'recon/dense':>11} "
+              f"{'L9 oct s':>9} {'L9 x dense':>10} {'L9 MB':>7}")
     print(header)
     print("-" * len(header))
     for r in rows:

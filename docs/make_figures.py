@@ -4,10 +4,10 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from thermocarve.camera import Ring, TurntableRig, look_at  # noqa: E402
+from thermocarve.camera import Ring, TurntableRig, look_at
 
 HERE = Path(__file__).parent
 
@@ -58,9 +58,9 @@ def camera_figure():
 def targets_figure():
     """The heated net, a cooled net, a net partly out of view and a box of nets, rendered
     from known cameras, with the crossings the detector finds."""
-    from thermocarve.acquisition.calibration import detect_target, parse_target, preprocess
-    from thermocarve.acquisition.targets import render_target
+    from thermocarve.calibration import detect_target, parse_target, preprocess
     from thermocarve.camera import Camera
+    from thermocarve.simulation.target_renderer import render_target
 
     dist = np.array([-0.18, 0.09, 0.0008, -0.0005, 0.0])
     cam = Camera(K=np.array([[520.0, 0, 161.3], [0, 518.0, 118.2], [0, 0, 1]]), distortion=dist, width=320, height=240)

@@ -8,68 +8,30 @@ modifies its input. An error leaves an empty output (never a stale one); it is r
 """
 from __future__ import annotations
 
-import warnings
+from dataclasses import replace
 
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
 from vtkmodules.vtkCommonDataModel import vtkImageData
+from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+from vtkmodules.vtkFiltersCore import vtkPolyDataNormals, vtkTriangleFilter
 
-from ..views import get_field, multiblock_views, read_view, set_field
-from ..vtk_utils import run_guarded
-from .carving import bounds_from_cameras, octree_carve
-from .fusion import FusionView, fuse_temperatures
-from .silhouettes import extract_silhouette
+from ..errors import InputError
+from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
+from ..vtkglue.arrays import polydata, polydata_arrays
+from ..vtkglue.views import get_field, multiblock_views, read_view, set_field, set_json
+from .carving import CarveResult, bounds_from_cameras, octree_carve
+from .fusion import FusionOptions, FusionView, fuse_temperatures
+from .silhouettes import PIPELINE_METHODS, extract_silhouette
+from .surface import clean_mesh, extract_surface, occupancy_image
 
 __all__ = ["ThermoCarveAlgorithm", "SilhouetteFilter", "OctreeCarvingFilter", "SurfaceFilter", "FusionFilter", "carve_result_from_image"]
 
 
-class ThermoCarveAlgorithm(VTKPythonAlgorithmBase):
-    """Common behaviour: settable options that call Modified() only on change, error
-    handling that empties the output, and progress through UpdateProgress."""
-
-    def __init__(self, nInputPorts=1, nOutputPorts=1, inputType="vtkDataObject", outputType="vtkDataObject"):
-        super().__init__(nInputPorts=nInputPorts, nOutputPorts=nOutputPorts, inputType=inputType, outputType=outputType)
-        self.quiet = False
-        self.last_error = None
-        self.caught_warnings = []
-
-    def _set(self, name, value):
-        if getattr(self, name, object()) != value:
-            setattr(self, name, value)
-            self.Modified()
-
-    def progress(self, done, total):
-        self.UpdateProgress(min(1.0, done / max(total, 1)))
-
-    def RequestData(self, request, inInfo, outInfo):
-        output = self.GetOutputData(outInfo, 0)
-
-        def work():
-            with warnings.catch_warnings(record=True) as caught:
-                warnings.simplefilter("always")
-                self.execute(inInfo, output)
-            self.caught_warnings = [w.message for w in caught]
-            for w in caught:
-                if not self.quiet:
-                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
-
-        return run_guarded(self, output, work)
-
-
-def _input(inInfo, port=0):
-    from vtkmodules.vtkCommonDataModel import vtkDataObject
-
-    info = inInfo[port].GetInformationObject(0)
-    if info is None:
-        msg = f"input port {port} is not connected"
-        raise ValueError(msg)
-    return info.Get(vtkDataObject.DATA_OBJECT())
-
-
 class SilhouetteFilter(ThermoCarveAlgorithm):
     """Adds a ``Mask`` point array (uint8 0/1) to every view, and ``SilhouetteArea``,
-    ``TouchesBorder`` field data. Method and options as
+    ``TouchesBorder`` field data; the multiblock's field data ``SilhouetteStats`` (JSON)
+    holds every view's statistics. Method and options as
     :func:`~thermocarve.filters.silhouettes.extract_silhouette`."""
 
     def __init__(self):
@@ -92,6 +54,9 @@ class SilhouetteFilter(ThermoCarveAlgorithm):
         self._set("erode", int(value))
 
     def SetMethod(self, value):
+        if str(value) not in PIPELINE_METHODS:
+            msg = f"silhouette method {value!r} is not one a pipeline can use; use one of {PIPELINE_METHODS}"
+            raise InputError(msg)
         self._set("method", str(value))
 
     def SetMargin(self, value):
@@ -120,13 +85,13 @@ class SilhouetteFilter(ThermoCarveAlgorithm):
         return 1
 
     def execute(self, inInfo, output):
-        mb = _input(inInfo)
+        mb = input_data(inInfo)
         output.ShallowCopy(mb)
         n = mb.GetNumberOfBlocks()
         if n == 0:
             msg = "the scan has no views"
-            raise ValueError(msg)
-        self.stats = []
+            raise InputError(msg)
+        stats_of_views = []
         for i in range(n):
             block = mb.GetBlock(i)
             if not isinstance(block, vtkImageData):
@@ -161,15 +126,16 @@ class SilhouetteFilter(ThermoCarveAlgorithm):
             set_field(copy.GetFieldData(), "SilhouetteArea", [stats.area])
             set_field(copy.GetFieldData(), "TouchesBorder", [float(stats.touches_border)])
             output.SetBlock(i, copy)
-            self.stats.append({"id": view.id, **stats.to_dict()})
+            stats_of_views.append({"id": view.id, **stats.to_dict()})
             self.progress(i + 1, n)
+        set_json(output.GetFieldData(), "SilhouetteStats", stats_of_views)
 
 
 class OctreeCarvingFilter(ThermoCarveAlgorithm):
     """Views with ``Mask`` -> occupancy vtkImageData (point array ``Occupancy`` uint8 at
     voxel centres, cropped to the hull) with field data ``CarvingLevel``,
-    ``CarvingStats`` (rows: level, tested, outside, inside, ambiguous) and
-    ``GridOffset``. Options as :func:`~thermocarve.filters.carving.octree_carve`;
+    ``CarvingStats`` (rows: level, tested, outside, inside, ambiguous), ``GridOffset``,
+    ``GridSize``, ``CarvingBounds`` and ``CarvedVolume``. Options as :func:`~thermocarve.filters.carving.octree_carve`;
     ``bounds`` default to the scan's, else are derived from the viewing cones."""
 
     def __init__(self):
@@ -196,16 +162,22 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
         info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkMultiBlockDataSet")
         return 1
 
+    def RequestInformation(self, request, inInfo, outInfo):
+        # the output is a crop of the level's full grid of 2**level voxels a side
+        n = 2 ** int(self.max_level)
+        outInfo.GetInformationObject(0).Set(vtkStreamingDemandDrivenPipeline.WHOLE_EXTENT(), 0, n - 1, 0, n - 1, 0, n - 1)
+        return 1
+
     def execute(self, inInfo, output):
-        mb = _input(inInfo)
+        mb = input_data(inInfo)
         views = multiblock_views(mb)
         if not views:
             msg = "carving needs at least one view; the input has none"
-            raise ValueError(msg)
+            raise InputError(msg)
         missing = [v.id for v in views if v.mask is None]
         if missing:
             msg = f"views without a Mask array (run the silhouette filter first): {missing[:5]}"
-            raise ValueError(msg)
+            raise InputError(msg)
         masks = [v.mask for v in views]
         cams = [v.camera for v in views]
         bounds = self.bounds
@@ -218,11 +190,14 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
             masks, cams, bounds, max_level=self.max_level, tolerance=self.tolerance, outside_image=self.outside_image,
             progress=self.progress,
         )
-        self.result = result
         occ = result.occupancy
-        output.SetDimensions(*occ.shape)
+        # the hull's crop of the level's full grid, in the grid's own index space (the
+        # extent published by RequestInformation)
+        i, j, k = (int(x) for x in result.offset)
+        a, b, c = occ.shape
+        output.SetExtent(i, i + a - 1, j, j + b - 1, k, k + c - 1)
         output.SetSpacing(result.spacing, result.spacing, result.spacing)
-        output.SetOrigin(*result.origin)
+        output.SetOrigin(*(np.asarray(result.origin, dtype=float) - np.array([i, j, k]) * result.spacing))
         arr = numpy_to_vtk(np.ascontiguousarray(occ.transpose(2, 1, 0), dtype=np.uint8).ravel(), deep=True)
         arr.SetName("Occupancy")
         output.GetPointData().SetScalars(arr)
@@ -231,6 +206,7 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
         set_field(fd, "GridOffset", result.offset)
         set_field(fd, "GridSize", [result.grid_size])
         set_field(fd, "CarvingBounds", result.bounds)
+        set_field(fd, "CarvedVolume", [result.volume])
         rows = np.array([[s["level"], s["tested"], s["outside"], s["inside"], s["ambiguous"]] for s in result.stats], dtype=float)
         stats = numpy_to_vtk(rows, deep=True)
         stats.SetName("CarvingStats")
@@ -239,13 +215,14 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
 
 def carve_result_from_image(image):
     """A :class:`~thermocarve.filters.carving.CarveResult` from the carving filter's output."""
-    from .carving import CarveResult
-
     nx, ny, nz = image.GetDimensions()
     occ = vtk_to_numpy(image.GetPointData().GetArray("Occupancy")).reshape(nz, ny, nx).transpose(2, 1, 0).astype(bool)
     fd = image.GetFieldData()
     level = int(get_field(fd, "CarvingLevel", [0])[0])
-    return CarveResult(occ, np.array(image.GetOrigin()), image.GetSpacing()[0], level, get_field(fd, "GridOffset", np.zeros(3)).astype(int), int(get_field(fd, "GridSize", [0])[0]))
+    spacing = image.GetSpacing()[0]
+    first = np.array(image.GetExtent()[::2], dtype=float)
+    origin = np.array(image.GetOrigin()) + first * spacing  # the crop's first voxel
+    return CarveResult(occ, origin, spacing, level, get_field(fd, "GridOffset", np.zeros(3)).astype(int), int(get_field(fd, "GridSize", [0])[0]))
 
 
 class SurfaceFilter(ThermoCarveAlgorithm):
@@ -276,14 +253,10 @@ class SurfaceFilter(ThermoCarveAlgorithm):
         self._set("face_budget", int(value))
 
     def execute(self, inInfo, output):
-        from ..vtk_utils import polydata, polydata_arrays
-        from .surface import clean_mesh, extract_surface
-
-        image = _input(inInfo)
+        image = input_data(inInfo)
         if image.GetPointData().GetArray("Occupancy") is None:
             msg = "the input has no Occupancy point array (connect the octree carving filter)"
-            raise ValueError(msg)
-        from .surface import occupancy_image
+            raise InputError(msg)
 
         # pad one empty voxel on every side so that the surface closes
         padded = occupancy_image(carve_result_from_image(image))
@@ -293,7 +266,6 @@ class SurfaceFilter(ThermoCarveAlgorithm):
         if self.cleanup or self.face_budget:
             pts, tris = polydata_arrays(mesh)
             pts, tris = clean_mesh(pts, tris, face_budget=self.face_budget or None)
-            from vtkmodules.vtkFiltersCore import vtkPolyDataNormals
 
             normals = vtkPolyDataNormals()
             normals.SetInputData(polydata(pts, tris))
@@ -304,7 +276,7 @@ class SurfaceFilter(ThermoCarveAlgorithm):
             mesh = normals.GetOutput()
         if mesh.GetNumberOfPoints() == 0:
             msg = "the surface is empty: the occupancy holds no voxel"
-            raise ValueError(msg)
+            raise InputError(msg)
         output.ShallowCopy(mesh)
         self.progress(3, 3)
 
@@ -316,26 +288,29 @@ class FusionFilter(ThermoCarveAlgorithm):
 
     def __init__(self):
         super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkPolyData")
-        self.min_cosine = 0.1
-        self.border_margin = 2.0
-        self.silhouette_margin = 1.5
-        self.depth_tolerance = 0.0
-        self.cull_backfaces = True
+        self.options = FusionOptions()
+
+    def _option(self, **change):
+        options = replace(self.options, **change)
+        if options != self.options:
+            self.options = options
+            self.Modified()
 
     def SetMinCosine(self, value):
-        self._set("min_cosine", float(value))
+        self._option(min_cosine=float(value))
 
     def SetBorderMargin(self, value):
-        self._set("border_margin", float(value))
+        self._option(border_margin=float(value))
 
     def SetSilhouetteMargin(self, value):
-        self._set("silhouette_margin", float(value))
+        self._option(silhouette_margin=float(value))
 
     def SetDepthTolerance(self, value):
-        self._set("depth_tolerance", float(value))
+        """World units; 0 (or None) for the default."""
+        self._option(depth_tolerance=float(value) if value else None)
 
     def SetCullBackfaces(self, value):
-        self._set("cull_backfaces", bool(value))
+        self._option(cull_backfaces=bool(value))
 
     def SetViewsConnection(self, port):
         self.SetInputConnection(1, port)
@@ -345,17 +320,15 @@ class FusionFilter(ThermoCarveAlgorithm):
         return 1
 
     def execute(self, inInfo, output):
-        from vtkmodules.vtkFiltersCore import vtkPolyDataNormals, vtkTriangleFilter
 
-        from ..vtk_utils import polydata_arrays
 
-        mesh = _input(inInfo, 0)
-        views_mb = _input(inInfo, 1)
+        mesh = input_data(inInfo, 0)
+        views_mb = input_data(inInfo, 1)
         views = multiblock_views(views_mb)
         thermal = [v for v in views if v.modality == "thermal"]
         if not thermal:
             msg = "fusion needs thermal views (Temperature arrays); the input has none"
-            raise ValueError(msg)
+            raise InputError(msg)
         polys = mesh.GetPolys()
         only_triangles = (
             mesh.GetNumberOfCells() == polys.GetNumberOfCells()
@@ -380,11 +353,7 @@ class FusionFilter(ThermoCarveAlgorithm):
         nrm = vtk_to_numpy(work.GetPointData().GetNormals()).astype(np.float64)
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
         fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
-        out = fuse_temperatures(
-            pts, tris, nrm, fviews, min_cosine=self.min_cosine, border_margin=self.border_margin,
-            silhouette_margin=self.silhouette_margin, depth_tolerance=self.depth_tolerance or None,
-            cull_backfaces=self.cull_backfaces, progress=self.progress,
-        )
+        out = fuse_temperatures(pts, tris, nrm, fviews, self.options, progress=self.progress)
         output.ShallowCopy(work)
         pd = output.GetPointData()
         for name, values in out.items():

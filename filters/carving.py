@@ -27,15 +27,15 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
+
+from ..errors import CarvingError
 
 __all__ = ["CarveResult", "CarvingError", "CarvingWarning", "carve_grid", "octree_carve", "bounds_from_cameras", "OUTSIDE_IMAGE"]
 
 OUTSIDE_IMAGE = ("auto", "carve", "keep")
 
-
-class CarvingError(ValueError):
-    """Carving cannot give a hull: no views, bad masks, nothing left."""
 
 
 class CarvingWarning(UserWarning):
@@ -84,7 +84,6 @@ def carve_grid(bounds, level):
 
 def _integral(mask):
     """Summed-area table (H+1, W+1) int32 of a bool mask."""
-    import cv2
 
     return cv2.integral(mask.astype(np.uint8), sdepth=cv2.CV_32S)
 

@@ -1,4 +1,5 @@
-"""FEA versus measurement: register, map onto the same grid, difference, diagnose.
+"""FEA versus measurement on VTK datasets (the core on arrays is
+:func:`~.comparison.compare_fields`): register, map onto the same grid, difference, diagnose.
 
 :func:`compare_meshes` takes the fused (measured) mesh and the FEA result (any VTK
 dataset with ``PredictedTemperature`` or ``EffectivePlasticStrain``) and returns the FEA
@@ -15,42 +16,12 @@ from dataclasses import dataclass
 import numpy as np
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from ..vtk_utils import add_array, get_array, polydata, polydata_arrays
-from .comparison import apply_transform, difference_fields, field_statistics, map_field
-from .diagnosis import abnormal_regions, hot_spots, symmetry_deviation
-from .registration import register_meshes
-from .thermal import material_from_options, predicted_temperature
+from ..errors import ComparisonError
+from ..vtkglue.arrays import add_array, get_array, outer_surface, polydata, polydata_arrays
+from .comparison import compare_fields, fuse_onto_reference
+from .thermal import material_from_options, predicted_temperature_of
 
-__all__ = ["ComparisonResult", "fea_surface", "compare_meshes", "fuse_onto_reference"]
-
-
-def fuse_onto_reference(points, triangles, transform, views, *, min_cosine=0.25, border_margin=2.0, silhouette_margin=1.5, depth_tolerance=None):
-    """Fuse thermal views onto a reference surface (FEA or CAD) given in its own frame;
-    ``transform`` maps scan (world) coordinates into that frame. The surface is treated
-    as a two-sided shell. Returns ``(Temperature (N,), all fusion arrays)``."""
-    from .fusion import FusionView, fuse_temperatures
-
-    inv = np.linalg.inv(transform)
-    world = apply_transform(points, inv)
-    normals = _vertex_normals(world, triangles)
-    thermal = [v for v in views if v.modality == "thermal"]
-    if not thermal:
-        msg = "fusion onto the reference needs thermal views"
-        raise ValueError(msg)
-    fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
-    out = fuse_temperatures(world, triangles, normals, fviews, min_cosine=min_cosine, border_margin=border_margin,
-                            silhouette_margin=silhouette_margin, depth_tolerance=depth_tolerance, two_sided=True)
-    return out["Temperature"], out
-
-
-def _vertex_normals(points, triangles):
-    a, b, c = (points[triangles[:, k]] for k in range(3))
-    fn = np.cross(b - a, c - a)
-    n = np.zeros_like(points)
-    for k in range(3):
-        np.add.at(n, triangles[:, k], fn)
-    norm = np.linalg.norm(n, axis=1, keepdims=True)
-    return n / np.where(norm > 0, norm, 1.0)
+__all__ = ["ComparisonResult", "compare_meshes", "fuse_onto_reference"]
 
 
 @dataclass
@@ -58,24 +29,6 @@ class ComparisonResult:
     fea: object  # vtkPolyData, FEA frame
     measured: object  # vtkPolyData, measured mesh moved into the FEA frame
     summary: dict
-
-
-def fea_surface(dataset):
-    """The outer surface of an FEA dataset as a triangle vtkPolyData (point data kept)."""
-    from vtkmodules.vtkFiltersCore import vtkTriangleFilter
-    from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter
-
-    surf = vtkDataSetSurfaceFilter()
-    surf.SetInputData(dataset)
-    tri = vtkTriangleFilter()
-    tri.SetInputConnection(surf.GetOutputPort())
-    tri.PassLinesOff()
-    tri.PassVertsOff()
-    tri.Update()
-    out = tri.GetOutput()
-    result = type(out)()
-    result.ShallowCopy(out)
-    return result
 
 
 def _placement(mesh):
@@ -100,7 +53,8 @@ def compare_meshes(
     views=None,
     fusion_options=None,
 ):
-    """Compare a fused measured mesh with an FEA result.
+    """Compare a fused measured mesh with an FEA result (VTK datasets around
+    :func:`~.comparison.compare_fields`).
 
     Parameters
     ----------
@@ -115,7 +69,7 @@ def compare_meshes(
         recorded part placement (field data ``PartPlacement``), else automatic.
     max_distance : a point farther than this (FEA units) from the other mesh has no
         counterpart; default 2.5 x the measured mesh's median edge length.
-    views : optional list of :class:`~thermocarve.views.ViewData` (the scan's thermal
+    views : optional list of :class:`~thermocarve.vtkglue.views.ViewData` (the scan's thermal
         views): the frames are then fused directly onto the registered FEA surface
         (``MeasuredTemperature``), which sidesteps the visual hull's blind spots
         (concavities); without them the fused mesh's temperatures are mapped across.
@@ -124,111 +78,58 @@ def compare_meshes(
     m_temp = get_array(measured.GetPointData(), "Temperature")
     if m_temp is None:
         msg = "the measured mesh has no Temperature point array (run the fusion first)"
-        raise ValueError(msg)
+        raise ComparisonError(msg)
     m_temp = m_temp.astype(float)
     observed = get_array(measured.GetPointData(), "Observed")
     observed = np.isfinite(m_temp) if observed is None else (observed.astype(bool) & np.isfinite(m_temp))
     if observed.sum() < 10:
         msg = f"only {int(observed.sum())} measured vertices carry a temperature: nothing to compare"
-        raise ValueError(msg)
-    surface = fea_surface(fea)
+        raise ComparisonError(msg)
+    surface = outer_surface(fea)
     f_pts, f_tris = polydata_arrays(surface)
     if len(f_tris) == 0:
         msg = "the FEA result has no surface cells"
-        raise ValueError(msg)
-    pd = surface.GetPointData()
-    predicted = get_array(pd, "PredictedTemperature")
-    thermal_source = "file"
+        raise ComparisonError(msg)
     mat = material_from_options(material)
     if ambient is None:
         amb = measured.GetFieldData().GetArray("Ambient")
         ambient = float(vtk_to_numpy(amb)[0]) if amb is not None else 22.0
-    if predicted is None:
-        strain = get_array(pd, "EffectivePlasticStrain")
-        if strain is None:
-            msg = "the FEA result has neither PredictedTemperature nor EffectivePlasticStrain"
-            raise ValueError(msg)
-        predicted = predicted_temperature(np.clip(strain, 0.0, None), material=mat, ambient=ambient)
-        thermal_source = "eq5"
-    predicted = predicted.astype(float)
-
-    initial = initial_transform
+    predicted, thermal_source = predicted_temperature_of(surface, material=mat, ambient=ambient)
     placement = _placement(measured)
-    if initial is None and placement is not None:
-        initial = np.linalg.inv(placement)
+    initial = initial_transform if initial_transform is not None else (None if placement is None else np.linalg.inv(placement))
     lock = initial_transform is None and placement is not None
-    reg = register_meshes(m_pts[observed], f_pts, f_tris, initial=initial, lock_axial=lock)
-    T = reg.transform
-    m_fea = apply_transform(m_pts, T)
-    edge = np.median(np.linalg.norm(m_fea[m_tris[:, 0]] - m_fea[m_tris[:, 1]], axis=1))
-    if max_distance is None:
-        max_distance = max(2.5 * edge, 1e-9)
-    masked = np.where(observed, m_temp, np.nan)
-    mapped, dist = map_field(f_pts, m_fea, m_tris, masked, max_distance=max_distance)
-    method = "mapped from the fused mesh"
-    if views:
-        measured_on_fea, reference_fusion = fuse_onto_reference(f_pts, f_tris, T, views, **(fusion_options or {}))
-        method = "fused onto the registered FEA surface"
-    else:
-        measured_on_fea, reference_fusion = mapped, None
-    predicted_on_measured, _ = map_field(m_fea, f_pts, f_tris, predicted, max_distance=max_distance)
-    diff, norm, valid = difference_fields(measured_on_fea, predicted)
-    stats = field_statistics(measured_on_fea, predicted)
-    regions, region_id, offset = abnormal_regions(
-        f_pts, f_tris, diff, tolerance=tolerance, min_area=min_region_area, remove_offset=remove_offset, axis_point=reg.axis_point, axis=reg.axis
-    )
-    spots = hot_spots(f_pts, f_tris, measured_on_fea, quantile=hot_quantile, min_area=min_region_area, axis_point=reg.axis_point, axis=reg.axis)
-    sym = symmetry_deviation(f_pts, measured_on_fea, mode="axial", axis_point=reg.axis_point, axis=reg.axis, bin_size=max(2.0 * edge, 1e-9)) if reg.round_part else np.full(len(f_pts), np.nan)
-    symmetry = {}
-    if np.isfinite(sym).any():
-        k = int(np.nanargmax(sym))
-        from .diagnosis import part_angle
-
-        symmetry = {"max_deviation": float(sym[k]), "at": f_pts[k].tolist(), "angle_deg": float(part_angle(f_pts[k][None], reg.axis_point, reg.axis)[0]),
-                    "rms_deviation": float(np.sqrt(np.nanmean(sym**2)))}
+    res = compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, tolerance=tolerance, min_region_area=min_region_area,
+                         initial=initial, lock_axial=lock, max_distance=max_distance, remove_offset=remove_offset, hot_quantile=hot_quantile,
+                         views=views, fusion_options=fusion_options)
+    T, reg = res["transform"], res["registration"]
     out = polydata(f_pts, f_tris)
-    opd = out.GetPointData()
+    opd, pd = out.GetPointData(), surface.GetPointData()
     for i in range(pd.GetNumberOfArrays()):
         arr = pd.GetArray(i)
-        if arr is not None and arr.GetName() not in ("PredictedTemperature",):
+        if arr is not None and arr.GetName() != "PredictedTemperature":
             opd.AddArray(arr)
     add_array(opd, "PredictedTemperature", predicted)
-    add_array(opd, "MeasuredTemperature", measured_on_fea)
-    add_array(opd, "TemperatureDifference", diff)
-    add_array(opd, "NormalizedDifference", norm)
-    add_array(opd, "Valid", valid)
-    add_array(opd, "RegionId", region_id)
-    add_array(opd, "SymmetryDeviation", sym)
-    add_array(opd, "DistanceToMeasured", dist)
-    add_array(opd, "MappedTemperature", mapped)
-    if reference_fusion is not None:
-        for name in ("ViewCount", "WeightSum", "MeanTime", "TemperatureStd"):
-            add_array(opd, name, reference_fusion[name])
+    for name, values in res["fea"].items():
+        add_array(opd, name, values)
     add_array(out.GetFieldData(), "RegistrationTransform", T.ravel())
-    m_out = polydata(m_fea, m_tris)
-    mpd = m_out.GetPointData()
-    src = measured.GetPointData()
+    m_out = polydata(res["measured"]["points"], m_tris)
+    mpd, src = m_out.GetPointData(), measured.GetPointData()
     for i in range(src.GetNumberOfArrays()):
         arr = src.GetArray(i)
         if arr is not None and arr.GetName() != "Normals":
             mpd.AddArray(arr)
+    predicted_on_measured = res["measured"]["PredictedTemperature"]
     add_array(mpd, "PredictedTemperature", predicted_on_measured)
     add_array(mpd, "TemperatureDifference", m_temp - predicted_on_measured)
     add_array(m_out.GetFieldData(), "RegistrationTransform", T.ravel())
     summary = {
         "registration": {**reg.to_dict(), "initial": "given" if initial_transform is not None else ("scan placement" if placement is not None else "automatic"),
                          "axial_position": "from the placement" if lock and reg.round_part else "from ICP"},
-        "statistics": stats,
-        "offset_removed": offset,
-        "tolerance": tolerance,
-        "min_region_area": min_region_area,
-        "max_distance": float(max_distance),
-        "regions": regions,
-        "hot_spots": spots,
-        "symmetry": symmetry,
+        **res["summary"],
         "thermal": {"source": thermal_source, "material": mat.to_dict(), "ambient": ambient},
-        "measured_on_fea": method,
     }
-    if reg.rms > 5 * edge:
-        warnings.warn(f"registration residual {reg.rms:.3g} is large compared with the mesh's edge length {edge:.3g}", UserWarning, stacklevel=2)
+    summary = {k: summary[k] for k in ("registration", "statistics", "offset_removed", "tolerance", "min_region_area", "max_distance", "regions",
+                                       "hot_spots", "symmetry", "thermal", "measured_on_fea")}
+    if reg.rms > 5 * res["edge"]:
+        warnings.warn(f"registration residual {reg.rms:.3g} is large compared with the mesh's edge length {res['edge']:.3g}", UserWarning, stacklevel=2)
     return ComparisonResult(out, m_out, summary)

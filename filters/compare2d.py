@@ -8,7 +8,11 @@ interpolated per pixel (perspective-correct barycentrics of the nearest triangle
 """
 from __future__ import annotations
 
+import cv2
 import numpy as np
+
+from ..errors import ComparisonError
+from .rasterise import rasterise
 
 __all__ = ["render_attribute", "compare_frame"]
 
@@ -16,56 +20,16 @@ __all__ = ["render_attribute", "compare_frame"]
 def render_attribute(camera, points, triangles, values):
     """Per-pixel depth (H, W) and interpolated ``values`` (H, W) of the nearest triangle;
     NaN (values) and inf (depth) where no triangle covers a pixel centre."""
-    W, H = camera.width, camera.height
     uv, z = camera.project(points, return_depth=True)
-    u, v = uv[:, 0], uv[:, 1]
-    tri = np.asarray(triangles, dtype=np.int64)
-    ok = np.all(z[tri] > 1e-9, axis=1) & np.all(np.isfinite(u[tri]), axis=1)
-    tri = tri[ok]
-    ut, vt, zt, vals = u[tri], v[tri], z[tri], np.asarray(values, dtype=float)[tri]
-    u0 = np.maximum(np.ceil(ut.min(axis=1)), 0).astype(np.int64)
-    u1 = np.minimum(np.floor(ut.max(axis=1)), W - 1).astype(np.int64)
-    v0 = np.maximum(np.ceil(vt.min(axis=1)), 0).astype(np.int64)
-    v1 = np.minimum(np.floor(vt.max(axis=1)), H - 1).astype(np.int64)
-    w = u1 - u0 + 1
-    h = v1 - v0 + 1
-    counts = np.where((w > 0) & (h > 0), w * h, 0)
-    depth = np.full(H * W, np.inf)
-    value = np.full(H * W, np.nan)
-    total = int(counts.sum())
-    if total == 0:
-        return depth.reshape(H, W), value.reshape(H, W)
-    tid = np.repeat(np.arange(len(tri)), counts)
-    local = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
-    px = (u0[tid] + local % w[tid]).astype(float)
-    py = (v0[tid] + local // w[tid]).astype(float)
-    ax, bx, cx = ut[tid, 0], ut[tid, 1], ut[tid, 2]
-    ay, by, cy = vt[tid, 0], vt[tid, 1], vt[tid, 2]
-    area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        l0 = ((bx - px) * (cy - py) - (by - py) * (cx - px)) / area
-        l1 = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) / area
-    l2 = 1.0 - l0 - l1
-    inside = (np.abs(area) > 1e-12) & (l0 >= -1e-9) & (l1 >= -1e-9) & (l2 >= -1e-9)
-    sel = np.nonzero(inside)[0]
-    t = tid[sel]
-    # perspective-correct: interpolate 1/z and value/z in the image
-    iz = l0[sel] / zt[t, 0] + l1[sel] / zt[t, 1] + l2[sel] / zt[t, 2]
-    d = 1.0 / iz
-    val = d * (l0[sel] * vals[t, 0] / zt[t, 0] + l1[sel] * vals[t, 1] / zt[t, 1] + l2[sel] * vals[t, 2] / zt[t, 2])
-    pix = py[sel].astype(np.int64) * W + px[sel].astype(np.int64)
-    order = np.lexsort((d, pix))
-    first = np.concatenate([[True], pix[order][1:] != pix[order][:-1]])
-    keep = order[first]
-    depth[pix[keep]] = d[keep]
-    value[pix[keep]] = val[keep]
-    return depth.reshape(H, W), value.reshape(H, W)
+    return rasterise(uv[:, 0], uv[:, 1], z, triangles, camera.width, camera.height, values=values)
 
 
 def _regions(mask, values, depth, camera, to_part, sign, min_pixels, kind):
-    import cv2
-
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    """Connected regions of ``mask`` (at least ``min_pixels``), each with its own pixels'
+    label (``label``), and its centroid on the FEA surface: the mean of its pixels
+    back-projected through the depth buffer (a ring- or C-shaped region's pixel centroid
+    may lie off the region, and off the part)."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     out = []
     for k in range(1, n):
         area = int(stats[k, cv2.CC_STAT_AREA])
@@ -81,15 +45,15 @@ def _regions(mask, values, depth, camera, to_part, sign, min_pixels, kind):
             "centroid_px": [float(us.mean()), float(vs.mean())],
             "peak": float(vals[peak_i]),
             "mean": float(vals.mean()),
+            "label": k,
         }
-        # back-project the pixel centroid onto the FEA surface (through the depth buffer)
-        cu, cv = int(round(us.mean())), int(round(vs.mean()))
-        z = depth[cv, cu] if np.isfinite(depth[cv, cu]) else np.median(depth[sel][np.isfinite(depth[sel])]) if np.isfinite(depth[sel]).any() else np.nan
-        if np.isfinite(z):
-            o, d = camera.backproject(np.array([[float(us.mean()), float(vs.mean())]]))
-            # the ray's point at camera depth z
-            s = z / float(d[0] @ camera.viewing_direction)
-            world = o[0] + s * d[0]
+        z = depth[vs, us]
+        seen = np.isfinite(z)
+        if seen.any():
+            o, d = camera.backproject(np.column_stack([us[seen], vs[seen]]).astype(np.float64))
+            # each ray's point at its pixel's camera depth
+            s = z[seen] / (d @ camera.viewing_direction)
+            world = (o + s[:, None] * d).mean(axis=0)
             region["centroid"] = (to_part[:3, :3] @ world + to_part[:3, 3]).tolist()
         out.append(region)
     out.sort(key=lambda r: -abs(r["peak"]))
@@ -116,12 +80,11 @@ def compare_frame(frame, camera, fea_points, fea_triangles, predicted, fea_to_wo
     hotter/colder, ``area_px``, ``centroid_px``, ``peak``, ``mean``, ``centroid`` in the
     FEA frame), ``hot_spots`` and ``offset``.
     """
-    import cv2
 
     frame = np.asarray(frame, dtype=float)
     if frame.shape != (camera.height, camera.width):
         msg = f"frame is {frame.shape[1]}x{frame.shape[0]} but the camera's image is {camera.width}x{camera.height}"
-        raise ValueError(msg)
+        raise ComparisonError(msg)
     T = np.asarray(fea_to_world, dtype=float)
     world = np.asarray(fea_points, dtype=float) @ T[:3, :3].T + T[:3, 3]
     depth, pred = render_attribute(camera, world, fea_triangles, predicted)
@@ -131,7 +94,7 @@ def compare_frame(frame, camera, fea_points, fea_triangles, predicted, fea_to_wo
         covered &= cv2.erode(covered.astype(np.uint8), k).astype(bool)
     if covered.sum() < 10:
         msg = "the FEA surface does not appear in this camera's image (check the transform)"
-        raise ValueError(msg)
+        raise ComparisonError(msg)
     diff = np.where(covered, frame - pred, np.nan)
     offset = float(np.nanmedian(diff)) if remove_offset else 0.0
     dd = diff - offset
@@ -145,14 +108,11 @@ def compare_frame(frame, camera, fea_points, fea_triangles, predicted, fea_to_wo
             r["peak_difference"] = r.pop("peak")
             r["mean_difference"] = r.pop("mean")
             r["id"] = len(regions)
-            # relabel: the component's pixels
-            cu, cv = (int(round(c)) for c in r["centroid_px"])
-            lab = labels[cv, cu]
-            if lab > 0:
-                labels_all[labels == lab] = r["id"]
+            labels_all[labels == r.pop("label")] = r["id"]
             regions.append(r)
     threshold = float(np.quantile(frame[covered], hot_quantile))
     spots, _ = _regions(covered & (frame > threshold), frame, depth, camera, to_part, 1.0, min_pixels, "hot")
     for s in spots:
         s["threshold"] = threshold
+        s.pop("label")
     return {"predicted": pred, "difference": diff, "region_labels": labels_all, "regions": regions, "hot_spots": spots, "offset": offset}

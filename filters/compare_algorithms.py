@@ -4,23 +4,23 @@ functions; results in point arrays and field data (``ComparisonSummary`` holds t
 summary as JSON text)."""
 from __future__ import annotations
 
-import json
-
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-from vtkmodules.vtkCommonCore import vtkStringArray
+from vtkmodules.vtkCommonDataModel import vtkDataObject
+from vtkmodules.vtkFiltersCore import vtkCellDataToPointData
 
-from ..views import multiblock_views
-from .algorithms import ThermoCarveAlgorithm, _input
+from ..errors import ComparisonError
+from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
+from ..vtkglue.arrays import add_array, make_points, polydata_arrays
+from ..vtkglue.views import get_field, multiblock_views, set_json
+from .compare import _placement, compare_meshes, fuse_onto_reference, outer_surface
+from .compare2d import compare_frame
+from .comparison import apply_transform
+from .diagnosis import abnormal_regions, hot_spots, symmetry_deviation
+from .registration import register_meshes
+from .thermal import material_from_options, predicted_temperature, predicted_temperature_of
 
-__all__ = ["ThermalFromStrainFilter", "RegistrationFilter", "DifferenceFilter", "ReferenceFusionFilter", "DiagnosisFilter"]
-
-
-def _put_json(fd, name, data):
-    arr = vtkStringArray()
-    arr.SetName(name)
-    arr.InsertNextValue(json.dumps(data))
-    fd.AddArray(arr)
+__all__ = ["ThermalFromStrainFilter", "RegistrationFilter", "DifferenceFilter", "ReferenceFusionFilter", "DiagnosisFilter", "FrameComparisonFilter"]
 
 
 def _transform_field(data):
@@ -51,15 +51,13 @@ class ThermalFromStrainFilter(ThermoCarveAlgorithm):
     def SetConstant(self, key, value):
         if key not in ("rho", "c", "K", "n", "eta"):
             msg = f"unknown material constant {key!r} (rho, c, K, n, eta)"
-            raise ValueError(msg)
+            raise ComparisonError(msg)
         value = None if value is None or value <= 0 and key != "n" else float(value)
         if self.constants.get(key) != value:
             self.constants[key] = value
             self.Modified()
 
     def RequestDataObject(self, request, inInfo, outInfo):
-        from vtkmodules.vtkCommonDataModel import vtkDataObject
-
         inp = inInfo[0].GetInformationObject(0).Get(vtkDataObject.DATA_OBJECT())
         out = outInfo.GetInformationObject(0).Get(vtkDataObject.DATA_OBJECT())
         if inp is not None and (out is None or not out.IsA(inp.GetClassName())):
@@ -67,28 +65,24 @@ class ThermalFromStrainFilter(ThermoCarveAlgorithm):
         return 1
 
     def execute(self, inInfo, output):
-        from .thermal import material_from_options, predicted_temperature
-
-        data = _input(inInfo)
+        data = input_data(inInfo)
         output.ShallowCopy(data)
         arr = data.GetPointData().GetArray(self.strain_array)
         if arr is None and data.GetCellData().GetArray(self.strain_array) is not None:
-            from vtkmodules.vtkFiltersCore import vtkCellDataToPointData
-
             c2p = vtkCellDataToPointData()
             c2p.SetInputData(data)
             c2p.Update()
             arr = c2p.GetOutput().GetPointData().GetArray(self.strain_array)
         if arr is None:
             msg = f"the input has no array {self.strain_array!r} (point or cell data)"
-            raise ValueError(msg)
+            raise ComparisonError(msg)
         material = material_from_options(self.material, **{k: v for k, v in self.constants.items() if v is not None})
         strain = vtk_to_numpy(arr).astype(np.float64)
         temp = predicted_temperature(np.clip(strain, 0.0, None), material=material, ambient=self.ambient)
         out = numpy_to_vtk(np.ascontiguousarray(temp), deep=True)
         out.SetName("PredictedTemperature")
         output.GetPointData().AddArray(out)
-        _put_json(output.GetFieldData(), "ThermalMaterial", material.to_dict())
+        set_json(output.GetFieldData(), "ThermalMaterial", material.to_dict())
 
 
 class RegistrationFilter(ThermoCarveAlgorithm):
@@ -103,13 +97,8 @@ class RegistrationFilter(ThermoCarveAlgorithm):
         self._set("use_placement", bool(value))
 
     def execute(self, inInfo, output):
-        from ..vtk_utils import add_array, polydata_arrays
-        from .compare import _placement, fea_surface
-        from .comparison import apply_transform
-        from .registration import register_meshes
-
-        measured = fea_surface(_input(inInfo, 0))
-        fea = fea_surface(_input(inInfo, 1))
+        measured = outer_surface(input_data(inInfo, 0))
+        fea = outer_surface(input_data(inInfo, 1))
         m_pts, _ = polydata_arrays(measured)
         f_pts, f_tris = polydata_arrays(fea)
         obs = measured.GetPointData().GetArray("Observed")
@@ -118,12 +107,11 @@ class RegistrationFilter(ThermoCarveAlgorithm):
         initial = None if placement is None else np.linalg.inv(placement)
         reg = register_meshes(m_pts[keep], f_pts, f_tris, initial=initial, lock_axial=initial is not None)
         output.ShallowCopy(measured)
-        from ..vtk_utils import make_points
 
         output.SetPoints(make_points(apply_transform(m_pts, reg.transform)))
         add_array(output.GetFieldData(), "RegistrationTransform", reg.transform.ravel())
         add_array(output.GetFieldData(), "RegistrationRMS", [reg.rms])
-        _put_json(output.GetFieldData(), "Registration", reg.to_dict())
+        set_json(output.GetFieldData(), "Registration", reg.to_dict())
 
 
 class DifferenceFilter(ThermoCarveAlgorithm):
@@ -148,14 +136,11 @@ class DifferenceFilter(ThermoCarveAlgorithm):
         self._set("min_region_area", float(value))
 
     def execute(self, inInfo, output):
-        from .compare import compare_meshes, fea_surface
-
-        measured = fea_surface(_input(inInfo, 0))
-        fea = _input(inInfo, 1)
+        measured = outer_surface(input_data(inInfo, 0))
+        fea = input_data(inInfo, 1)
         result = compare_meshes(measured, fea, material=self.material, tolerance=self.tolerance, min_region_area=self.min_region_area)
         output.ShallowCopy(result.fea)
-        self.summary = result.summary
-        _put_json(output.GetFieldData(), "ComparisonSummary", result.summary)
+        set_json(output.GetFieldData(), "ComparisonSummary", result.summary)
 
 
 class ReferenceFusionFilter(ThermoCarveAlgorithm):
@@ -176,14 +161,11 @@ class ReferenceFusionFilter(ThermoCarveAlgorithm):
         return 1
 
     def execute(self, inInfo, output):
-        from ..vtk_utils import add_array, polydata_arrays
-        from .compare import fea_surface, fuse_onto_reference
-
-        reference = _input(inInfo, 0)
+        reference = input_data(inInfo, 0)
         T = _transform_field(reference)
-        surface = fea_surface(reference)
+        surface = outer_surface(reference)
         pts, tris = polydata_arrays(surface)
-        views = multiblock_views(_input(inInfo, 1))
+        views = multiblock_views(input_data(inInfo, 1))
         temperature, arrays = fuse_onto_reference(pts, tris, np.eye(4) if T is None else T, views, min_cosine=self.min_cosine)
         output.ShallowCopy(surface)
         for name, values in arrays.items():
@@ -221,22 +203,18 @@ class DiagnosisFilter(ThermoCarveAlgorithm):
         self._set("axis", (float(x), float(y), float(z)))
 
     def execute(self, inInfo, output):
-        from ..vtk_utils import add_array, polydata_arrays
-        from .compare import fea_surface
-        from .diagnosis import abnormal_regions, hot_spots, symmetry_deviation
-
-        surface = fea_surface(_input(inInfo))
+        surface = outer_surface(input_data(inInfo))
         pts, tris = polydata_arrays(surface)
         pd = surface.GetPointData()
         diff = pd.GetArray(self.difference_array)
         if diff is None:
             msg = f"the input has no point array {self.difference_array!r}"
-            raise ValueError(msg)
+            raise ComparisonError(msg)
         d = vtk_to_numpy(diff).astype(np.float64)
         axis = np.asarray(self.axis, dtype=float)
         if not np.linalg.norm(axis) > 0:
             msg = "the axis must be non-zero"
-            raise ValueError(msg)
+            raise ComparisonError(msg)
         centre = pts.mean(axis=0)
         regions, region_id, offset = abnormal_regions(pts, tris, d, tolerance=self.tolerance, min_area=self.min_region_area, axis_point=centre, axis=axis)
         temp = pd.GetArray(self.temperature_array)
@@ -246,5 +224,69 @@ class DiagnosisFilter(ThermoCarveAlgorithm):
         output.ShallowCopy(surface)
         add_array(output.GetPointData(), "RegionId", region_id)
         add_array(output.GetPointData(), "SymmetryDeviation", sym)
-        _put_json(output.GetFieldData(), "Diagnosis", {"regions": regions, "hot_spots": spots, "offset_removed": offset})
-        self.regions = regions
+        set_json(output.GetFieldData(), "Diagnosis", {"regions": regions, "hot_spots": spots, "offset_removed": offset})
+
+
+class FrameComparisonFilter(ThermoCarveAlgorithm):
+    """The 2-D mode: one view of the scan (port 0, the views; ``ViewIndex``) against the
+    FEA (port 1, ``Reference``) rendered into that view's camera -> the view's image with
+    ``PredictedTemperature``, ``TemperatureDifference`` (NaN off the part) and
+    ``RegionId`` (-1 outside any region) point arrays, the regions and hot spots in field
+    data ``FrameComparison`` (JSON). The FEA is placed by its ``RegistrationTransform``
+    (scan -> FEA, from the registration filter) when it has one, else by the scan's
+    recorded ``PartPlacement``."""
+
+    def __init__(self):
+        super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkImageData")
+        self.view_index = 0
+        self.material = "DC04"
+        self.tolerance = 3.0
+        self.min_pixels = 20
+
+    def SetViewIndex(self, value):
+        self._set("view_index", int(value))
+
+    def SetMaterial(self, value):
+        self._set("material", str(value))
+
+    def SetTolerance(self, value):
+        self._set("tolerance", float(value))
+
+    def SetMinPixels(self, value):
+        self._set("min_pixels", int(value))
+
+    def FillInputPortInformation(self, port, info):
+        info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkMultiBlockDataSet" if port == 0 else "vtkDataSet")
+        return 1
+
+    def execute(self, inInfo, output):
+        mb = input_data(inInfo, 0)
+        views = multiblock_views(mb)
+        if not 0 <= self.view_index < len(views):
+            msg = f"ViewIndex {self.view_index} is not a view of the scan (0..{len(views) - 1})"
+            raise ComparisonError(msg)
+        view = views[self.view_index]
+        if view.modality != "thermal":
+            msg = f"view {view.id} is not a thermal view"
+            raise ComparisonError(msg)
+        fea = input_data(inInfo, 1)
+        T = _transform_field(fea)
+        if T is not None:
+            T = np.linalg.inv(T)
+        else:
+            placement = get_field(mb.GetFieldData(), "PartPlacement")
+            if placement is None:
+                msg = "the FEA has no RegistrationTransform and the scan records no PartPlacement: register the FEA first"
+                raise ComparisonError(msg)
+            T = placement.reshape(4, 4)
+        surface = outer_surface(fea)
+        pts, tris = polydata_arrays(surface)
+        ambient = get_field(mb.GetFieldData(), "Ambient", [22.0])[0]
+        predicted, _ = predicted_temperature_of(surface, material=self.material, ambient=ambient)
+        result = compare_frame(view.frame, view.camera, pts, tris, predicted, T, tolerance=self.tolerance, min_pixels=self.min_pixels)
+        output.ShallowCopy(mb.GetBlock(self.view_index))
+        for name, values in (("PredictedTemperature", result["predicted"]), ("TemperatureDifference", result["difference"]),
+                             ("RegionId", result["region_labels"].astype(np.float64))):
+            add_array(output.GetPointData(), name, np.ascontiguousarray(values).ravel())
+        set_json(output.GetFieldData(), "FrameComparison", {"view": view.id, "regions": result["regions"], "hot_spots": result["hot_spots"],
+                                                            "offset_removed": result["offset"], "fea_to_world": T.tolist()})

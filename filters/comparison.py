@@ -1,5 +1,7 @@
-"""Same-grid fields: the measured temperature on the FEA surface (and the prediction on
-the measured mesh), their difference, a normalised difference and the statistics.
+"""The comparison core (arrays in, arrays and a summary out): :func:`compare_fields`
+registers the measured mesh to the FEA surface, brings the measured temperature onto the
+FEA's points (and the prediction onto the measured mesh), differences them (plain and
+normalised), and diagnoses (regions, hot spots, symmetry).
 
 Mapping uses VTK's cell locator: each target point takes the field at the closest
 point of the source surface (barycentric in its triangle); a point farther than
@@ -9,11 +11,15 @@ no counterpart (``Valid`` = 0, NaN fields).
 from __future__ import annotations
 
 import numpy as np
+from scipy.stats import spearmanr
 
+from ..errors import ComparisonError
 from ..geometry import interpolate_in_triangles
-from .registration import closest_point_distances
+from .diagnosis import abnormal_regions, hot_spots, part_angle, symmetry_deviation
+from .fusion import FusionOptions, FusionView, fuse_temperatures
+from .registration import closest_point_distances, register_meshes
 
-__all__ = ["map_field", "difference_fields", "field_statistics", "apply_transform"]
+__all__ = ["map_field", "difference_fields", "field_statistics", "apply_transform", "compare_fields", "fuse_onto_reference", "vertex_normals"]
 
 
 def apply_transform(points, T):
@@ -35,7 +41,6 @@ def map_field(target_points, source_points, source_triangles, source_values, *, 
 def field_statistics(measured, predicted):
     """Statistics of two fields on the same points (NaN-aware): difference mean, std,
     RMS, Pearson and Spearman correlation, count."""
-    from scipy.stats import spearmanr
 
     measured = np.asarray(measured, dtype=float)
     predicted = np.asarray(predicted, dtype=float)
@@ -78,3 +83,109 @@ def difference_fields(measured, predicted):
         norm[ok] = (zm - zp)[ok]
     diff[~ok] = np.nan
     return diff, norm, ok
+
+
+def fuse_onto_reference(points, triangles, transform, views, *, min_cosine=0.25, **options):
+    """Fuse thermal views onto a reference surface (FEA or CAD) given in its own frame;
+    ``transform`` maps scan (world) coordinates into that frame. The surface is treated
+    as a two-sided shell (grazing views below ``min_cosine`` dropped; other
+    :class:`~.fusion.FusionOptions` as keywords). Returns ``(Temperature (N,), all fusion
+    arrays)``."""
+    inv = np.linalg.inv(transform)
+    world = apply_transform(points, inv)
+    normals = vertex_normals(world, triangles)
+    thermal = [v for v in views if v.modality == "thermal"]
+    if not thermal:
+        msg = "fusion onto the reference needs thermal views"
+        raise ComparisonError(msg)
+    fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
+    out = fuse_temperatures(world, triangles, normals, fviews, FusionOptions(min_cosine=min_cosine, two_sided=True), **options)
+    return out["Temperature"], out
+
+
+def vertex_normals(points, triangles):
+    """Area-weighted unit vertex normals (N, 3) of a triangle mesh."""
+    a, b, c = (points[triangles[:, k]] for k in range(3))
+    fn = np.cross(b - a, c - a)
+    n = np.zeros_like(points)
+    for k in range(3):
+        np.add.at(n, triangles[:, k], fn)
+    norm = np.linalg.norm(n, axis=1, keepdims=True)
+    return n / np.where(norm > 0, norm, 1.0)
+
+
+def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *, tolerance=3.0, min_region_area=20.0, initial=None,
+                   lock_axial=False, max_distance=None, remove_offset=True, hot_quantile=0.97, views=None, fusion_options=None):
+    """The comparison on arrays: register the measured mesh to the FEA surface, bring the
+    measured temperature onto the FEA's points, difference, diagnose.
+
+    Parameters
+    ----------
+    m_pts (N, 3), m_tris (M, 3), m_temp (N,) °C, observed (N,) bool : the fused mesh (scan frame).
+    f_pts (P, 3), f_tris (Q, 3), predicted (P,) °C : the FEA surface (its frame and unit).
+    initial : 4x4 measured -> FEA start (``None``: automatic); ``lock_axial`` keeps the
+        start's position along a round part's axis (a recorded placement).
+    max_distance : farther than this (FEA units) a point has no counterpart; default
+        2.5 x the measured mesh's median edge length.
+    views : the scan's thermal views (:class:`~thermocarve.vtkglue.views.ViewData`): the
+        frames are then fused directly onto the registered FEA surface.
+
+    Returns
+    -------
+    dict: ``transform`` (4x4 measured -> FEA), ``registration`` (the
+    :class:`~.registration.RegistrationResult`), ``fea`` (arrays on the FEA points:
+    ``MeasuredTemperature``, ``TemperatureDifference``, ``NormalizedDifference``,
+    ``Valid``, ``RegionId``, ``SymmetryDeviation``, ``DistanceToMeasured``,
+    ``MappedTemperature`` and, with ``views``, the fusion's arrays), ``measured`` (the
+    measured points in the FEA frame and ``PredictedTemperature`` on them), ``edge``
+    (the measured mesh's median edge, FEA units) and ``summary`` (statistics, regions,
+    hot spots, symmetry; JSON-able).
+    """
+    reg = register_meshes(m_pts[observed], f_pts, f_tris, initial=initial, lock_axial=lock_axial)
+    T = reg.transform
+    m_fea = apply_transform(m_pts, T)
+    edge = float(np.median(np.linalg.norm(m_fea[m_tris[:, 0]] - m_fea[m_tris[:, 1]], axis=1)))
+    if max_distance is None:
+        max_distance = max(2.5 * edge, 1e-9)
+    masked = np.where(observed, m_temp, np.nan)
+    mapped, dist = map_field(f_pts, m_fea, m_tris, masked, max_distance=max_distance)
+    method = "mapped from the fused mesh"
+    fusion = None
+    if views:
+        measured_on_fea, fusion = fuse_onto_reference(f_pts, f_tris, T, views, **(fusion_options or {}))
+        method = "fused onto the registered FEA surface"
+    else:
+        measured_on_fea = mapped
+    predicted_on_measured, _ = map_field(m_fea, f_pts, f_tris, predicted, max_distance=max_distance)
+    diff, norm, valid = difference_fields(measured_on_fea, predicted)
+    stats = field_statistics(measured_on_fea, predicted)
+    regions, region_id, offset = abnormal_regions(
+        f_pts, f_tris, diff, tolerance=tolerance, min_area=min_region_area, remove_offset=remove_offset, axis_point=reg.axis_point, axis=reg.axis
+    )
+    spots = hot_spots(f_pts, f_tris, measured_on_fea, quantile=hot_quantile, min_area=min_region_area, axis_point=reg.axis_point, axis=reg.axis)
+    if reg.round_part:
+        sym = symmetry_deviation(f_pts, measured_on_fea, mode="axial", axis_point=reg.axis_point, axis=reg.axis, bin_size=max(2.0 * edge, 1e-9))
+    else:
+        sym = np.full(len(f_pts), np.nan)
+    symmetry = {}
+    if np.isfinite(sym).any():
+        k = int(np.nanargmax(sym))
+        symmetry = {"max_deviation": float(sym[k]), "at": f_pts[k].tolist(), "angle_deg": float(part_angle(f_pts[k][None], reg.axis_point, reg.axis)[0]),
+                    "rms_deviation": float(np.sqrt(np.nanmean(sym**2)))}
+    fea = {"MeasuredTemperature": measured_on_fea, "TemperatureDifference": diff, "NormalizedDifference": norm, "Valid": valid,
+           "RegionId": region_id, "SymmetryDeviation": sym, "DistanceToMeasured": dist, "MappedTemperature": mapped}
+    if fusion is not None:
+        fea.update({name: fusion[name] for name in ("ViewCount", "WeightSum", "MeanTime", "TemperatureStd")})
+    summary = {
+        "statistics": stats,
+        "offset_removed": offset,
+        "tolerance": tolerance,
+        "min_region_area": min_region_area,
+        "max_distance": float(max_distance),
+        "regions": regions,
+        "hot_spots": spots,
+        "symmetry": symmetry,
+        "measured_on_fea": method,
+    }
+    return {"transform": T, "registration": reg, "fea": fea, "measured": {"points": m_fea, "PredictedTemperature": predicted_on_measured},
+            "edge": edge, "summary": summary}

@@ -8,6 +8,11 @@ vertex), peak and mean value, area-weighted centroid and angle around the part's
 from __future__ import annotations
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from ..errors import ComparisonError
 
 __all__ = ["vertex_areas", "connected_regions", "describe_regions", "abnormal_regions", "hot_spots", "symmetry_deviation", "part_angle"]
 
@@ -23,8 +28,6 @@ def vertex_areas(points, triangles):
 
 def connected_regions(selected, triangles):
     """Labels (N,) of the connected components of the selected vertices (-1 elsewhere)."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
 
     selected = np.asarray(selected, dtype=bool)
     n = len(selected)
@@ -161,8 +164,6 @@ def symmetry_deviation(points, values, *, mode="axial", axis_point=None, axis=No
                 out[gv] = v[gv] - np.median(v[gv])
         return out
     if mode == "mirror":
-        from scipy.spatial import cKDTree
-
         n = np.asarray(plane_normal, dtype=float) / np.linalg.norm(plane_normal)
         mirrored = p - 2.0 * np.outer((p - axis_point) @ n, n)
         ok = np.isfinite(v)
@@ -174,4 +175,4 @@ def symmetry_deviation(points, values, *, mode="axial", axis_point=None, axis=No
         out[good] = v[good] - counterpart[good]
         return out
     msg = f"mode must be 'axial' or 'mirror', got {mode!r}"
-    raise ValueError(msg)
+    raise ComparisonError(msg)

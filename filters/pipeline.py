@@ -4,15 +4,18 @@ from __future__ import annotations
 
 import json
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
+from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
+from ..errors import InputError
 from ..scan import Scan, load_scan
-from ..views import scan_multiblock
+from ..vtkglue.views import get_field, get_json, scan_multiblock
 from .algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from .surface import mesh_volume_area
 
@@ -38,7 +41,11 @@ class ReconstructionPipeline:
         sil.SetInputConnection(source.GetOutputPort())
         sil.SetMethod(silhouette_method)
         for key, value in (silhouette_options or {}).items():
-            setattr(sil, key, value)
+            setter = "Set" + "".join(part.capitalize() for part in key.split("_"))
+            if not hasattr(sil, setter):
+                msg = f"unknown silhouette option {key!r}"
+                raise InputError(msg)
+            getattr(sil, setter)(value)
         carve = OctreeCarvingFilter()
         carve.SetInputConnection(sil.GetOutputPort())
         carve.SetMaxLevel(level)
@@ -66,13 +73,12 @@ def _run(alg):
     alg.Update()
     if alg.last_error is not None:
         raise alg.last_error
-    import warnings
 
     for w in getattr(alg, "caught_warnings", []):
         warnings.warn(w, type(w) if isinstance(w, Warning) else UserWarning, stacklevel=3)
 
 
-def reconstruct(scan, *, level=8, progress=None, **options):
+def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
     """Reconstruct a scan: silhouettes, octree carving, surface, vertex fusion.
 
     Parameters
@@ -80,6 +86,8 @@ def reconstruct(scan, *, level=8, progress=None, **options):
     scan : a :class:`~thermocarve.scan.Scan` or a scan folder / ``scan.json``.
     level : octree depth (``2**level`` voxels along the bounds' longest side).
     progress : callable ``progress(stage_index, 4)``.
+    multiblock : the scan's views already read (:func:`~thermocarve.vtkglue.views.scan_multiblock`),
+        so that a caller that needs them too decodes the frames once.
     options : passed to :meth:`ReconstructionPipeline.build` (``tolerance``,
         ``outside_image``, ``silhouette_method``, ``min_cosine``, ...).
 
@@ -95,9 +103,9 @@ def reconstruct(scan, *, level=8, progress=None, **options):
         scan = load_scan(scan)
     if not scan.views:
         msg = "the scan has no views"
-        raise ValueError(msg)
+        raise InputError(msg)
     t0 = time.perf_counter()
-    mb = scan_multiblock(scan)
+    mb = scan_multiblock(scan) if multiblock is None else multiblock
     t_read = time.perf_counter() - t0
     source = vtkTrivialProducer()
     source.SetOutput(mb)
@@ -106,8 +114,6 @@ def reconstruct(scan, *, level=8, progress=None, **options):
     stages = pipe.stages
     thermal = any(scan.modality(v) == "thermal" for v in scan.views)
     if not thermal:
-        import warnings
-
         warnings.warn("the scan has no thermal views: the mesh is reconstructed without temperatures", UserWarning, stacklevel=2)
         stages = stages[:3]
         timings["fusion"] = 0.0
@@ -120,6 +126,9 @@ def reconstruct(scan, *, level=8, progress=None, **options):
     timings["total"] = time.perf_counter() - t_start
     timings = {k: timings[k] for k in ("read", "silhouettes", "carving", "surface", "fusion", "total")}
     mesh = stages[-1][1].GetOutputDataObject(0)
+    occupancy = pipe.carving.GetOutputDataObject(0)
+    rows = get_field(occupancy.GetFieldData(), "CarvingStats", np.zeros(0)).reshape(-1, 5)
+    carving_stats = [dict(zip(("level", "tested", "outside", "inside", "ambiguous"), (int(x) for x in row))) for row in rows]
     volume, area = mesh_volume_area(mesh)
     if thermal:
         observed = vtk_to_numpy(mesh.GetPointData().GetArray("Observed")).astype(bool)
@@ -141,11 +150,11 @@ def reconstruct(scan, *, level=8, progress=None, **options):
             "mean": float(np.nanmean(temps)) if observed.any() else None,
         },
         "level": int(level),
-        "voxel_size": float(pipe.carving.result.spacing),
-        "carved_volume": float(pipe.carving.result.volume),
+        "voxel_size": float(occupancy.GetSpacing()[0]),
+        "carved_volume": float(get_field(occupancy.GetFieldData(), "CarvedVolume")[0]),
         "length_unit": scan.units.get("length", "mm"),
-        "views": pipe.silhouettes.stats,
-        "carving_stats": pipe.carving.result.stats,
+        "views": get_json(pipe.silhouettes.GetOutputDataObject(0).GetFieldData(), "SilhouetteStats", []),
+        "carving_stats": carving_stats,
     }
     result_mesh = type(mesh)()
     result_mesh.ShallowCopy(mesh)
@@ -153,8 +162,6 @@ def reconstruct(scan, *, level=8, progress=None, **options):
 
 
 def write_polydata(mesh, path):
-    from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     writer = vtkXMLPolyDataWriter()

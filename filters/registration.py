@@ -13,8 +13,13 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
+from vtkmodules.vtkCommonCore import mutable
+from vtkmodules.vtkCommonDataModel import vtkIterativeClosestPointTransform, vtkStaticCellLocator
+from vtkmodules.vtkCommonMath import vtkMatrix4x4
 
 from ..camera import axis_angle_matrix
+from ..errors import ComparisonError
+from ..vtkglue.arrays import cell_array, polydata
 
 __all__ = ["RegistrationResult", "register_meshes", "detect_unit_scale", "closest_point_distances", "RegistrationWarning"]
 
@@ -54,7 +59,7 @@ def detect_unit_scale(source_points, target_points):
     t = np.linalg.norm(np.ptp(target_points, axis=0))
     if not (s > 0 and t > 0):
         msg = "cannot register an empty or degenerate mesh"
-        raise ValueError(msg)
+        raise ComparisonError(msg)
     ratio = t / s
     if 1 / 3 <= ratio <= 3:
         return 1.0
@@ -76,11 +81,8 @@ def _principal_axes(points):
 
 
 def _polydata(points, triangles=None):
-    from ..vtk_utils import polydata
-
     if triangles is None:
         poly = polydata(points)
-        from ..vtk_utils import cell_array
 
         poly.SetVerts(cell_array(np.arange(len(points))[:, None]))
         return poly
@@ -89,8 +91,6 @@ def _polydata(points, triangles=None):
 
 def closest_point_distances(points, target_points, target_triangles, *, locator=None):
     """Distances (N,), closest points (N, 3) and cell ids (N,) from points to a triangle mesh."""
-    from vtkmodules.vtkCommonCore import mutable
-    from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 
     if locator is None:
         locator = vtkStaticCellLocator()
@@ -111,9 +111,6 @@ def closest_point_distances(points, target_points, target_triangles, *, locator=
 
 
 def _icp(source_points, target_poly, initial, iterations):
-    from vtkmodules.vtkCommonMath import vtkMatrix4x4
-    from vtkmodules.vtkCommonDataModel import vtkIterativeClosestPointTransform
-
     moved = source_points @ initial[:3, :3].T + initial[:3, 3]
     icp = vtkIterativeClosestPointTransform()
     icp.SetSource(_polydata(moved))
@@ -172,13 +169,12 @@ def register_meshes(
     :class:`RegistrationResult`. Warns :class:`RegistrationWarning` for a round part
     with no ``initial`` (its turn about the axis is not fixed by its shape).
     """
-    from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
 
     src = np.asarray(source_points, dtype=float)
     tgt = np.asarray(target_points, dtype=float)
     if len(src) < 10 or len(tgt) < 3:
         msg = f"registration needs at least 10 source points and a target mesh; got {len(src)} and {len(tgt)}"
-        raise ValueError(msg)
+        raise ComparisonError(msg)
     rng = np.random.default_rng(seed)
     if len(src) > max_points:
         src = src[rng.choice(len(src), max_points, replace=False)]

@@ -13,11 +13,18 @@ import ast
 import warnings
 from dataclasses import asdict, dataclass
 
+import cv2
 import numpy as np
+from scipy.ndimage import binary_fill_holes
+
+from ..errors import InputError
 
 __all__ = ["SilhouetteStats", "SilhouetteWarning", "extract_silhouette", "silhouette_stats", "evaluate_expression", "METHODS"]
 
 METHODS = ("auto", "otsu", "threshold", "background", "color", "expression", "mask")
+# what a pipeline stage can use: "background" needs a background frame, which only a
+# direct call of extract_silhouette can give
+PIPELINE_METHODS = tuple(m for m in METHODS if m != "background")
 
 
 class SilhouetteWarning(UserWarning):
@@ -74,14 +81,14 @@ def evaluate_expression(expression, rgb):
         tree = ast.parse(str(expression), mode="eval")
     except SyntaxError as exc:
         msg = f"expression {expression!r} does not parse: {exc.msg}"
-        raise ValueError(msg) from exc
+        raise InputError(msg) from exc
     for node in ast.walk(tree):
         if not isinstance(node, _ALLOWED):
             msg = f"expression {expression!r}: {type(node).__name__} is not allowed"
-            raise ValueError(msg)
+            raise InputError(msg)
         if isinstance(node, ast.Name) and node.id not in ("r", "g", "b", "gray", "t"):
             msg = f"expression {expression!r}: unknown name {node.id!r} (use r, g, b, gray)"
-            raise ValueError(msg)
+            raise InputError(msg)
     rgb = np.asarray(rgb)
     scale = 255.0 if rgb.dtype == np.uint8 else 1.0
     f = rgb.astype(np.float64) / scale
@@ -121,32 +128,17 @@ def evaluate_expression(expression, rgb):
                 left = right
             return out
         msg = f"expression {expression!r}: unsupported"
-        raise ValueError(msg)
+        raise InputError(msg)
 
     with np.errstate(divide="ignore", invalid="ignore"):
         result = np.asarray(ev(tree), dtype=bool)
     if result.shape != gray.shape:
         msg = f"expression {expression!r} must give one value per pixel"
-        raise ValueError(msg)
+        raise InputError(msg)
     return result
 
 
-def _fill_holes(mask):
-    import cv2
-
-    h, w = mask.shape
-    padded = np.zeros((h + 2, w + 2), np.uint8)
-    padded[1:-1, 1:-1] = mask
-    flood = padded.copy()
-    ff_mask = np.zeros((h + 4, w + 4), np.uint8)
-    cv2.floodFill(flood, ff_mask, (0, 0), 1)
-    holes = flood[1:-1, 1:-1] == 0
-    return mask | holes
-
-
 def _largest_component(mask):
-    import cv2
-
     n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
     if n <= 2:
         return mask
@@ -210,11 +202,10 @@ def extract_silhouette(
     mask : (H, W) bool; stats : :class:`SilhouetteStats`.
     Warns :class:`SilhouetteWarning` for an empty or a full silhouette.
     """
-    import cv2
 
     if method not in METHODS:
         msg = f"method must be one of {METHODS}, got {method!r}"
-        raise ValueError(msg)
+        raise InputError(msg)
     frame = np.asarray(frame)
     if method == "auto":
         if mask is not None:
@@ -228,15 +219,15 @@ def extract_silhouette(
     if method == "mask":
         if mask is None:
             msg = f"view {view_id}: method 'mask' needs a ready-made mask"
-            raise ValueError(msg)
+            raise InputError(msg)
         out = np.asarray(mask, dtype=bool).copy()
         if out.shape != frame.shape[:2]:
             msg = f"view {view_id}: mask is {out.shape[1]}x{out.shape[0]} but the frame is {frame.shape[1]}x{frame.shape[0]}"
-            raise ValueError(msg)
+            raise InputError(msg)
     elif method in ("otsu", "threshold") or (method == "background" and frame.ndim == 2):
         if frame.ndim != 2:
             msg = f"view {view_id}: method {method!r} needs a thermal (H, W) frame"
-            raise ValueError(msg)
+            raise InputError(msg)
         values = frame.astype(np.float64)
         if method == "otsu":
             out = values > _otsu(values)
@@ -244,29 +235,29 @@ def extract_silhouette(
             if threshold is None:
                 if ambient is None:
                     msg = "method 'threshold' needs threshold or ambient"
-                    raise ValueError(msg)
+                    raise InputError(msg)
                 threshold = ambient + margin
             out = values > threshold
         else:
             if background is None:
                 msg = "method 'background' needs a background frame"
-                raise ValueError(msg)
+                raise InputError(msg)
             background = np.asarray(background, dtype=np.float64)
             if background.shape != values.shape:
                 msg = f"view {view_id}: background frame shape {background.shape} differs from the frame's {values.shape}"
-                raise ValueError(msg)
+                raise InputError(msg)
             out = np.abs(values - background) > margin
     elif method in ("color", "background"):
         if frame.ndim != 3:
             msg = f"view {view_id}: method {method!r} needs an RGB frame"
-            raise ValueError(msg)
+            raise InputError(msg)
         ref = np.asarray(background if method == "background" else background_color, dtype=np.float64)
         dist = np.linalg.norm(frame.astype(np.float64) - ref, axis=-1)
         out = dist > (margin if margin is not None and margin > 1.0 else 40.0)
     else:  # expression
         if expression is None:
             msg = "method 'expression' needs an expression, e.g. 'gray > 0.19'"
-            raise ValueError(msg)
+            raise InputError(msg)
         rgb = frame if frame.ndim == 3 else np.repeat(frame[..., None], 3, axis=2)
         out = evaluate_expression(expression, rgb)
 
@@ -285,7 +276,7 @@ def extract_silhouette(
         m = cv2.erode(m, k, borderType=cv2.BORDER_REPLICATE)
     out = m.astype(bool)
     if fill_holes:
-        out = _fill_holes(out)
+        out = binary_fill_holes(out)
     if keep_largest:
         out = _largest_component(out)
     stats = silhouette_stats(out)

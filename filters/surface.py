@@ -5,6 +5,21 @@ optional pymeshlab clean-up. This stage is VTK by nature (it is VTK's algorithms
 from __future__ import annotations
 
 import numpy as np
+from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
+from vtkmodules.vtkFiltersCore import (
+    vtkFlyingEdges3D,
+    vtkMassProperties,
+    vtkPolyDataNormals,
+    vtkReverseSense,
+    vtkTriangleFilter,
+    vtkWindowedSincPolyDataFilter,
+)
+from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D
+
+from thermocarve.vtkglue.arrays import polydata_arrays
+
+from ..errors import InputError
 
 __all__ = ["occupancy_image", "extract_surface", "clean_mesh", "mesh_volume_area"]
 
@@ -13,8 +28,6 @@ def occupancy_image(result, *, pad=1):
     """A vtkImageData (point data ``Occupancy``, uint8 0/1, at voxel centres) of a
     :class:`~thermocarve.filters.carving.CarveResult`, padded with empty voxels so that
     the surface is closed."""
-    from vtkmodules.util.numpy_support import numpy_to_vtk
-    from vtkmodules.vtkCommonDataModel import vtkImageData
 
     occ = np.pad(result.occupancy, pad).astype(np.uint8)
     image = vtkImageData()
@@ -44,18 +57,10 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     -------
     vtkPolyData of triangles with point ``Normals`` pointing outwards.
     """
-    from vtkmodules.vtkCommonDataModel import vtkDataObject
-    from vtkmodules.vtkFiltersCore import (
-        vtkFlyingEdges3D,
-        vtkPolyDataNormals,
-        vtkTriangleFilter,
-        vtkWindowedSincPolyDataFilter,
-    )
-    from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D
 
     if mode not in ("continuous", "discrete"):
         msg = f"mode must be 'continuous' or 'discrete', got {mode!r}"
-        raise ValueError(msg)
+        raise InputError(msg)
     if mode == "continuous":
         contour = vtkFlyingEdges3D()
         contour.SetValue(0, 0.5)
@@ -93,8 +98,6 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     normals.Update()
     out = normals.GetOutput()
     if out.GetNumberOfPoints() and _signed_volume(out) < 0:
-        from vtkmodules.vtkFiltersCore import vtkReverseSense
-
         rev = vtkReverseSense()
         rev.SetInputData(out)
         rev.ReverseCellsOn()
@@ -108,7 +111,6 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
 
 def _signed_volume(poly):
     """Signed volume of a closed triangle mesh: positive when its triangles wind outwards."""
-    from thermocarve.vtk_utils import polydata_arrays
 
     pts, tris = polydata_arrays(poly)
     a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
@@ -140,7 +142,6 @@ def clean_mesh(points, triangles, *, min_component_fraction=0.01, close_holes=Tr
 
 def mesh_volume_area(poly):
     """(volume, area) of a closed triangle mesh (vtkMassProperties)."""
-    from vtkmodules.vtkFiltersCore import vtkMassProperties
 
     mp = vtkMassProperties()
     mp.SetInputData(poly)

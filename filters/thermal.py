@@ -1,4 +1,4 @@
-"""Thermal FEA from strain (core, no VTK): the thesis' eq. (5).
+"""Thermal FEA from strain: the thesis' eq. (5) (on arrays), and the prediction of an FEA dataset.
 
 ``ΔT = η / (ρ c) · K ε^(1+n) / (1+n)`` is the adiabatic temperature rise of a strain
 ``ε`` under the Hollomon law ``σ = K ε^n``; over a time series the increment of step k
@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ComparisonError, InputError
 from ..materials import Material, adiabatic_temperature_rise, get_material
+from ..vtkglue.arrays import get_array
 
-__all__ = ["predicted_temperature", "temperature_increments", "material_from_options"]
+__all__ = ["predicted_temperature", "temperature_increments", "material_from_options", "predicted_temperature_of"]
 
 
 def material_from_options(material="DC04", *, rho=None, c=None, K=None, n=None, eta=None):
@@ -45,8 +47,24 @@ def temperature_increments(strains, *, material="DC04"):
         eps = np.asarray(eps, dtype=float)
         if previous is not None and eps.shape != previous.shape:
             msg = f"strain step {k} has shape {eps.shape}, step {k - 1} has {previous.shape}"
-            raise ValueError(msg)
+            raise InputError(msg)
         total = adiabatic_temperature_rise(eps, m)
         out.append(total if previous is None else total - adiabatic_temperature_rise(previous, m))
         previous = eps
     return out
+
+
+def predicted_temperature_of(dataset, *, material="DC04", ambient=22.0):
+    """The predicted temperature (°C, per point) of an FEA dataset: its
+    ``PredictedTemperature`` point array, else eq. (5) of its ``EffectivePlasticStrain``
+    (negative strains clipped to 0). Returns ``(values, source)`` with ``source``
+    ``"file"`` or ``"eq5"``."""
+    pd = dataset.GetPointData()
+    predicted = get_array(pd, "PredictedTemperature")
+    if predicted is not None:
+        return predicted.astype(float), "file"
+    strain = get_array(pd, "EffectivePlasticStrain")
+    if strain is None:
+        msg = "the FEA result has neither PredictedTemperature nor EffectivePlasticStrain point data"
+        raise ComparisonError(msg)
+    return predicted_temperature(np.clip(strain, 0.0, None), material=material, ambient=ambient).astype(float), "eq5"

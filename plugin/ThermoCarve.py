@@ -10,9 +10,14 @@ from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
 
 from thermocarve.filters import algorithms as _rec
 from thermocarve.filters import compare_algorithms as _cmp
+from thermocarve.filters.silhouettes import PIPELINE_METHODS
 from thermocarve.readers import algorithms as _rd
+from thermocarve.readers.formats import plugin_extensions
 
 MENU = '<ShowInMenu category="ThermoCarve"/>'
+# the file dialogs' extensions, from the one table of formats
+THERMAL_EXTENSIONS = plugin_extensions("thermal")
+FEA_EXTENSIONS = plugin_extensions("fea")
 
 
 def _choice(name, command, default, values, doc):
@@ -40,14 +45,14 @@ def _array(name, command, default, doc, input_name="Input"):
 class ThermoCarveSilhouettes(_rec.SilhouetteFilter):
     """Adds each view's silhouette (point array Mask)."""
 
-    @_choice("Method", "SetMethod", "auto", ("auto", "otsu", "threshold", "background", "color", "expression", "mask"),
+    @_choice("Method", "SetMethod", "auto", PIPELINE_METHODS,
              "auto: the scan's masks, else a threshold above ambient (thermal) or a colour distance (visual).")
     def SetMethod(self, value):
         super().SetMethod(value)
 
     @smproperty.doublevector(name="Margin", default_values=1.0)
     @smdomain.doublerange(min=0.0, max=50.0)
-    @smdomain.xml("<Documentation>°C above ambient (threshold) or above the background frame.</Documentation>")
+    @smdomain.xml("<Documentation>°C above ambient (threshold), or the colour distance (color).</Documentation>")
     def SetMargin(self, value):
         super().SetMargin(value)
 
@@ -265,6 +270,35 @@ class ThermoCarveDiagnosis(_cmp.DiagnosisFilter):
         super().SetAxis(x, y, z)
 
 
+@smproxy.filter(name="ThermoCarveFrameComparison", label="ThermoCarve Frame Comparison (2-D)")
+@smhint.xml(MENU)
+@smproperty.input(name="Reference", port_index=1)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkMultiBlockDataSet"], composite_data_supported=True)
+class ThermoCarveFrameComparison(_cmp.FrameComparisonFilter):
+    """One view against the FEA rendered into its camera (shallow parts seen from above)."""
+
+    @smproperty.intvector(name="ViewIndex", default_values=0)
+    @smdomain.intrange(min=0, max=1000)
+    def SetViewIndex(self, value):
+        super().SetViewIndex(value)
+
+    @_choice("Material", "SetMaterial", "DC04", ("DC04", "DP600", "AA5754", "AISI304"), "For an FEA with strain only.")
+    def SetMaterial(self, value):
+        super().SetMaterial(value)
+
+    @smproperty.doublevector(name="Tolerance", default_values=3.0)
+    @smdomain.doublerange(min=0.0, max=100.0)
+    def SetTolerance(self, value):
+        super().SetTolerance(value)
+
+    @smproperty.intvector(name="MinPixels", default_values=20)
+    @smdomain.intrange(min=1, max=100000)
+    def SetMinPixels(self, value):
+        super().SetMinPixels(value)
+
+
 # --- readers ----------------------------------------------------------------------------
 @smproxy.reader(name="ThermoCarveScanReader", label="ThermoCarve Scan", filename_patterns="scan.json", file_description="ThermoCarve scan")
 class ThermoCarveScanReader(_rd.ScanReader):
@@ -281,26 +315,26 @@ class ThermoCarveScanReader(_rd.ScanReader):
         return super().GetTimestepValues()
 
 
-@smproxy.reader(name="ThermoCarveThermalFrameReader", label="ThermoCarve Thermal Frame", extensions="fff jpg jpeg tif tiff csv npy",
-                file_description="Radiometric thermal frame (FLIR R-JPEG, FFF, TIFF, CSV)")
+@smproxy.reader(name="ThermoCarveThermalFrameReader", label="ThermoCarve Thermal Frame", extensions=THERMAL_EXTENSIONS,
+                file_description="Radiometric thermal frame (FLIR R-JPEG, FFF, TIFF, CSV, npy, raw)")
 class ThermoCarveThermalFrameReader(_rd.ThermalFrameReader):
     """A radiometric frame as an image with Temperature (°C)."""
 
     @smproperty.stringvector(name="FileName")
     @smdomain.filelist()
-    @smhint.filechooser(extensions="fff jpg jpeg tif tiff csv npy", file_description="Radiometric thermal frame")
+    @smhint.filechooser(extensions=THERMAL_EXTENSIONS, file_description="Radiometric thermal frame")
     def SetFileName(self, name):
         super().SetFileName(name)
 
 
-@smproxy.reader(name="ThermoCarveFEAReader", label="ThermoCarve FEA Result", extensions="frd rst rth e exo ex2 vtu vtk",
-                file_description="FEA result with canonical arrays (CalculiX, Ansys, Exodus, VTK)")
+@smproxy.reader(name="ThermoCarveFEAReader", label="ThermoCarve FEA Result", extensions=FEA_EXTENSIONS,
+                file_description="FEA result with canonical arrays (CalculiX, Ansys, Exodus, VTK, meshio formats)")
 class ThermoCarveFEAReader(_rd.FeaReader):
     """An FEA result with PredictedTemperature, EffectivePlasticStrain, Thickness; steps as time steps."""
 
     @smproperty.stringvector(name="FileName")
     @smdomain.filelist()
-    @smhint.filechooser(extensions="frd rst rth e exo ex2 vtu vtk", file_description="FEA result")
+    @smhint.filechooser(extensions=FEA_EXTENSIONS, file_description="FEA result")
     def SetFileName(self, name):
         super().SetFileName(name)
 

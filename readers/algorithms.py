@@ -6,10 +6,15 @@ from __future__ import annotations
 
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
 from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
+from vtkmodules.vtkFiltersCore import vtkAppendFilter
 
+from ..vtkglue.views import set_field
 from .base import ReaderAlgorithm, publish_time_steps
+from .fea import read_fea_result
 from .scan_reader import ScanReader
+from .thermal import read_thermal
 
 __all__ = ["ThermalFrameReader", "FeaReader", "ScanReader"]
 
@@ -21,10 +26,7 @@ class ThermalFrameReader(ReaderAlgorithm):
     def __init__(self):
         super().__init__("vtkImageData")
 
-    def produce(self, output, outInfo):
-        from ..views import set_field
-        from .thermal import read_thermal
-
+    def produce(self, output, info):
         frame = read_thermal(self.filename, **self.options)
         t = frame.temperature
         H, W = t.shape
@@ -53,7 +55,6 @@ class FeaReader(ReaderAlgorithm):
 
     def _read(self, step=None):
         """The file read once per (file, options, step): time steps and data come from it."""
-        from .fea import read_fea_result
 
         if self._cache is None or (step is not None and self._cache[0] != step):
             options = dict(self.options)
@@ -69,17 +70,14 @@ class FeaReader(ReaderAlgorithm):
             return []
         try:
             return list(self._read().metadata.get("time_steps") or [])
-        except Exception:  # noqa: BLE001 - reported by RequestData
+        except Exception:
             return []
 
     def RequestInformation(self, request, inInfo, outInfo):
         publish_time_steps(outInfo.GetInformationObject(0), self.GetTimestepValues())
         return 1
 
-    def produce(self, output, outInfo):
-        from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
-
-        info = outInfo.GetInformationObject(0)
+    def produce(self, output, info):
         times = self.GetTimestepValues()
         step = None
         if times and info.Has(vtkStreamingDemandDrivenPipeline.UPDATE_TIME_STEP()):
@@ -88,8 +86,6 @@ class FeaReader(ReaderAlgorithm):
         result = self._read(step)
         data = result.data
         if not isinstance(data, vtkUnstructuredGrid):
-            from vtkmodules.vtkFiltersCore import vtkAppendFilter
-
             append = vtkAppendFilter()
             append.AddInputData(data)
             append.Update()

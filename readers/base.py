@@ -1,36 +1,23 @@
 """What every ThermoCarve reader algorithm shares: a file name and options that call
-Modified() only on change, time steps published to the pipeline, and errors that empty
-the output (raised for VTK to report, or kept in ``last_error`` with ``quiet``)."""
+Modified() only on change, time steps published to the pipeline, and the error handling
+of :class:`~thermocarve.vtkglue.algorithm.ThermoCarveAlgorithm` (an error empties the
+output; raised for VTK to report, or kept in ``last_error`` with ``quiet``)."""
 from __future__ import annotations
 
-from vtkmodules.util.vtkAlgorithm import VTKPythonAlgorithmBase
-from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
-
-from ..vtk_utils import run_guarded
+from ..errors import InputError
+from ..vtkglue.algorithm import ThermoCarveAlgorithm, publish_time_steps
 
 __all__ = ["ReaderAlgorithm", "publish_time_steps"]
 
 
-def publish_time_steps(info, times):
-    """Set (or clear) TIME_STEPS and TIME_RANGE on an output information object."""
-    info.Remove(vtkStreamingDemandDrivenPipeline.TIME_STEPS())
-    info.Remove(vtkStreamingDemandDrivenPipeline.TIME_RANGE())
-    for t in times:
-        info.Append(vtkStreamingDemandDrivenPipeline.TIME_STEPS(), t)
-    if times:
-        info.Append(vtkStreamingDemandDrivenPipeline.TIME_RANGE(), times[0])
-        info.Append(vtkStreamingDemandDrivenPipeline.TIME_RANGE(), times[-1])
-
-
-class ReaderAlgorithm(VTKPythonAlgorithmBase):
-    """Base of the reader algorithms; subclasses implement ``produce(output, outInfo)``."""
+class ReaderAlgorithm(ThermoCarveAlgorithm):
+    """Base of the reader algorithms; subclasses implement ``produce(output, info)``
+    (``info``: the output port's information, with the time step asked for)."""
 
     def __init__(self, outputType):
         super().__init__(nInputPorts=0, nOutputPorts=1, outputType=outputType)
         self.filename = None
         self.options = {}
-        self.quiet = False
-        self.last_error = None
         self.metadata = {}
 
     def file_changed(self):
@@ -52,13 +39,8 @@ class ReaderAlgorithm(VTKPythonAlgorithmBase):
             self.file_changed()
             self.Modified()
 
-    def RequestData(self, request, inInfo, outInfo):
-        output = self.GetOutputData(outInfo, 0)
-
-        def work():
-            if not self.filename:
-                msg = "no file name set"
-                raise ValueError(msg)
-            self.produce(output, outInfo)
-
-        return run_guarded(self, output, work)
+    def execute(self, inInfo, output):
+        if not self.filename:
+            msg = f"{type(self).__name__}: no file name set"
+            raise InputError(msg)
+        self.produce(output, self.GetOutputInformation(0))

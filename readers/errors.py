@@ -1,5 +1,4 @@
-"""The readers' error: a ``ValueError`` whose message names the path and what is wrong."""
+"""The readers' error (see :mod:`thermocarve.errors`)."""
+from ..errors import ReadError
 
-
-class ReadError(ValueError):
-    """A file that cannot be read; the message names the path and what is wrong."""
+__all__ = ["ReadError"]

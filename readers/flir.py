@@ -21,6 +21,7 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from .errors import ReadError
@@ -87,8 +88,6 @@ def extract_fff_from_jpeg(data, path="<bytes>"):
 
 
 def _decode_raw(blob, width, height, endian, path):
-    import cv2
-
     if blob[:8] == b"\x89PNG\r\n\x1a\n":
         img = cv2.imdecode(np.frombuffer(blob, np.uint8), cv2.IMREAD_UNCHANGED)
         if img is None or img.dtype != np.uint16:
@@ -116,8 +115,8 @@ def _string(data, offset, size):
 
 def _camera_info(rec, path):
     endian = ">" if struct.unpack_from(">H", rec, 0)[0] == 2 else "<"
-    f = lambda off: float(_u("f", rec, off, endian, path, "CameraInfo"))  # noqa: E731
-    k2c = lambda off: f(off) - 273.15  # noqa: E731
+    f = lambda off: float(_u("f", rec, off, endian, path, "CameraInfo"))
+    k2c = lambda off: f(off) - 273.15
     rh = f(0x3C)
     params = {
         "emissivity": f(0x20),
@@ -227,17 +226,17 @@ def raw_to_temperature(raw, params, **overrides):
             continue
         if key not in p:
             msg = f"unknown radiometric parameter {key!r}; known: {sorted(p)}"
-            raise ValueError(msg)
+            raise ReadError(msg)
         p[key] = float(value)
     E = p["emissivity"]
     if not 0 < E <= 1:
         msg = f"emissivity must be within (0, 1], got {E}"
-        raise ValueError(msg)
+        raise ReadError(msg)
     IRT = p["window_transmission"]
     if not 0 < IRT <= 1:
         msg = f"window transmission must be within (0, 1], got {IRT}"
-        raise ValueError(msg)
-    R1, B, F, O, R2 = p["planck_r1"], p["planck_b"], p["planck_f"], p["planck_o"], p["planck_r2"]
+        raise ReadError(msg)
+    R1, B, F, O, R2 = p["planck_r1"], p["planck_b"], p["planck_f"], p["planck_o"], p["planck_r2"]  # noqa: E741 - FLIR's names
     OD = p["object_distance"]
     RH = p["relative_humidity"] * 100.0
     ATemp, RTemp, IRWTemp = p["atmospheric_temperature"], p["reflected_temperature"], p["window_temperature"]

@@ -12,14 +12,19 @@ kept).
 from __future__ import annotations
 
 import re
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
 
+from ..vtkglue.arrays import cell_array, make_points
 from .errors import ReadError
+from .vtk_support import step_index
 
-__all__ = ["FrdResult", "parse_frd"]
+__all__ = ["FrdResult", "parse_frd", "read_frd"]
 
 # CalculiX element type -> (number of nodes, VTK linear cell type, corner node positions)
 ELEMENTS = {
@@ -138,8 +143,6 @@ def parse_frd(path):
         msg = f"{path}: no node block (2C)"
         raise ReadError(msg)
     if not ended:
-        import warnings
-
         warnings.warn(f"{path}: no end record (9999): the file may have been cut after its last complete block", UserWarning, stacklevel=2)
     grouped = {}
     for time, stepno, name, values in steps:
@@ -310,3 +313,23 @@ def _read_results(cur, header, path, node_ids):
             msg = f"{path}: result block {name} announces {n} nodes, holds {count}"
             raise ReadError(msg)
     return time, stepno, name, values
+
+
+def read_frd(path, step):
+    """A CalculiX .frd as a vtkUnstructuredGrid of step ``step`` (default the last): ``(grid, times, index)``."""
+
+
+    res = parse_frd(path)
+    times = [s["time"] for s in res.steps]
+    index = step_index(step, times, path)
+    grid = vtkUnstructuredGrid()
+    grid.SetPoints(make_points(res.points))
+    if res.cells:
+        types = np.array([c[0] for c in res.cells], dtype=np.uint8)
+        grid.SetCells(numpy_to_vtk(types, deep=True, array_type=3), cell_array([c[1] for c in res.cells]))
+    if res.steps:
+        for name, values in res.steps[index]["fields"].items():
+            arr = numpy_to_vtk(np.ascontiguousarray(values if values.shape[1] > 1 else values[:, 0]), deep=True)
+            arr.SetName(name)
+            grid.GetPointData().AddArray(arr)
+    return grid, times, index

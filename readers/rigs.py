@@ -18,11 +18,15 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from ..camera import is_rotation
-from ..scan import Intrinsics, Scan, View, save_scan
+from ..camera import decompose_projection, is_rotation
+from ..images import image_size
+from ..scan import Intrinsics, Scan, View, save_scan, write_frame
 from .errors import ReadError
+from .thermal import read_thermal
 
 __all__ = ["ReadError", "read_middlebury_par", "read_pmatrices", "read_opencv_storage", "read_colmap", "import_rig", "RIG_FORMATS"]
 
@@ -68,16 +72,6 @@ def read_middlebury_par(path):
     return out
 
 
-def _image_size(path):
-    import cv2
-
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        msg = f"{path}: missing or unreadable image"
-        raise ReadError(msg)
-    return img.shape[1], img.shape[0]
-
-
 def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", length_unit=None, views=None):
     """Write a scan folder from a rig file.
 
@@ -93,7 +87,7 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
     """
     if fmt not in RIG_FORMATS:
         msg = f"unknown rig format {fmt!r}; known: {sorted(RIG_FORMATS)}"
-        raise ValueError(msg)
+        raise ReadError(msg)
     reader = RIG_FORMATS[fmt]
     entries = reader(file) if fmt == "middlebury" else reader(file, images_dir)
     entries = [e if len(e) == 5 else (*e, np.zeros(5)) for e in entries]
@@ -108,7 +102,11 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
     cameras, scan_views = {}, []
     for index, (image, K, R, t, dist) in enumerate(entries):
         src = images_dir / image
-        w, h = _image_size(src)
+        size = image_size(src)
+        if size is None:
+            msg = f"{src}: missing or unreadable image"
+            raise ReadError(msg)
+        w, h = size
         key = None
         for cname, intr in cameras.items():
             if intr.width == w and intr.height == h and np.allclose(intr.K, K) and np.allclose(intr.distortion, dist):
@@ -117,9 +115,6 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
             key = f"cam{len(cameras)}"
             cameras[key] = Intrinsics(modality, w, h, K, np.asarray(dist, dtype=float))
         if modality == "thermal":
-            from ..scan import write_frame
-            from .thermal import read_thermal
-
             dst = out / "frames" / (Path(image).stem + ".tiff")
             write_frame(dst, read_thermal(src).temperature, "thermal")
         else:
@@ -147,7 +142,6 @@ def _image_list(images_dir, count, path):
 def read_pmatrices(path, images_dir=None):
     """Stacked 3x4 P matrices (12 numbers each, any whitespace); a line that is not numeric
     names the next matrix's image."""
-    from ..camera import decompose_projection
 
     path = Path(path)
     try:
@@ -202,7 +196,6 @@ def read_pmatrices(path, images_dir=None):
 
 def read_opencv_storage(path, images_dir=None):
     """OpenCV FileStorage (YAML/XML) with camera_matrix, distortion_coefficients, rvecs, tvecs."""
-    import cv2
 
     path = Path(path)
     if not path.is_file():
@@ -261,17 +254,6 @@ def read_opencv_storage(path, images_dir=None):
         R, _ = cv2.Rodrigues(r.reshape(3, 1))
         out.append((name, K, R, t, d))
     return out
-
-
-def _quat_to_matrix(qw, qx, qy, qz):
-    q = np.array([qw, qx, qy, qz], dtype=float)
-    q /= np.linalg.norm(q)
-    w, x, y, z = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-    ])
 
 
 def read_colmap(path, images_dir=None):
@@ -338,7 +320,7 @@ def read_colmap(path, images_dir=None):
             msg = f"{imgs_file}: image {name} refers to the unknown camera {cid}"
             raise ReadError(msg)
         K, d, _, _ = cameras[cid]
-        out.append((name, K, _quat_to_matrix(qw, qx, qy, qz), np.array([tx, ty, tz]), d))
+        out.append((name, K, Rotation.from_quat([qx, qy, qz, qw]).as_matrix(), np.array([tx, ty, tz]), d))  # COLMAP writes QW first, scipy last
     if not out:
         msg = f"{imgs_file}: no images"
         raise ReadError(msg)

@@ -22,11 +22,19 @@ from pathlib import Path
 
 import numpy as np
 
+from ..images import read_image
 from .errors import ReadError
+from .flir import raw_to_temperature, read_flir
 
 __all__ = ["ThermalFrame", "read_thermal", "THERMAL_EXTENSIONS", "COUNT_PRESETS", "ThermalReadWarning"]
 
-THERMAL_EXTENSIONS = (".jpg", ".jpeg", ".fff", ".tif", ".tiff", ".csv", ".npy", ".raw", ".bin", ".png")
+# the extensions of each family this reader handles (the format table takes them from here)
+FLIR_EXTENSIONS = (".jpg", ".jpeg", ".fff")
+IMAGE_EXTENSIONS = (".tif", ".tiff", ".png")
+CSV_EXTENSIONS = (".csv",)
+NPY_EXTENSIONS = (".npy",)
+RAW_EXTENSIONS = (".raw", ".bin")
+THERMAL_EXTENSIONS = FLIR_EXTENSIONS + IMAGE_EXTENSIONS + CSV_EXTENSIONS + NPY_EXTENSIONS + RAW_EXTENSIONS
 
 # counts -> temperature presets: (scale, offset, unit of the result before conversion to °C)
 COUNT_PRESETS = {
@@ -144,7 +152,6 @@ def read_thermal(path, *, emissivity=None, reflected=None, atmospheric=None, dis
 
     Raises :class:`ReadError` naming the path.
     """
-    import cv2
 
     path = Path(path)
     if not path.is_file():
@@ -157,9 +164,7 @@ def read_thermal(path, *, emissivity=None, reflected=None, atmospheric=None, dis
         "object_distance": distance, "relative_humidity": humidity, "window_temperature": window_temperature,
         "window_transmission": window_transmission,
     }
-    if ext in (".jpg", ".jpeg", ".fff"):
-        from .flir import raw_to_temperature, read_flir
-
+    if ext in FLIR_EXTENSIONS:
         frame = read_flir(path)
         try:
             temp = raw_to_temperature(frame.raw, frame.params, **overrides)
@@ -174,11 +179,8 @@ def read_thermal(path, *, emissivity=None, reflected=None, atmospheric=None, dis
     if any(v is not None for v in overrides.values()):
         msg = f"{path}: radiometric overrides apply to FLIR files only; this {ext} frame already holds temperatures"
         raise ReadError(msg)
-    if ext in (".tif", ".tiff", ".png"):
-        data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if data is None:
-            msg = f"{path}: not an image OpenCV can read (truncated or corrupted?)"
-            raise ReadError(msg)
+    if ext in IMAGE_EXTENSIONS:
+        data = read_image(path, what="thermal frame")
         if data.ndim != 2:
             msg = f"{path}: a radiometric frame has one channel, this image has {data.shape[2]} (a colour-mapped picture is not temperatures)"
             raise ReadError(msg)
@@ -195,12 +197,12 @@ def read_thermal(path, *, emissivity=None, reflected=None, atmospheric=None, dis
             msg = f"{path}: unsupported sample type {data.dtype}"
             raise ReadError(msg)
         return ThermalFrame(_finite(temp, path), meta)
-    if ext == ".csv":
+    if ext in CSV_EXTENSIONS:
         values = _read_csv(path)
         temp, info = _float_unit(values, path, unit or "C")
         meta.update(format="CSV export", **info)
         return ThermalFrame(_finite(temp, path), meta)
-    if ext == ".npy":
+    if ext in NPY_EXTENSIONS:
         try:
             values = np.load(path, allow_pickle=False)
         except (ValueError, OSError, EOFError) as exc:
@@ -212,7 +214,7 @@ def read_thermal(path, *, emissivity=None, reflected=None, atmospheric=None, dis
         temp, info = _float_unit(values.astype(np.float64), path, unit or "C")
         meta.update(format="npy", **info)
         return ThermalFrame(_finite(temp, path), meta)
-    if ext in (".raw", ".bin"):
+    if ext in RAW_EXTENSIONS:
         if shape is None:
             msg = f"{path}: a headerless raw frame needs shape=(height, width)"
             raise ReadError(msg)

@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from thermocarve.acquisition.calibration import CalibrationError, calibrate, calibrate_turntable, detect_target, parse_target
-from thermocarve.acquisition.targets import render_target
+from thermocarve.calibration import CalibrationError, calibrate, calibrate_turntable, detect_target, parse_target
 from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
+from thermocarve.simulation.target_renderer import render_target
 
 K_TRUE = np.array([[520.0, 0.0, 161.3], [0.0, 518.0, 118.2], [0.0, 0.0, 1.0]])
 D_TRUE = np.array([-0.18, 0.09, 0.0008, -0.0005, 0.0])
@@ -40,27 +40,27 @@ def test_intrinsics_recovered(target):
         spec = dataclasses.replace(spec, dot_diameter=0.6 * spec.size)  # the renderer's dots
     images, _ = board_views(spec, 14)
     result = calibrate(images, spec)
-    K = np.array(result["K"])
+    K = np.array(result.K)
     # focal lengths within 0.5 %; the principal point within 0.5 % of the focal length (its natural scale)
     assert abs(K[0, 0] - K_TRUE[0, 0]) <= 0.005 * K_TRUE[0, 0]
     assert abs(K[1, 1] - K_TRUE[1, 1]) <= 0.005 * K_TRUE[1, 1]
     assert abs(K[0, 2] - K_TRUE[0, 2]) <= 0.005 * K_TRUE[0, 0]
     assert abs(K[1, 2] - K_TRUE[1, 2]) <= 0.005 * K_TRUE[1, 1]
-    k_std = np.array(result["K_std"])
+    k_std = np.array(result.K_std)
     assert np.all(np.abs(np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2]]) - K_TRUE[[0, 1, 0, 1], [0, 1, 2, 2]]) <= 5 * k_std + 0.05)
     # distortion within its uncertainty (k3 held at 0)
-    std = np.array(result["distortion_std"])
-    d = np.array(result["distortion"])
+    std = np.array(result.distortion_std)
+    d = np.array(result.distortion)
     assert np.all(np.abs(d - D_TRUE) <= 4 * std + 1e-4), (d, std)
-    assert result["rms"] < 0.1 and result["images_used"] >= 10
-    assert result["mean_abs_dx"] < 0.08 and result["mean_abs_dy"] < 0.08
+    assert result.rms < 0.1 and result.images_used >= 10
+    assert result.mean_abs_dx < 0.08 and result.mean_abs_dy < 0.08
 
 
 def test_dot_centroids_follow_the_projected_circles():
     """A circle's image is not centred on the image of its centre: the measured dot centres
     agree with the centroids of the projected circles (computed from the true camera), and
     are off the projected centres by more."""
-    from thermocarve.acquisition.calibration import _circle_bias
+    from thermocarve.calibration.subpixel import circle_centroid_bias as _circle_bias
 
     spec = dataclasses.replace(parse_target("circles:7x5:30"), dot_diameter=18.0)
     images, poses = board_views(spec, 4, seed=7)
@@ -85,10 +85,10 @@ def test_rms_matches_injected_corner_noise():
     noisy = [dataclasses.replace(d, image_points=d.image_points + rng.normal(0.0, sigma, d.image_points.shape)) for d in dets]
     it = iter(noisy)
     result = calibrate(images, spec, detector=lambda im: next(it), reject_corners=False, reject_factor=1e9)
-    n = result["corners_used"]
-    p = 8 + 6 * result["images_used"]  # fx fy cx cy k1 k2 p1 p2, and a pose per image
+    n = result.corners_used
+    p = 8 + 6 * result.images_used  # fx fy cx cy k1 k2 p1 p2, and a pose per image
     expected = sigma * np.sqrt(2.0 * (1.0 - p / (2.0 * n)))
-    assert abs(result["rms"] - expected) < 0.05 * expected, (result["rms"], expected)
+    assert abs(result.rms - expected) < 0.05 * expected, (result.rms, expected)
 
 
 HARD = {"blur": 2.0, "noise": 0.3, "gradient": 10.0}
@@ -129,11 +129,11 @@ def test_partial_boards_calibrate(target, frames):
         truth = CAM.with_pose(R, t).project(pts)
         assert np.linalg.norm(det.image_points[:, None] - truth[None], axis=2).min(axis=1).max() < (0.4 if frames or dots else 0.3)
     result = calibrate(images, spec)
-    K = np.array(result["K"])
-    assert result["images_used"] >= 9
+    K = np.array(result.K)
+    assert result.images_used >= 9
     assert np.all(np.abs(np.diag(K)[:2] - np.diag(K_TRUE)[:2]) <= 0.005 * np.diag(K_TRUE)[:2])
     assert np.all(np.abs(K[:2, 2] - K_TRUE[:2, 2]) <= 0.005 * np.diag(K_TRUE)[:2])
-    assert result["rms"] < (0.15 if frames else 0.1)
+    assert result.rms < (0.15 if frames else 0.1)
 
 
 def test_corners_carry_board_coordinates_and_one_labelling():
@@ -192,7 +192,7 @@ def test_crossings_that_do_not_fit_their_neighbours():
     distortion, 0.1 px noise): a crossing moved by 1.5 px is dropped and no other; a grid
     whose every other row is a third of a pitch off (wires taken for their neighbours)
     is refused."""
-    from thermocarve.acquisition.net_target import consistent_crossings
+    from thermocarve.calibration.lattice import consistent_crossings
 
     spec = parse_target("net:9x7:25")
     cam = Camera(K=np.array([[374.0, 0, 191.0], [0, 374.0, 144.0], [0, 0, 1]]), distortion=np.array([-0.42, 0.2, 0, 0, 0]), width=382, height=288)
@@ -233,13 +233,13 @@ def test_box_calibrates_from_one_image(target):
     errs = [det.image_points - BOX_CAM.with_pose(R, t).project(np.roll(det.object_points, k, axis=1)) for k in range(3)]
     assert min(np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errs) < 0.3
     result = calibrate([image], spec)
-    K, K_true = np.array(result["K"]), BOX_CAM.K
-    assert result["images_used"] == 1
+    K, K_true = np.array(result.K), BOX_CAM.K
+    assert result.images_used == 1
     assert np.all(np.abs(np.diag(K)[:2] - np.diag(K_true)[:2]) <= 0.005 * np.diag(K_true)[:2])
     assert np.all(np.abs(K[:2, 2] - K_true[:2, 2]) <= 0.005 * np.diag(K_true)[:2])
-    std = np.array(result["distortion_std"])
-    assert np.all(np.abs(np.array(result["distortion"]) - D_TRUE) <= 4 * std + 1e-4)
-    assert result["rms"] < 0.25
+    std = np.array(result.distortion_std)
+    assert np.all(np.abs(np.array(result.distortion) - D_TRUE) <= 4 * std + 1e-4)
+    assert result.rms < 0.25
 
 
 def flat_pose(spec):
@@ -399,8 +399,8 @@ def test_bad_input(case, four_views):
 
 def test_image_without_target_is_reported_and_skipped(four_views):
     result = calibrate(list(four_views) + [BLANK], parse_target(CHESS), names=["a", "b", "c", "d", "empty"])
-    assert {"image": "empty", "reason": "target not found"} in result["images_rejected"]
-    assert result["images_used"] == 4
+    assert {"image": "empty", "reason": "target not found"} in result.images_rejected
+    assert result.images_used == 4
 
 
 @pytest.mark.parametrize(("args", "message"), [
@@ -486,7 +486,7 @@ def test_cli_reads_frame_formats(tmp_path, fmt):
 def test_real_coded_infrared_board():
     """61 real infrared images of the MRT coded board (OpenCV's detectors alone find
     nothing): better than the thesis' own [0.177 0.175] px."""
-    from thermocarve.acquisition.coded_target import coded_target_from_image, detect_coded
+    from thermocarve.calibration.coded import coded_target_from_image, detect_coded
 
     from .conftest import shared_data
 
@@ -499,9 +499,9 @@ def test_real_coded_infrared_board():
     images = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
     spec = parse_target("chessboard:11x9:50.5")
     result = calibrate(images, spec, names=[f.name for f in files], detector=lambda im: detect_coded(im, target))
-    found = 61 - sum(1 for r in result["images_rejected"] if r["reason"] == "target not found")
+    found = 61 - sum(1 for r in result.images_rejected if r["reason"] == "target not found")
     assert found >= 55
-    assert result["rms"] <= 0.25
-    assert result["mean_abs_dx"] <= 0.15 and result["mean_abs_dy"] <= 0.15
+    assert result.rms <= 0.25
+    assert result.mean_abs_dx <= 0.15 and result.mean_abs_dy <= 0.15
     # every accepted corner carries its board coordinates: reprojection through the pose agrees
-    assert result["corners_used"] > 40 * result["images_used"]
+    assert result.corners_used > 40 * result.images_used

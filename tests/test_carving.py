@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.filters.carving import CarvingError, CarvingWarning, octree_carve
 from thermocarve.scan import load_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 from .reference import dense_carve, monte_carlo_hull_volume
 

@@ -9,15 +9,15 @@ import numpy as np
 import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
-from thermocarve.filters.comparison import difference_fields, field_statistics
 from thermocarve.filters.compare import compare_meshes
-from thermocarve.filters.compare_run import run_compare
+from thermocarve.filters.comparison import difference_fields, field_statistics
 from thermocarve.filters.diagnosis import abnormal_regions, symmetry_deviation
 from thermocarve.filters.pipeline import reconstruct
 from thermocarve.readers.fea import read_fea
+from thermocarve.report.run import run_compare
 from thermocarve.scan import load_scan
-from thermocarve.views import multiblock_views, scan_multiblock
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.vtkglue.views import multiblock_views, scan_multiblock
 
 DEFECT = (40.0, 45.0, 12.0, 6.0)
 
@@ -72,7 +72,7 @@ def test_defect_is_one_hotter_region_at_the_injected_centre(defect_report):
 def _hidden_from_every_camera(result, folder, step=7):
     """FEA points that no camera sees, by ray casting the simulator's exact cup (every
     step-th point): the first hit along the ray from the camera lies well before them."""
-    from thermocarve.acquisition.objects import DeepDrawnCup
+    from thermocarve.simulation.cup import DeepDrawnCup
 
     truth = json.loads((folder / "truth.json").read_text())
     M = np.array(truth["part_to_world"])
@@ -248,7 +248,8 @@ def test_comparison_vtk_algorithms(defect_report):
     diag.SetInputConnection(diff.GetOutputPort())
     diag.Update()
     assert diag.GetOutputDataObject(0).GetPointData().GetArray("RegionId") is not None
-    hotter = [r for r in diag.regions if r["class"] == "hotter"]
+    diagnosis = json.loads(diag.GetOutputDataObject(0).GetFieldData().GetAbstractArray("Diagnosis").GetValue(0))
+    hotter = [r for r in diagnosis["regions"] if r["class"] == "hotter"]
     truth = json.loads((folder / "scan" / "truth.json").read_text())
     assert any(np.linalg.norm(np.array(r["centroid"]) - np.array(truth["defect"]["center"])) < 6.0 for r in hotter)
     # fusion onto the reference: the FEA surface carrying the registration (scan -> FEA)

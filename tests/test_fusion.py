@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from thermocarve.acquisition.objects import Sphere
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.camera import Camera, look_at
-from thermocarve.filters.fusion import FusionView, depth_buffer, fuse_temperatures
+from thermocarve.filters.fusion import FusionView, fuse_temperatures
 from thermocarve.filters.pipeline import reconstruct
+from thermocarve.filters.rasterise import rasterise
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.simulation.shapes import Sphere
 
 
 def _sphere_truth(folder, pts):
@@ -115,7 +116,7 @@ def test_depth_buffer_of_a_square_is_its_plane():
     u = np.array([9.5, 19.5, 19.5, 9.5])
     v = np.array([9.5, 9.5, 19.5, 19.5])
     z = np.full(4, 100.0)
-    zbuf = depth_buffer(u, v, z, np.array([[0, 1, 2], [0, 2, 3]]), 32, 32)
+    zbuf, _ = rasterise(u, v, z, np.array([[0, 1, 2], [0, 2, 3]]), 32, 32)
     assert np.allclose(zbuf[10:20, 10:20], 100.0, rtol=1e-12, atol=0)
     assert np.isinf(zbuf[:10]).all() and np.isinf(zbuf[20:]).all()
     assert np.isinf(zbuf[:, :10]).all() and np.isinf(zbuf[:, 20:]).all()
@@ -136,3 +137,77 @@ def test_fusion_invalid_input():
     for args, message in cases:
         with pytest.raises(ValueError, match=message):
             fuse_temperatures(*args)
+
+
+def test_rasterised_attribute_is_perspective_correct_and_nearest():
+    # a plane tilted in depth, Z = 200 + 0.3 X (camera frame), seen by a pinhole of focal
+    # f: along the ray of pixel u its depth is exactly 200 / (1 - 0.3 (u - c) / f), and
+    # its X = depth (u - c) / f. A nearer triangle (Z = 50) in front of part of it wins there.
+    f, c = 40.0, 15.5
+    X = np.array([-60.0, 60.0, 60.0, -60.0])
+    Y = np.array([-60.0, -60.0, 60.0, 60.0])
+    Z = 200.0 + 0.3 * X
+    u, v = f * X / Z + c, f * Y / Z + c
+    near_u, near_v = np.array([10.5, 20.5, 10.5]), np.array([10.5, 10.5, 20.5])
+    uu, vv, zz = np.concatenate([u, near_u]), np.concatenate([v, near_v]), np.concatenate([Z, [50.0, 50.0, 50.0]])
+    xs = np.concatenate([X, (near_u - c) * 50.0 / f])
+    tris = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+    pu, pv = np.meshgrid(np.arange(32.0), np.arange(32.0))
+    exact_z = 200.0 / (1.0 - 0.3 * (pu - c) / f)
+    for budget in (4096, 1):  # the batched path and the one-triangle-at-a-time path
+        depth, value = rasterise(uu, vv, zz, tris, 32, 32, values=xs, max_pixels_per_triangle=budget)
+        in_near = (pu - 10.5 >= 0) & (pv - 10.5 >= 0) & ((pu - 10.5) + (pv - 10.5) <= 10.0)
+        far = np.isfinite(depth) & ~in_near
+        assert far.sum() > 400
+        assert np.allclose(depth[far], exact_z[far], rtol=1e-9)
+        assert np.allclose(value[far], exact_z[far] * (pu[far] - c) / f, rtol=1e-9, atol=1e-9)
+        assert np.allclose(depth[in_near], 50.0, rtol=1e-12)
+        plain, none = rasterise(uu, vv, zz, tris, 32, 32, max_pixels_per_triangle=budget)
+        assert none is None and np.allclose(plain, depth, rtol=1e-12)
+
+
+def test_fusion_defaults_are_one_for_the_api_and_the_filter():
+    # a plate A that faces away from the camera (a back face) in front of a plate B that
+    # faces it: culling back faces (the default everywhere, right for a closed outward
+    # hull) lets the camera see B through A's back. The core function and the VTK
+    # filter, both with their defaults, must give the same fusion.
+    from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
+
+    from thermocarve.filters.algorithms import FusionFilter
+    from thermocarve.vtkglue.arrays import add_array, polydata
+    from thermocarve.vtkglue.views import ViewData, view_image
+
+    def plate(z, facing_camera):
+        x, y = np.meshgrid(np.linspace(-40, 40, 9), np.linspace(-40, 40, 9))
+        pts = np.column_stack([x.ravel(), y.ravel(), np.full(x.size, z)])
+        i, j = np.meshgrid(np.arange(8), np.arange(8))
+        a = (j * 9 + i).ravel()
+        tris = np.vstack([np.column_stack([a, a + 1, a + 10]), np.column_stack([a, a + 10, a + 9])])  # normal +z
+        normal = np.array([0.0, 0.0, 1.0])
+        if facing_camera:  # the camera is at -z: wind the other way, normal -z
+            tris, normal = tris[:, ::-1], -normal
+        return pts, tris, np.tile(normal, (len(pts), 1))
+
+    a_pts, a_tris, a_n = plate(0.0, facing_camera=False)
+    b_pts, b_tris, b_n = plate(100.0, facing_camera=True)
+    pts, tris, normals = np.vstack([a_pts, b_pts]), np.vstack([a_tris, b_tris + len(a_pts)]), np.vstack([a_n, b_n])
+    R, t = look_at([0, 0, -300], [0, 0, 50])
+    cam = Camera(K=[[300.0, 0, 159.5], [0, 300.0, 119.5], [0, 0, 1]], R=R, t=t, width=320, height=240)
+    frame = np.full((240, 320), 50.0, dtype=np.float32)
+    core = fuse_temperatures(pts, tris, normals, [FusionView(frame, cam, 0.0)], silhouette_margin=0)
+    seen_b = core["Observed"][len(a_pts):]
+    assert seen_b.mean() > 0.5 and np.allclose(core["Temperature"][len(a_pts):][seen_b], 50.0)
+    mesh = polydata(pts, tris)
+    add_array(mesh.GetPointData(), "Normals", normals)
+    mesh.GetPointData().SetNormals(mesh.GetPointData().GetArray("Normals"))
+    views = vtkMultiBlockDataSet()
+    views.SetBlock(0, view_image(ViewData("v0", cam, frame, None, 0.0, 0, "thermal")))
+    alg = FusionFilter()
+    alg.SetInputDataObject(0, mesh)
+    alg.SetInputDataObject(1, views)
+    alg.SetSilhouetteMargin(0)
+    alg.Update()
+    out = alg.GetOutputDataObject(0)
+    for name in ("Observed", "Temperature", "ViewCount"):
+        assert np.array_equal(vtk_to_numpy(out.GetPointData().GetArray(name)), core[name].astype(vtk_to_numpy(out.GetPointData().GetArray(name)).dtype),
+                              equal_nan=name == "Temperature"), name

@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.paraview_env import paraview_environment, paraview_site, plugin_folder, xvfb_command
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 from .conftest import ROOT, shared_data
 
@@ -123,6 +123,9 @@ def test_every_filter_and_reader_and_bad_input(cup):
     assert created["ThermoCarveScan_times"] == 18
     assert created["ThermoCarveLSDYNAd3plot_times"] == 23
     assert created["ThermoCarveThermalFrame"] == 320 * 240
+    assert created["ThermoCarveFrameComparison2D"] == 320 * 240  # the view's image
+    # every method ParaView offers can work in a pipeline ("background" needs a frame it cannot give)
+    assert set(result["silhouette_methods"]) == {"auto", "otsu", "threshold", "color", "expression", "mask"}
     bad = result["bad"]
     assert bad["scan"] == 0 and bad["silhouettes_after_bad_scan"] == 0
     assert bad["carving_good_then_bad"][0] > 0 and bad["carving_good_then_bad"][1] == 0  # empty, never stale
@@ -139,7 +142,7 @@ def test_gui_loads_the_plugin_with_its_menu(tmp_path):
     assert out.exists(), f"the GUI did not run the script (exit {proc.returncode}):\n{_err(proc)}"
     found = json.loads(out.read_text())
     filters = ["ThermoCarveSilhouettes", "ThermoCarveOctreeCarving", "ThermoCarveSurface", "ThermoCarveFusion", "ThermoCarveThermalFromStrain",
-               "ThermoCarveRegistration", "ThermoCarveDifference", "ThermoCarveDiagnosis", "ThermoCarveReferenceFusion"]
+               "ThermoCarveRegistration", "ThermoCarveDifference", "ThermoCarveDiagnosis", "ThermoCarveReferenceFusion", "ThermoCarveFrameComparison"]
     for name in filters:
         assert found.get(name, {}).get("menu") == "ThermoCarve", name
     for name in ("ThermoCarveScanReader", "ThermoCarveThermalFrameReader", "ThermoCarveFEAReader", "ThermoCarveLSDynaReader"):

@@ -327,7 +327,8 @@ def test_info_json(tmp_path):
     assert info["metadata"]["shape"] == [480, 640]
     assert info["metadata"]["radiometric"]["planck_b"] == pytest.approx(1501)
     out = tmp_path / "c.tiff"
-    subprocess.run([sys.executable, "-m", "thermocarve", "convert", str(shared_data(*IGUANA, "IguanaImage.jpg")), "-o", str(out), "--emissivity", "0.96"], check=True, capture_output=True)
+    subprocess.run([sys.executable, "-m", "thermocarve", "convert", str(shared_data(*IGUANA, "IguanaImage.jpg")), "-o", str(out), "--emissivity", "0.96"],
+                   check=True, capture_output=True)
     converted = cv2.imread(str(out), cv2.IMREAD_UNCHANGED)
     assert converted.dtype == np.float32
     assert np.allclose(converted, read_thermal(shared_data(*IGUANA, "IguanaImage.jpg"), emissivity=0.96).temperature)

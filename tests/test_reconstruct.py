@@ -8,7 +8,6 @@ import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.filters.algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from thermocarve.filters.carving import CarvingError, CarvingWarning
 from thermocarve.filters.pipeline import reconstruct
@@ -16,6 +15,7 @@ from thermocarve.filters.silhouettes import SilhouetteWarning
 from thermocarve.readers.rigs import import_rig
 from thermocarve.readers.scan_reader import ScanReader
 from thermocarve.scan import load_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 from .conftest import shared_data
 
@@ -76,6 +76,19 @@ def test_vtk_pipeline_chains_and_never_modifies_its_input(cup_scan):
     assert sil_out.GetBlock(0).GetPointData().GetArray("Mask") is not None
     occ = carve.GetOutputDataObject(0)
     assert occ.GetPointData().GetArray("Occupancy") is not None
+    # the carving publishes its whole extent before it runs (the level's full grid of
+    # 2**6 voxels a side), and its output is a crop of it
+    from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as S
+
+    probe = OctreeCarvingFilter()
+    probe.SetInputConnection(sil.GetOutputPort())
+    probe.SetMaxLevel(6)
+    probe.UpdateInformation()
+    whole = probe.GetOutputInformation(0).Get(S.WHOLE_EXTENT())
+    assert whole is not None and tuple(whole) == (0, 63, 0, 63, 0, 63)
+    extent = occ.GetExtent()
+    assert all(whole[2 * a] <= extent[2 * a] <= extent[2 * a + 1] <= whole[2 * a + 1] for a in range(3))
+    assert json.loads(sil_out.GetFieldData().GetAbstractArray("SilhouetteStats").GetValue(0))[0]["id"] == "r0-00"
     # a changed option re-executes only downstream
     carve.SetMaxLevel(5)
     fus.Update()

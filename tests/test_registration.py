@@ -3,17 +3,16 @@ import numpy as np
 import pytest
 
 from thermocarve.camera import axis_angle_matrix
-from thermocarve.filters.compare import fea_surface
 from thermocarve.filters.registration import RegistrationWarning, closest_point_distances, detect_unit_scale, register_meshes
 from thermocarve.readers.fea import read_fea
-from thermocarve.vtk_utils import polydata_arrays
+from thermocarve.vtkglue.arrays import outer_surface, polydata_arrays
 
 from .conftest import shared_data
 
 
 @pytest.fixture(scope="module")
 def can_surface():
-    surface = fea_surface(read_fea(shared_data("fea", "vtkdata_samples", "can.vtu")))
+    surface = outer_surface(read_fea(shared_data("fea", "vtkdata_samples", "can.vtu")))
     return polydata_arrays(surface)
 
 
@@ -50,7 +49,7 @@ def test_unit_detection():
 
 
 def test_round_part_warns_without_placement(tmp_path):
-    from thermocarve.acquisition.objects import DeepDrawnCup
+    from thermocarve.simulation.cup import DeepDrawnCup
 
     pts, quads, fan, _, _ = DeepDrawnCup().fea_mesh()
     tris = np.vstack([fan, quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
@@ -64,10 +63,11 @@ def test_round_part_warns_without_placement(tmp_path):
 def test_carved_cup_aligns_with_its_fea(tmp_path):
     import json
 
-    from thermocarve.acquisition.simulator import SimulationSettings, simulate_scan
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
     from thermocarve.filters.compare import compare_meshes
     from thermocarve.filters.pipeline import reconstruct
-    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from thermocarve.simulation.scan_simulator import SimulationSettings, simulate_scan
 
     simulate_scan(tmp_path, kind="cup", settings=SimulationSettings(noise=0.1))
     mesh, _ = reconstruct(tmp_path, level=8)
@@ -81,7 +81,7 @@ def test_carved_cup_aligns_with_its_fea(tmp_path):
     r = np.hypot(in_fea[:, 0], in_fea[:, 1])
     wall = observed & (in_fea[:, 2] > 10) & (in_fea[:, 2] < 45) & (r > 55)
     assert wall.sum() > 500
-    f_pts, f_tris = polydata_arrays(fea_surface(fea))
+    f_pts, f_tris = polydata_arrays(outer_surface(fea))
     d, _, _ = closest_point_distances(in_fea[wall], f_pts, f_tris)
     assert np.sqrt(np.mean(d**2)) <= 1.0
     # against the simulator's truth: the recovered pose is within a millimetre

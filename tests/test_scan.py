@@ -5,8 +5,8 @@ import shutil
 import numpy as np
 import pytest
 
-from thermocarve.acquisition.simulator import SimulationSettings, RingSpec, simulate_scan
 from thermocarve.scan import ScanError, load_scan, save_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.filters.silhouettes import SilhouetteWarning, evaluate_expression, extract_silhouette, silhouette_stats
 from thermocarve.scan import load_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 
 @pytest.fixture(scope="module")

@@ -4,9 +4,11 @@ import json
 import numpy as np
 import pytest
 
-from thermocarve.acquisition.objects import DeepDrawnCup, Sphere, Torus, TriangleMeshObject
-from thermocarve.acquisition.simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.scan import load_scan
+from thermocarve.simulation.cup import DeepDrawnCup
+from thermocarve.simulation.mesh_object import TriangleMeshObject
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.simulation.shapes import Sphere, Torus
 
 
 def sphere_ellipse_area(cam, centre, radius):

@@ -16,11 +16,17 @@ No VTK here: this module is the shared vocabulary of every layer.
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
+from scipy.linalg import rq
+
+from .errors import CameraError
 
 __all__ = [
+    "Intrinsics",
     "Camera",
     "Ring",
     "TurntableRig",
@@ -28,17 +34,23 @@ __all__ = [
     "decompose_projection",
     "look_at",
     "is_rotation",
+    "load_camera_file",
+    "check_file_header",
 ]
+
+CAMERA_FORMAT = "thermocarve.camera"
+RIG_FORMAT = "thermocarve.rig"
+FILE_VERSION = 1
 
 
 def _as_matrix(value, shape, name):
     array = np.asarray(value, dtype=float)
     if array.shape != shape:
         msg = f"{name} must have shape {shape}, got {array.shape}"
-        raise ValueError(msg)
+        raise CameraError(msg)
     if not np.all(np.isfinite(array)):
         msg = f"{name} must be finite, got {array.tolist()}"
-        raise ValueError(msg)
+        raise CameraError(msg)
     return array
 
 
@@ -57,7 +69,7 @@ def axis_angle_matrix(direction, angle_rad):
     norm = np.linalg.norm(a)
     if not norm > 0:
         msg = f"rotation axis direction must be non-zero, got {a.tolist()}"
-        raise ValueError(msg)
+        raise CameraError(msg)
     a = a / norm
     c, s = np.cos(angle_rad), np.sin(angle_rad)
     ax = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
@@ -74,7 +86,7 @@ def look_at(eye, target, up=(0.0, 1.0, 0.0)):
     x = np.cross(-up, z)
     if np.linalg.norm(x) < 1e-12:
         msg = "look_at: the viewing direction is parallel to 'up'"
-        raise ValueError(msg)
+        raise CameraError(msg)
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     R = np.vstack([x, y, z])
@@ -92,14 +104,13 @@ def decompose_projection(P):
     -------
     K : (3, 3) upper triangular; R : (3, 3) rotation; t : (3,)
     """
-    from scipy.linalg import rq
 
     P = _as_matrix(P, (3, 4), "P")
     M = P[:, :3]
     det = np.linalg.det(M)
     if abs(det) < 1e-300:
         msg = "P is degenerate: its left 3x3 block is singular"
-        raise ValueError(msg)
+        raise CameraError(msg)
     if det < 0:
         P = -P
         M = P[:, :3]
@@ -113,6 +124,81 @@ def decompose_projection(P):
     scale = K[2, 2]
     K = K / scale
     return K, R, t
+
+
+def check_file_header(data, path, fmt, version=FILE_VERSION):
+    """Check the ``format`` and ``version`` of a loaded JSON file (a dict); a file written
+    before these were recorded (neither field) is taken as version 1."""
+    if not isinstance(data, dict):
+        msg = f"{path}: not a {fmt} file (a JSON object is expected, got {type(data).__name__})"
+        raise CameraError(msg)
+    if "format" in data and data["format"] != fmt:
+        msg = f"{path}: field 'format' is {data['format']!r}, expected {fmt!r}"
+        raise CameraError(msg)
+    if data.get("version", version) != version:
+        msg = f"{path}: field 'version' is {data.get('version')!r}; this ThermoCarve reads {fmt} version {version}"
+        raise CameraError(msg)
+
+
+def _field(data, key, path, shape=None):
+    if key not in data:
+        msg = f"{path}: field {key!r} is missing"
+        raise CameraError(msg)
+    if shape is None:
+        return data[key]
+    try:
+        return _as_matrix(data[key], shape, key)
+    except (CameraError, TypeError, ValueError) as exc:
+        msg = f"{path}: field {key!r}: {exc}"
+        raise CameraError(msg) from exc
+
+
+@dataclass
+class Intrinsics:
+    """One physical camera: image size, ``K`` (3x3, px), distortion ``(k1, k2, p1, p2,
+    k3)`` and modality (``thermal`` or ``visual``). A scan's cameras, ``camera.json``
+    (:func:`load_camera_file`) and a rig's camera are all this."""
+
+    modality: str
+    width: int
+    height: int
+    K: np.ndarray
+    distortion: np.ndarray = field(default_factory=lambda: np.zeros(5))
+
+    def to_dict(self):
+        return {
+            "modality": self.modality,
+            "width": int(self.width),
+            "height": int(self.height),
+            "K": np.asarray(self.K).tolist(),
+            "distortion": np.asarray(self.distortion).tolist(),
+        }
+
+
+def load_camera_file(path, *, modality="thermal"):
+    """The :class:`Intrinsics` of a ``camera.json`` written by ``thermocarve calibrate``
+    (format ``thermocarve.camera``, version 1), and the whole file as a dict. Raises
+    :class:`~thermocarve.errors.CameraError` naming the file and the field."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except json.JSONDecodeError as exc:
+        msg = f"{path}: not JSON ({exc})"
+        raise CameraError(msg) from exc
+    check_file_header(data, path, CAMERA_FORMAT)
+    K = _field(data, "K", path, (3, 3))
+    dist = np.zeros(5)
+    d = np.ravel(np.asarray(data.get("distortion", []), dtype=float)) if isinstance(data.get("distortion", []), list) else None
+    if d is None or d.size > 5 or not np.all(np.isfinite(d)):
+        msg = f"{path}: field 'distortion' must be up to 5 finite numbers (k1 k2 p1 p2 k3)"
+        raise CameraError(msg)
+    dist[: d.size] = d
+    size = data.get("image_size")
+    if size is not None and not (isinstance(size, list) and len(size) == 2 and all(isinstance(x, int) and x > 0 for x in size)):
+        msg = f"{path}: field 'image_size' must be [width, height] in pixels, got {size!r}"
+        raise CameraError(msg)
+    W, H = size if size is not None else (None, None)
+    return Intrinsics(modality, W, H, K, dist), data
 
 
 @dataclass
@@ -143,15 +229,15 @@ class Camera:
         d = np.ravel(np.asarray(self.distortion, dtype=float))
         if d.size > 5:
             msg = f"distortion must hold at most 5 coefficients (k1 k2 p1 p2 k3), got {d.size}"
-            raise ValueError(msg)
+            raise CameraError(msg)
         distortion[: d.size] = d
         self.distortion = distortion
         if not is_rotation(self.R):
             msg = f"R is not a rotation matrix (orthonormal, det +1): {self.R.tolist()}"
-            raise ValueError(msg)
+            raise CameraError(msg)
         if self.K[0, 0] <= 0 or self.K[1, 1] <= 0:
             msg = f"K must have positive focal lengths, got fx={self.K[0, 0]}, fy={self.K[1, 1]}"
-            raise ValueError(msg)
+            raise CameraError(msg)
 
     # -- geometry -----------------------------------------------------------------
     @property
@@ -220,7 +306,6 @@ class Camera:
             y = (uv[:, 1] - K[1, 2]) / K[1, 1]
             x = (uv[:, 0] - K[0, 2] - K[0, 1] * y) / K[0, 0]
             return np.column_stack([x, y])
-        import cv2
 
         criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
         out = cv2.undistortPointsIter(
@@ -241,7 +326,7 @@ class Camera:
         """Rays through every pixel centre, in row-major (v, u) order: (H*W, 3) twice."""
         if self.width is None or self.height is None:
             msg = "pixel_rays needs the camera's width and height"
-            raise ValueError(msg)
+            raise CameraError(msg)
         v, u = np.mgrid[0 : self.height, 0 : self.width]
         return self.backproject(np.column_stack([u.ravel(), v.ravel()]).astype(float))
 
@@ -296,10 +381,10 @@ class Ring:
         self.t = _as_matrix(np.ravel(self.t), (3,), f"ring {self.name!r} t")
         if not is_rotation(self.R):
             msg = f"ring {self.name!r}: R is not a rotation matrix"
-            raise ValueError(msg)
+            raise CameraError(msg)
         if int(self.n_views) != self.n_views or self.n_views < 1:
             msg = f"ring {self.name!r}: n_views must be a positive integer, got {self.n_views}"
-            raise ValueError(msg)
+            raise CameraError(msg)
         self.n_views = int(self.n_views)
 
     def to_dict(self):
@@ -344,14 +429,14 @@ class TurntableRig:
         norm = np.linalg.norm(direction)
         if not norm > 0:
             msg = "axis_direction must be non-zero"
-            raise ValueError(msg)
+            raise CameraError(msg)
         self.axis_direction = direction / norm
         self.distortion = np.asarray(self.distortion, dtype=float).ravel()
         self.rings = [r if isinstance(r, Ring) else Ring.from_dict(r) for r in self.rings]
         names = [r.name for r in self.rings]
         if len(set(names)) != len(names):
             msg = f"ring names must be unique, got {names}"
-            raise ValueError(msg)
+            raise CameraError(msg)
 
     def turn(self, angle_deg):
         """The rotation (3x3) of the turntable by ``angle_deg``."""
@@ -373,7 +458,7 @@ class TurntableRig:
             if r.name == ring:
                 return r
         msg = f"no ring named {ring!r}; rings are {[r.name for r in self.rings]}"
-        raise KeyError(msg)
+        raise CameraError(msg)
 
     def cameras(self):
         """Every view's :class:`Camera`, ring by ring: a list of ``(ring_index, view_index, Camera)``."""
@@ -387,8 +472,8 @@ class TurntableRig:
 
     def to_dict(self):
         return {
-            "format": "thermocarve.rig",
-            "version": 1,
+            "format": RIG_FORMAT,
+            "version": FILE_VERSION,
             "K": self.K.tolist(),
             "distortion": self.distortion.tolist(),
             "width": self.width,
@@ -411,19 +496,34 @@ class TurntableRig:
         )
 
     def save(self, path):
-        import json
-
         with open(path, "w", encoding="utf-8") as fh:
             json.dump(self.to_dict(), fh, indent=2)
 
     @classmethod
     def load(cls, path):
-        import json
-
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
+        """A ``rig.json`` (format ``thermocarve.rig``, version 1); errors name the file and field."""
+        try:
+            with open(path, encoding="utf-8") as fh:
+                data = json.load(fh)
+        except json.JSONDecodeError as exc:
+            msg = f"{path}: not JSON ({exc})"
+            raise CameraError(msg) from exc
+        check_file_header(data, path, RIG_FORMAT)
+        for key in ("K", "rings"):
+            _field(data, key, path)
+        if not isinstance(data["rings"], list) or not all(isinstance(r, dict) for r in data["rings"]):
+            msg = f"{path}: field 'rings' must be a list of rings (objects)"
+            raise CameraError(msg)
+        if not isinstance(data.get("turntable_axis", {}), dict):
+            msg = f"{path}: field 'turntable_axis' must be an object with 'point' and 'direction'"
+            raise CameraError(msg)
         try:
             return cls.from_dict(data)
         except (KeyError, ValueError, TypeError) as exc:
             msg = f"{path}: not a valid rig file: {exc}"
-            raise ValueError(msg) from exc
+            raise CameraError(msg) from exc
+
+    @property
+    def intrinsics(self):
+        """The rig camera's :class:`Intrinsics` (thermal)."""
+        return Intrinsics("thermal", self.width, self.height, self.K, self.distortion)

@@ -19,6 +19,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from .errors import InputError
+
 __all__ = ["Material", "MATERIALS", "get_material", "adiabatic_temperature_rise"]
 
 
@@ -41,13 +43,13 @@ class Material:
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 msg = f"material {self.name!r}: {key} must be a positive number, got {value!r}"
-                raise ValueError(msg)
+                raise InputError(msg)
         if not (np.isfinite(self.n) and self.n >= 0):
             msg = f"material {self.name!r}: n must be >= 0, got {self.n!r}"
-            raise ValueError(msg)
+            raise InputError(msg)
         if not (0 < self.eta <= 1):
             msg = f"material {self.name!r}: eta must be in (0, 1], got {self.eta!r}"
-            raise ValueError(msg)
+            raise InputError(msg)
 
     def to_dict(self):
         return asdict(self)
@@ -67,7 +69,7 @@ def get_material(name_or_material):
     key = str(name_or_material).upper().replace("-", "").replace(" ", "")
     if key not in MATERIALS:
         msg = f"unknown material {name_or_material!r}; known: {sorted(MATERIALS)} (or give a Material)"
-        raise ValueError(msg)
+        raise InputError(msg)
     return MATERIALS[key]
 
 
@@ -80,5 +82,5 @@ def adiabatic_temperature_rise(strain, material="DC04"):
     eps = np.asarray(strain, dtype=float)
     if np.any(~np.isfinite(eps)) or np.any(eps < 0):
         msg = "strain must be finite and non-negative"
-        raise ValueError(msg)
+        raise InputError(msg)
     return m.eta / (m.rho * m.c) * m.K * eps ** (1.0 + m.n) / (1.0 + m.n)

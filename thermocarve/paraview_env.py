@@ -16,18 +16,19 @@ import sys
 import sysconfig
 from pathlib import Path
 
+from . import plugin
+from .errors import ThermoCarveError
+
 __all__ = ["ParaViewMissing", "plugin_folder", "paraview_site", "paraview_environment", "find_executable", "run"]
 
 INSTALL_HINT = "install ParaView (Debian/Ubuntu: sudo apt-get install paraview python3-paraview xvfb), then run 'make setup-paraview' in a ThermoCarve checkout"
 
 
-class ParaViewMissing(RuntimeError):
+class ParaViewMissing(ThermoCarveError):
     """ParaView, or a ThermoCarve installation its Python can import, is missing."""
 
 
 def plugin_folder():
-    from . import plugin
-
     return Path(plugin.__file__).resolve().parent
 
 
@@ -107,26 +108,6 @@ def run(program, args, *, virtual_display=None):
         if xvfb is not None:
             cmd = [*xvfb_command(xvfb), *cmd]
     return subprocess.call(cmd, env=paraview_environment())
-
-
-def main_pvpython(args):
-    return run("pvpython", [args.script, *args.args])
-
-
-def main_paraview(args):
-    return run("paraview", list(args.files), virtual_display=False if os.environ.get("DISPLAY") else None)
-
-
-def register(sub):
-    p = sub.add_parser("pvpython", help="run a pvpython script with the ThermoCarve plugin loaded",
-                       description="Run a pvpython script with ThermoCarve's plugin and environment (the ParaView 5.11 fix, PV_PLUGIN_PATH).")
-    p.add_argument("script", metavar="SCRIPT")
-    p.add_argument("args", nargs=__import__("argparse").REMAINDER, metavar="ARGS")
-    p.set_defaults(func=main_pvpython)
-    p = sub.add_parser("paraview", help="open the ParaView GUI with the ThermoCarve plugin loaded",
-                       description="Open ParaView with ThermoCarve's plugin (ThermoCarve menu) and environment.")
-    p.add_argument("files", nargs="*", metavar="FILES")
-    p.set_defaults(func=main_paraview)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -13,9 +13,12 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
-from .camera import Camera, decompose_projection, is_rotation
+from .camera import Camera, Intrinsics, decompose_projection, is_rotation
+from .errors import ScanError
+from .images import image_size, read_image
 
 __all__ = [
     "FORMAT",
@@ -36,30 +39,6 @@ FORMAT = "thermocarve.scan"
 VERSION = 1
 MODALITIES = ("thermal", "visual")
 
-
-class ScanError(ValueError):
-    """A scan folder or ``scan.json`` that breaks the format; the message names the
-    file and the field."""
-
-
-@dataclass
-class Intrinsics:
-    """One physical camera: modality, image size, K and distortion."""
-
-    modality: str
-    width: int
-    height: int
-    K: np.ndarray
-    distortion: np.ndarray = field(default_factory=lambda: np.zeros(5))
-
-    def to_dict(self):
-        return {
-            "modality": self.modality,
-            "width": int(self.width),
-            "height": int(self.height),
-            "K": np.asarray(self.K).tolist(),
-            "distortion": np.asarray(self.distortion).tolist(),
-        }
 
 
 @dataclass
@@ -157,7 +136,6 @@ class Scan:
 # -- frames ---------------------------------------------------------------------------
 def write_frame(path, array, modality="thermal"):
     """Write a frame: thermal as float32 TIFF (°C), visual as RGB PNG/TIFF."""
-    import cv2
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -165,12 +143,12 @@ def write_frame(path, array, modality="thermal"):
     if modality == "thermal":
         if array.ndim != 2:
             msg = f"{path}: a thermal frame must be 2-D (H, W), got shape {array.shape}"
-            raise ValueError(msg)
+            raise ScanError(msg)
         ok = cv2.imwrite(str(path), array.astype(np.float32))
     else:
         if array.ndim != 3 or array.shape[2] != 3:
             msg = f"{path}: a visual frame must be (H, W, 3) RGB, got shape {array.shape}"
-            raise ValueError(msg)
+            raise ScanError(msg)
         ok = cv2.imwrite(str(path), np.ascontiguousarray(array[:, :, ::-1]))
     if not ok:
         msg = f"{path}: OpenCV could not write this frame"
@@ -178,16 +156,8 @@ def write_frame(path, array, modality="thermal"):
 
 
 def read_frame(path, modality="thermal"):
-    import cv2
-
-    path = Path(path)
-    if not path.is_file():
-        msg = f"{path}: frame file is missing"
-        raise ScanError(msg)
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        msg = f"{path}: not an image OpenCV can read"
-        raise ScanError(msg)
+    """A scan's frame: thermal float32 °C (H, W), visual uint8 RGB (H, W, 3)."""
+    image = read_image(path, error=ScanError, what="frame")
     if modality == "thermal":
         if image.ndim != 2:
             msg = f"{path}: a thermal frame must have one channel, got shape {image.shape}"
@@ -205,8 +175,6 @@ def read_frame(path, modality="thermal"):
 
 
 def write_mask(path, mask):
-    import cv2
-
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(path), np.where(np.asarray(mask, dtype=bool), 255, 0).astype(np.uint8)):
@@ -215,17 +183,8 @@ def write_mask(path, mask):
 
 
 def read_mask(path):
-    import cv2
-
-    path = Path(path)
-    if not path.is_file():
-        msg = f"{path}: mask file is missing"
-        raise ScanError(msg)
-    image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if image is None:
-        msg = f"{path}: not an image OpenCV can read"
-        raise ScanError(msg)
-    return image > 127
+    """A scan's ready-made silhouette as bool (H, W) (white is the part)."""
+    return read_image(path, mode="gray", error=ScanError, what="mask") > 127
 
 
 # -- validation -------------------------------------------------------------------------
@@ -351,13 +310,13 @@ def _parse(data, root, file, *, check_files=True):
                     continue
                 if not path.is_file():
                     c.fail(f"{where}.{label}", f"file {path.relative_to(root.resolve())} is missing")
-                shape = _image_size(path)
-                if shape is None:
+                size = image_size(path)  # the header only: the frames are decoded when used
+                if size is None:
                     c.fail(f"{where}.{label}", f"{path.name} is not a readable image")
-                if shape != (intr.height, intr.width):
+                if size != (intr.width, intr.height):
                     c.fail(
                         f"{where}.{label}",
-                        f"{path.name} is {shape[1]}x{shape[0]} but camera {cam_name!r} is {intr.width}x{intr.height}",
+                        f"{path.name} is {size[0]}x{size[1]} but camera {cam_name!r} is {intr.width}x{intr.height}",
                     )
         views.append(View(view_id, image, cam_name, R, t, time, ring, mask))
 
@@ -384,16 +343,6 @@ def _parse(data, root, file, *, check_files=True):
         rig=data.get("rig"),
         extra=extra,
     )
-
-
-def _image_size(path):
-    """(height, width) of an image file without decoding more than needed."""
-    import cv2
-
-    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
-        return None
-    return image.shape[:2]
 
 
 def load_scan(path, *, check_files=True):

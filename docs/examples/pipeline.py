@@ -84,14 +84,14 @@ screenshot(difference, "TemperatureDifference", os.path.join(out_dir, "differenc
            symmetric=True, position=(400, 300, 250), up=(0, 0, 1))
 
 # numbers for a check against the plain-Python pipeline
-from vtkmodules.util.numpy_support import vtk_to_numpy  # noqa: E402
-from vtkmodules.vtkFiltersCore import vtkMassProperties  # noqa: E402
+from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.vtkFiltersCore import vtkMassProperties
 
 mesh = servermanager.Fetch(fused)  # noqa: F405
 mp = vtkMassProperties()
 mp.SetInputData(mesh)
 mp.Update()
-import numpy as np  # noqa: E402
+import numpy as np
 
 t = vtk_to_numpy(mesh.GetPointData().GetArray("Temperature"))
 summary = json.loads(servermanager.Fetch(difference).GetFieldData().GetAbstractArray("ComparisonSummary").GetValue(0))  # noqa: F405

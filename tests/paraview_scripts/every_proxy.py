@@ -3,7 +3,7 @@ input, then feed bad input; print one JSON line with what happened."""
 import json
 import sys
 
-from paraview.simple import *  # noqa: F403
+from paraview.simple import *
 
 scan_dir, fea_file, frame_file, d3plot_file = sys.argv[1:5]
 out = {}
@@ -14,33 +14,35 @@ def n_points(proxy):
     return proxy.GetDataInformation().GetNumberOfPoints()
 
 
-scan = ThermoCarveScan(FileName=scan_dir + "/scan.json")  # noqa: F405
+scan = ThermoCarveScan(FileName=scan_dir + "/scan.json")
 out["ThermoCarveScan"] = n_points(scan)
 out["ThermoCarveScan_times"] = len(scan.TimestepValues)
-sil = ThermoCarveSilhouettes(Input=scan)  # noqa: F405
+sil = ThermoCarveSilhouettes(Input=scan)
 out["ThermoCarveSilhouettes"] = n_points(sil)
-carve = ThermoCarveOctreeCarving(Input=sil)  # noqa: F405
+carve = ThermoCarveOctreeCarving(Input=sil)
 carve.MaxLevel = 5
 out["ThermoCarveOctreeCarving"] = n_points(carve)
-surf = ThermoCarveSurface(Input=carve)  # noqa: F405
+surf = ThermoCarveSurface(Input=carve)
 out["ThermoCarveSurface"] = n_points(surf)
-fus = ThermoCarveFusion(Input=surf, Views=sil)  # noqa: F405
+fus = ThermoCarveFusion(Input=surf, Views=sil)
 out["ThermoCarveFusion"] = n_points(fus)
-fea = ThermoCarveFEAResult(FileName=fea_file)  # noqa: F405
+fea = ThermoCarveFEAResult(FileName=fea_file)
 out["ThermoCarveFEAResult"] = n_points(fea)
-thermal = ThermoCarveThermalFromStrain(Input=fea)  # noqa: F405
+thermal = ThermoCarveThermalFromStrain(Input=fea)
 out["ThermoCarveThermalFromStrain"] = n_points(thermal)
-reg = ThermoCarveRegistration(Input=fus, Reference=fea)  # noqa: F405
+reg = ThermoCarveRegistration(Input=fus, Reference=fea)
 out["ThermoCarveRegistration"] = n_points(reg)
-diff = ThermoCarveDifference(Input=fus, Reference=fea)  # noqa: F405
+diff = ThermoCarveDifference(Input=fus, Reference=fea)
 out["ThermoCarveDifference"] = n_points(diff)
-diag = ThermoCarveDiagnosis(Input=diff)  # noqa: F405
+diag = ThermoCarveDiagnosis(Input=diff)
 out["ThermoCarveDiagnosis"] = n_points(diag)
-ref = ThermoCarveFusionOntoReference(Input=diff, Views=sil)  # noqa: F405
+ref = ThermoCarveFusionOntoReference(Input=diff, Views=sil)
 out["ThermoCarveFusionOntoReference"] = n_points(ref)
-frame = ThermoCarveThermalFrame(FileName=frame_file)  # noqa: F405
+frame2d = ThermoCarveFrameComparison2D(Input=scan, Reference=fea)
+out["ThermoCarveFrameComparison2D"] = n_points(frame2d)
+frame = ThermoCarveThermalFrame(FileName=frame_file)
 out["ThermoCarveThermalFrame"] = n_points(frame)
-d3 = ThermoCarveLSDYNAd3plot(FileName=d3plot_file)  # noqa: F405
+d3 = ThermoCarveLSDYNAd3plot(FileName=d3plot_file)
 out["ThermoCarveLSDYNAd3plot"] = n_points(d3)
 out["ThermoCarveLSDYNAd3plot_times"] = len(d3.TimestepValues)
 
@@ -49,7 +51,7 @@ bad = {}
 scan.FileName = scan_dir + "/missing/scan.json"
 bad["scan"] = n_points(scan)
 bad["silhouettes_after_bad_scan"] = n_points(sil)
-carve2 = ThermoCarveOctreeCarving(Input=ThermoCarveSilhouettes(Input=ThermoCarveScan(FileName=scan_dir + "/scan.json")))  # noqa: F405
+carve2 = ThermoCarveOctreeCarving(Input=ThermoCarveSilhouettes(Input=ThermoCarveScan(FileName=scan_dir + "/scan.json")))
 carve2.MaxLevel = 5
 good = n_points(carve2)
 carve2.Tolerance = 99  # more than the number of views: refused
@@ -58,4 +60,6 @@ fea.FileName = fea_file + ".missing.vtu"
 bad["fea"] = n_points(fea)
 frame.FileName = frame_file + ".nothere.fff"
 bad["frame"] = n_points(frame)
-print("RESULT " + json.dumps({"created": out, "bad": bad}), flush=True)
+domain = sil.GetProperty("Method").SMProperty.GetDomain("list")
+methods = [domain.GetString(i) for i in range(domain.GetNumberOfStrings())]
+print("RESULT " + json.dumps({"created": out, "bad": bad, "silhouette_methods": methods}), flush=True)

@@ -9,7 +9,7 @@ pxm = servermanager.ProxyManager()
 found = {}
 for group in ("filters", "sources"):
     for name in ("ThermoCarveSilhouettes", "ThermoCarveOctreeCarving", "ThermoCarveSurface", "ThermoCarveFusion", "ThermoCarveThermalFromStrain",
-                 "ThermoCarveRegistration", "ThermoCarveDifference", "ThermoCarveDiagnosis", "ThermoCarveReferenceFusion",
+                 "ThermoCarveRegistration", "ThermoCarveDifference", "ThermoCarveDiagnosis", "ThermoCarveReferenceFusion", "ThermoCarveFrameComparison",
                  "ThermoCarveScanReader", "ThermoCarveThermalFrameReader", "ThermoCarveFEAReader", "ThermoCarveLSDynaReader"):
         proto = pxm.GetPrototypeProxy(group, name)
         if proto is None:

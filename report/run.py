@@ -6,9 +6,22 @@ import platform
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
+import scipy
+import vtkmodules
+from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.vtkCommonDataModel import vtkPolyData
 
 from .._version import __version__
+from ..errors import ComparisonError
+from ..filters.compare import compare_meshes
+from ..filters.pipeline import reconstruct, write_polydata
+from ..readers.fea import read_fea
+from ..readers.vtk_files import read_vtk_dataset
+from ..scan import load_scan
+from ..vtkglue.views import multiblock_views, scan_multiblock
+from .page import render_fields, write_plots, write_report
 
 __all__ = ["run_compare", "report_cameras"]
 
@@ -34,15 +47,6 @@ def report_cameras(points, axis, axis_point, angle_deg=0.0):
 def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None):
     """Compare ``measured`` (a fused ``.vtp`` or a scan folder) with an FEA file and write
     ``report.html`` and ``summary.json`` into ``out_dir``. Returns the summary."""
-    import vtkmodules
-
-    from ..readers.fea import read_fea, read_vtk_dataset
-    from ..scan import load_scan
-    from ..views import multiblock_views, scan_multiblock
-    from .compare import compare_meshes
-    from .pipeline import reconstruct, write_polydata
-    from .report import render_fields, write_plots, write_report
-
     t0 = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -53,17 +57,18 @@ def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, 
     if measured.is_dir() or measured.name == "scan.json":
         scan = load_scan(measured)
         length_unit = scan.units.get("length", "mm")
-        mesh, rsummary = reconstruct(scan, level=level)
+        multiblock = scan_multiblock(scan)  # the frames decoded once, for the reconstruction and the fusion onto the FEA
+        mesh, rsummary = reconstruct(scan, level=level, multiblock=multiblock)
         write_polydata(mesh, out / "measured-fused.vtp")
-        views = multiblock_views(scan_multiblock(scan))
+        views = multiblock_views(multiblock)
         timings["reconstruct"] = rsummary["timings"]["total"]
+        timings["reconstruct_stages"] = rsummary["timings"]
     else:
         mesh = read_vtk_dataset(measured)
-        from vtkmodules.vtkCommonDataModel import vtkPolyData
 
         if not isinstance(mesh, vtkPolyData):
             msg = f"{measured}: the measured mesh must be a .vtp surface (the output of 'thermocarve reconstruct')"
-            raise ValueError(msg)
+            raise ComparisonError(msg)
     if progress:
         progress(1, 4)
     fea = read_fea(fea_path)
@@ -76,7 +81,6 @@ def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, 
     write_polydata(result.fea, out / "fea-compared.vtp")
     write_polydata(result.measured, out / "measured-in-fea-frame.vtp")
     pd = result.fea.GetPointData()
-    from vtkmodules.util.numpy_support import vtk_to_numpy
 
     meas = vtk_to_numpy(pd.GetArray("MeasuredTemperature"))
     pred = vtk_to_numpy(pd.GetArray("PredictedTemperature"))
@@ -97,8 +101,6 @@ def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, 
     timings["report"] = time.perf_counter() - t
     if progress:
         progress(3, 4)
-    import cv2
-    import scipy
 
     s["units"] = {"length": length_unit, "temperature": "degC"}
     s["inputs"] = {"measured": str(measured), "fea": str(fea_path)}
@@ -106,7 +108,8 @@ def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, 
                      "initial_transform": None if initial_transform is None else np.asarray(initial_transform).tolist()}
     s["versions"] = {"thermocarve": __version__, "vtk": vtkmodules.__version__ if hasattr(vtkmodules, "__version__") else "", "numpy": np.__version__,
                      "scipy": scipy.__version__, "opencv": cv2.__version__, "python": platform.python_version()}
-    s["outputs"] = {"fea": "fea-compared.vtp", "measured": "measured-in-fea-frame.vtp", "figures": sorted(str(p.relative_to(out)) for p in list(renders.values()) + list(plots.values()))}
+    s["outputs"] = {"fea": "fea-compared.vtp", "measured": "measured-in-fea-frame.vtp",
+                    "figures": sorted(str(p.relative_to(out)) for p in list(renders.values()) + list(plots.values()))}
     timings["total"] = time.perf_counter() - t0
     s["timings"] = timings
     write_report(out, s, renders, plots)

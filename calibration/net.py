@@ -14,18 +14,24 @@ against where its neighbours put it; a grid that does not hang together is refus
 """
 from __future__ import annotations
 
+import warnings
 from functools import cached_property
 
+import cv2
 import numpy as np
+from scipy.ndimage import map_coordinates
+from scipy.spatial import cKDTree
 
-from .calibration import Detection, front_numbering, preprocess
+from .lattice import consistent_crossings, front_numbering, label_lattice, similar_sized
+from .preprocess import preprocess
+from .projective import homography_points
+from .subpixel import refine_crossings
+from .target import Detection
 
-__all__ = ["detect_net", "refine_crossings", "consistent_crossings", "label_lattice", "similar_sized"]
+__all__ = ["detect_net", "enclosed_cells"]
 
 
 def _cell_detector(image_shape, max_cell_fraction=0.05):
-    import cv2
-
     p = cv2.SimpleBlobDetector_Params()
     p.filterByColor = True
     p.blobColor = 0
@@ -42,20 +48,11 @@ def _cell_detector(image_shape, max_cell_fraction=0.05):
     return cv2.SimpleBlobDetector_create(p)
 
 
-def similar_sized(size):
-    """Which blobs are of the pattern's size: within a factor of the typical size of the
-    larger ones (specks of noise and merged pairs are not)."""
-    typical = float(np.median(size[size >= 0.5 * np.percentile(size, 90)]))
-    return (size >= 0.5 * typical) & (size <= 1.6 * typical)
-
-
-def _enclosed_cells(img, lin=None):
+def enclosed_cells(img, lin=None):
     """Centres (M, 2) of the dark blobs in ``img`` (8-bit, equalised) that wires enclose
     (not the open notches between the stubs of cut wires); the wires are looked for in
     ``lin`` (the frame without equalisation, which lifts the noise of flat regions), by
     default ``img``."""
-    from scipy.ndimage import map_coordinates
-    from scipy.spatial import cKDTree
 
     kp = _cell_detector(img.shape).detect(img)
     if len(kp) < 4:
@@ -115,8 +112,6 @@ def _enclosed_cells(img, lin=None):
 def _order_cells(centres, ncols, nrows):
     """The cell centres in grid order ((ncols*nrows, 2)), or None: OpenCV's circle-grid
     search run on the centres drawn as dots."""
-    import cv2
-    from scipy.spatial import cKDTree
 
     if len(centres) < ncols * nrows:
         return None
@@ -139,12 +134,6 @@ def _order_cells(centres, ncols, nrows):
     if np.any(d > 0.25 * spacing) or len(set(idx.tolist())) != len(idx):
         return None
     return centres[idx]
-
-
-def _homography_points(H, pts):
-    import cv2
-
-    return cv2.perspectiveTransform(np.asarray(pts, dtype=np.float64).reshape(-1, 1, 2), H).reshape(-1, 2)
 
 
 def detect_net(image, spec, *, refine=True, polarity=None, partial=False):
@@ -185,12 +174,10 @@ class _Frames:
     @cached_property
     def cells(self):
         """Cells found with the wires looked for without equalisation."""
-        return _enclosed_cells(self.img, self.flat)
+        return enclosed_cells(self.img, self.flat)
 
 
 def _whole_net(frames, spec, refine):
-    import cv2
-
     cols, rows = spec.cols, spec.rows
     if cols < 2 or rows < 2:
         return None
@@ -201,7 +188,7 @@ def _whole_net(frames, spec, refine):
         # the wires looked for without equalisation first; a faint, blurred net with them
         centres = _order_cells(f.cells, cols - 1, rows - 1)
         if centres is None:
-            centres = _order_cells(_enclosed_cells(f.img), cols - 1, rows - 1)
+            centres = _order_cells(enclosed_cells(f.img), cols - 1, rows - 1)
         if centres is None:
             continue
         H, _ = cv2.findHomography(cells_obj, centres)
@@ -215,7 +202,7 @@ def _whole_net(frames, spec, refine):
             H, _ = cv2.findHomography(cells_obj, centres)
         obj = spec.planar().object_points()
         dj, di = _grid_offset(f.flat.astype(np.float32), H, cols, rows, s)
-        pred = _homography_points(H, obj[:, :2] + [dj * s, di * s])
+        pred = homography_points(H, obj[:, :2] + [dj * s, di * s])
         if refine:
             pts, good = refine_crossings(f.lin, pred, cols, rows)
             good = consistent_crossings(pts, good, cols, rows)
@@ -224,68 +211,6 @@ def _whole_net(frames, spec, refine):
             return Detection(pts[good], obj[good], invert, {"cells": centres})
         return Detection(pred, obj, invert, {"cells": centres})
     return None
-
-
-def label_lattice(P):
-    """Integer lattice coordinates {index: (i, j)} of points ``P`` (M, 2) on a grid seen
-    in perspective (a net's cell centres, a circle grid's dots), grown from the point
-    nearest their middle: each labelled point predicts its four neighbours one local
-    lattice step away (the steps measured between points already labelled, so that
-    perspective and distortion are followed)."""
-    from collections import deque
-
-    from scipy.spatial import cKDTree
-
-    if len(P) < 4:
-        return {}
-    tree = cKDTree(P)
-    d, nb = tree.query(P, k=min(9, len(P)))
-    spacing = float(np.median(d[:, 1]))
-    order = np.argsort(np.linalg.norm(P - np.median(P, axis=0), axis=1))
-    for seed in order[: max(1, len(P) // 4)]:
-        vecs = P[nb[seed, 1:]] - P[seed]
-        lens = np.linalg.norm(vecs, axis=1)
-        close = lens < 1.5 * spacing
-        if close.sum() < 2:
-            continue
-        e1 = vecs[close][np.argmin(lens[close])]
-        cosang = np.abs(vecs @ e1) / (lens * np.linalg.norm(e1) + 1e-12)
-        cand = close & (cosang < 0.5)
-        if cand.any():
-            e2 = vecs[cand][np.argmin(lens[cand])]
-            break
-    else:
-        return {}
-    label = {int(seed): (0, 0)}
-    at = {(0, 0): int(seed)}
-    steps = {int(seed): (e1, e2)}
-
-    def step_vectors(m):
-        i, j = label[m]
-        e = list(steps[m])
-        for axis, (di, dj) in enumerate(((1, 0), (0, 1))):
-            if (i + di, j + dj) in at:
-                e[axis] = P[at[(i + di, j + dj)]] - P[m]
-            elif (i - di, j - dj) in at:
-                e[axis] = P[m] - P[at[(i - di, j - dj)]]
-        return e
-
-    queue = deque([int(seed)])
-    while queue:
-        m = queue.popleft()
-        e1, e2 = step_vectors(m)
-        i, j = label[m]
-        for key, step in (((i + 1, j), e1), ((i - 1, j), -e1), ((i, j + 1), e2), ((i, j - 1), -e2)):
-            if key in at:
-                continue
-            dist, k = tree.query(P[m] + step)
-            if dist > 0.3 * np.linalg.norm(step) or int(k) in label:
-                continue
-            k = int(k)
-            label[k], at[key] = key, k
-            steps[k] = (e1, e2)
-            queue.append(k)
-    return label
 
 
 def _cell_steps(centre, have):
@@ -310,9 +235,7 @@ def _closed_cells(img, centre, e, have):
     """Which cells (nr, nc) have a wire on all four sides: along each side (between the
     cell's predicted corners) the brightest value across it, against the cell's own
     interior, at least half the cells' typical wire contrast. ``None`` when no contrast."""
-    import warnings
 
-    from scipy.ndimage import map_coordinates
 
     nr, nc = have.shape
     along = np.linspace(-0.3, 0.3, 7)
@@ -419,13 +342,12 @@ def _grid_offset(img, H, cols, rows, s, reach=2):
     arm against the brightest cell, above half the median), -1 (not one) or 0 (out of
     the image). The window of ``cols`` x ``rows`` points with the most votes wins, but a
     shift only where the points it takes in vote for it and the ones it leaves against."""
-    from scipy.ndimage import map_coordinates
 
     j, i = np.meshgrid(np.arange(-reach, cols + reach), np.arange(-reach, rows + reach))
     centre = np.column_stack([j.ravel(), i.ravel()]).astype(float) * s
 
     def sample(offset):
-        p = _homography_points(H, centre + np.asarray(offset) * s)
+        p = homography_points(H, centre + np.asarray(offset) * s)
         return map_coordinates(img, [p[:, 1], p[:, 0]], order=1, mode="constant", cval=np.nan)
 
     arms = np.min([sample(o) for o in ((0.25, 0), (-0.25, 0), (0, 0.25), (0, -0.25))], axis=0)
@@ -454,174 +376,3 @@ def _grid_offset(img, H, cols, rows, s, reach=2):
             if score > best:
                 best, offset = score, (dj, di)
     return offset
-
-
-def _ridge_offsets(img, centres, across, half_width):
-    """Sub-pixel offset (px, along ``across``) of a bright ridge at each of ``centres``
-    (M, 2), sampled over +-``half_width`` px (one value, or one per centre); NaN where
-    no clear ridge is there."""
-    from scipy.ndimage import map_coordinates
-
-    half = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (len(centres),))
-    n = max(9, int(np.ceil(2 * half.max())) * 2 + 1)
-    o = np.linspace(-1.0, 1.0, n)[None, :] * half[:, None]
-    p = centres[:, None, :] + o[:, :, None] * across[:, None, :]
-    prof = map_coordinates(img, [p[..., 1].ravel(), p[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(p.shape[:2])
-    # linear baseline through the two ends (uneven heating), then the centroid above half height
-    k = max(2, n // 8)
-    left, right = prof[:, :k].mean(axis=1), prof[:, -k:].mean(axis=1)
-    base = left[:, None] + (right - left)[:, None] * np.linspace(0.0, 1.0, n)[None, :]
-    r = prof - base
-    peak = r.max(axis=1)
-    noise = np.std(np.diff(prof[:, :k], axis=1), axis=1) + 1e-6
-    w = np.clip(r - 0.5 * peak[:, None], 0.0, None)
-    # only the connected run around the maximum counts (not a neighbouring wire)
-    imax = np.argmax(r, axis=1)
-    idx = np.arange(n)[None, :]
-    above = r > 0.5 * peak[:, None]
-    run = np.ones_like(above)
-    for side in (1, -1):
-        reach = np.full(len(r), n, dtype=int)
-        for step in range(1, n):
-            j = imax + side * step
-            inside = (j >= 0) & (j < n)
-            jj = np.clip(j, 0, n - 1)
-            stop = inside & ~above[np.arange(len(r)), jj] & (reach == n)
-            reach[stop] = step
-        lim = imax[:, None] + side * reach[:, None]
-        run &= (idx < lim) if side == 1 else (idx > lim)
-    w = w * run
-    tot = w.sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        off = (w * o).sum(axis=1) / tot
-    clear = np.isfinite(prof).all(axis=1) & (peak > 6 * noise) & (tot > 0) & (imax > 0) & (imax < n - 1)
-    off[~clear] = np.nan
-    return off
-
-
-def _fit_wire(ts, offs, tol=0.25):
-    """Quadratic ``offset(t)`` through the ridge points of one wire (t along ``direction``
-    from ``q``); returns its coefficients (c0, c1, c2) or None. Points further off the
-    curve than ``tol`` px, or 3.5 robust standard deviations of the first fit's residuals
-    when that is more (noise), are dropped one at a time, worst first: a wire's blurred
-    end, the crossing wire too near."""
-    good = np.isfinite(offs)
-    limit = None
-    while good.sum() >= 3:
-        t, d = ts[good], offs[good]
-        has_both_arms = (t < 0).any() and (t > 0).any()
-        deg = 2 if has_both_arms and good.sum() >= 5 else 1
-        c = np.polyfit(t, d, deg)
-        res = np.abs(np.polyval(c, t) - d)
-        if limit is None:  # noisy frames scatter the ridge points more
-            limit = max(tol, 3.5 * 1.4826 * float(np.median(res)))
-        if res.max() <= limit:
-            c = c[::-1]
-            return np.r_[c, np.zeros(3 - len(c))]
-        good[np.flatnonzero(good)[np.argmax(res)]] = False
-    return None
-
-
-def local_residuals(pts, ok, cols, rows, reach=2, min_neighbours=8):
-    """How far (px) each point lies from where its good neighbours (within ``reach``
-    grid steps, the point itself left out) put it: a quadratic map from grid to image
-    fitted to them, which follows perspective and lens distortion over a few pitches.
-    NaN where too few neighbours are good."""
-    P = pts.reshape(rows, cols, 2)
-    G = ok.reshape(rows, cols)
-    res = np.full((rows, cols), np.nan)
-    for i, j in zip(*np.nonzero(G)):
-        ii, jj = np.mgrid[max(0, i - reach):min(rows, i + reach + 1), max(0, j - reach):min(cols, j + reach + 1)]
-        m = G[ii, jj] & ~((ii == i) & (jj == j))
-        if m.sum() < min_neighbours:
-            continue
-        x, y = (jj[m] - j).astype(np.float64), (ii[m] - i).astype(np.float64)
-        A = np.column_stack([np.ones_like(x), x, y, x * x, x * y, y * y])
-        if np.linalg.matrix_rank(A) < 6:
-            continue
-        coef = np.linalg.lstsq(A, P[ii[m], jj[m]], rcond=None)[0]
-        res[i, j] = np.linalg.norm(coef[0] - P[i, j])
-    return res.ravel()
-
-
-def consistent_crossings(pts, ok, cols, rows, *, limit=0.8, max_median=0.6, max_dropped=0.2):
-    """The crossings that agree with their neighbours: the worst point is dropped while
-    it lies more than ``limit`` px from where its neighbours put it. ``None`` when the
-    grid does not hang together (median disagreement above ``max_median`` px, or more
-    than ``max_dropped`` of the points dropped): wires taken for their neighbours, as on
-    a face seen too obliquely."""
-    ok = ok.copy()
-    n0 = int(ok.sum())
-    while True:
-        res = local_residuals(pts, ok, cols, rows)
-        finite = np.isfinite(res)
-        if not finite.any():
-            return ok
-        if float(np.median(res[finite])) > max_median:
-            return None
-        worst = int(np.nanargmax(res))
-        if res[worst] <= limit:
-            return ok
-        ok[worst] = False
-        if n0 - ok.sum() > max_dropped * n0:
-            return None
-
-
-def refine_crossings(img, pred, cols, rows, *, passes=2):
-    """Sub-pixel wire crossings from predicted positions ``pred`` ((cols*rows, 2), board
-    order) on a linearly normalised image with bright wires. Returns (points, ok)."""
-    pts = pred.reshape(rows, cols, 2).astype(np.float64).copy()
-    ok = np.ones((rows, cols), bool)
-    for _ in range(passes):
-        # local grid directions: one pitch along each wire, from neighbouring crossings
-        du = np.zeros_like(pts)
-        dv = np.zeros_like(pts)
-        du[:, 1:-1] = 0.5 * (pts[:, 2:] - pts[:, :-2])
-        du[:, 0] = pts[:, 1] - pts[:, 0]
-        du[:, -1] = pts[:, -1] - pts[:, -2]
-        dv[1:-1] = 0.5 * (pts[2:] - pts[:-2])
-        dv[0] = pts[1] - pts[0]
-        dv[-1] = pts[-1] - pts[-2]
-        q = pts.reshape(-1, 2)
-        new = q.copy()
-        good = np.ones(len(q), bool)
-        fits = []
-        for d_along, d_across in ((du.reshape(-1, 2), dv.reshape(-1, 2)), (dv.reshape(-1, 2), du.reshape(-1, 2))):
-            pitch = np.linalg.norm(d_along, axis=1)
-            t_hat = d_along / pitch[:, None]
-            n_hat = np.c_[-t_hat[:, 1], t_hat[:, 0]]
-            ts = np.r_[-np.linspace(0.44, 0.24, 6), np.linspace(0.24, 0.44, 6)]  # in pitches, both arms (clear of the crossing wire)
-            centres = q[:, None, :] + (ts[None, :, None] * pitch[:, None, None]) * t_hat[:, None, :]
-            # across a wire, the next parallel one is a pitch of the other direction away
-            half = np.clip(0.3 * np.linalg.norm(d_across, axis=1), 3.0, 40.0)
-            offs = np.column_stack([_ridge_offsets(img, centres[:, k], n_hat, half) for k in range(len(ts))])
-            coeffs = [_fit_wire(ts * pitch[m], offs[m]) for m in range(len(q))]
-            fits.append((t_hat, n_hat, coeffs))
-        for m in range(len(q)):
-            (tu, nu, cu), (tv, nv, cv) = fits[0], fits[1]
-            a, b = cu[m], cv[m]
-            if a is None or b is None:
-                good[m] = False
-                continue
-            # crossing of  q + s tu + a(s) nu  and  q + r tv + b(r) nv : Newton on (s, r)
-            s_, r_ = 0.0, 0.0
-            for _ in range(8):
-                pa = s_ * tu[m] + (a[0] + a[1] * s_ + a[2] * s_ * s_) * nu[m]
-                pb = r_ * tv[m] + (b[0] + b[1] * r_ + b[2] * r_ * r_) * nv[m]
-                J = np.column_stack([tu[m] + (a[1] + 2 * a[2] * s_) * nu[m], -(tv[m] + (b[1] + 2 * b[2] * r_) * nv[m])])
-                try:
-                    step = np.linalg.solve(J, -(pa - pb))
-                except np.linalg.LinAlgError:
-                    good[m] = False
-                    break
-                s_, r_ = s_ + step[0], r_ + step[1]
-                if np.abs(step).max() < 1e-6:
-                    break
-            shift = s_ * tu[m] + (a[0] + a[1] * s_ + a[2] * s_ * s_) * nu[m]
-            if not np.all(np.isfinite(shift)) or np.linalg.norm(shift) > 0.3 * np.linalg.norm(du.reshape(-1, 2)[m]):
-                good[m] = False
-                continue
-            new[m] = q[m] + shift
-        pts = new.reshape(rows, cols, 2)
-        ok &= good.reshape(rows, cols)
-    return pts.reshape(-1, 2), ok.ravel()

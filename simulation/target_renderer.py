@@ -9,7 +9,12 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+import cv2
 import numpy as np
+from scipy.spatial import cKDTree
+
+from ..calibration.target import face_frames
+from ..camera import Camera
 
 __all__ = ["render_target"]
 
@@ -22,12 +27,11 @@ def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, am
 
     ``camera`` holds K and distortion and the board's pose (x_cam = R X_board + t) unless
     ``board_to_camera=(R, t)`` is given. ``spec`` is a
-    :class:`~thermocarve.acquisition.calibration.TargetSpec`: a chessboard (dark squares
+    :class:`~thermocarve.calibration.target.TargetSpec`: a chessboard (dark squares
     ``cold``, light ones ``hot``), a circle grid (hot dots), a net (hot wires ``wire`` x
     pitch wide over a cold board; the wires run half a pitch beyond the outer crossings)
     or a box (a chessboard or a net on each of its two or three faces, seen from outside).
     """
-    import cv2
 
     if board_to_camera is not None:
         camera = camera.with_pose(*board_to_camera)
@@ -39,7 +43,7 @@ def render_target(camera, spec, *, board_to_camera=None, hot=38.0, cold=30.0, am
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     origins = np.broadcast_to(camera.center, dirs.shape)
     if spec.kind in BOX_KINDS:
-        temp = _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient)
+        temp = _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient, wire)
     else:
         with np.errstate(divide="ignore", invalid="ignore"):
             s = -origins[:, 2] / dirs[:, 2]
@@ -62,7 +66,6 @@ def _sample_rays(K_bytes, dist_bytes, W, H, n):
     """Undistorted normalised coordinates of n x n samples inside every pixel (pixel (0, 0)
     spans -0.5..0.5): they depend on the intrinsics only, so a sequence of views of one
     camera computes them once."""
-    from ..camera import Camera
 
     cam = Camera(K=np.frombuffer(K_bytes).reshape(3, 3), distortion=np.frombuffer(dist_bytes), width=W, height=H)
     offs = (np.arange(n) + 0.5) / n - 0.5
@@ -102,8 +105,6 @@ def _planar_temperatures(x, y, ok, spec, hot, cold, ambient, gradient, wire, kin
         on_h = (np.abs(y - np.clip(np.round(gy), 0, rows - 1) * size) <= half) & reach_x  # wires along x
         board = np.where(on_v | on_h, hot, cold)
     else:
-        from scipy.spatial import cKDTree
-
         tree = cKDTree(pts)
         d, _ = tree.query(np.column_stack([x, y]))
         radius = 0.5 * spec.dot_diameter if getattr(spec, "dot_diameter", None) else 0.3 * size
@@ -112,10 +113,9 @@ def _planar_temperatures(x, y, ok, spec, hot, cold, ambient, gradient, wire, kin
     return temp
 
 
-def _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient):
+def _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient, wire):
     """A box seen from outside: the nearest of its faces (planes z = 0, x = 0, y = 0 in
     the box frame, each carrying its pattern) that a ray meets."""
-    from .box_target import face_frames
 
     face_kind = "chessboard" if spec.kind == "box" else "net"
     best = np.full(len(origins), np.inf)
@@ -131,7 +131,7 @@ def _box_temperatures(origins, dirs, spec, hot, cold, ambient, gradient):
         m = spec.margin
         # the face's board coordinates: the pattern's first corner (or crossing) at (0, 0)
         bu, bv = u - m - (spec.size if face_kind == "chessboard" else 0.0), v - m - (spec.size if face_kind == "chessboard" else 0.0)
-        t = _planar_temperatures(bu, bv, hit, spec, hot, cold, hot if face_kind == "chessboard" else cold, gradient, 0.12, kind=face_kind)
+        t = _planar_temperatures(bu, bv, hit, spec, hot, cold, hot if face_kind == "chessboard" else cold, gradient, wire, kind=face_kind)
         temp[hit] = t[hit]
         best[hit] = s[hit]
     return temp

@@ -1,41 +1,39 @@
 """Subcommands of calibration: ``calibrate`` and ``calibrate-turntable``."""
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 
+from ..calibration import CalibrationError, calibrate, calibrate_turntable, parse_target
+from ..calibration.coded import coded_target_from_image, detect_coded
+from ..calibration.report import write_calibration_report
+from ..calibration.turntable import rig_with_ring, save_rig, shared_axis
+from ..camera import TurntableRig, load_camera_file
+from ..errors import InputError
+from ..images import as_gray, read_image
+from ..readers.errors import ReadError
+from ..readers.thermal import read_thermal
+from .progress import Progress
+
 
 def load_calibration_image(path):
-    """An image for target detection: 8/16-bit PNG/PGM/TIFF as they are, radiometric
-    frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
-    import cv2
-
-    from ..readers.errors import ReadError
-
+    """An image for target detection: 8/16-bit PNG/PGM/TIFF as they are (colour made
+    grey), radiometric frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
     path = Path(path)
+    if path.suffix.lower() in (".png", ".pgm", ".pnm", ".bmp", ".tif", ".tiff"):
+        return as_gray(read_image(path, what="calibration image"))
     if not path.is_file():
         msg = f"{path}: no such file"
         raise ReadError(msg)
-    if path.suffix.lower() in (".png", ".pgm", ".pnm", ".bmp", ".tif", ".tiff"):
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            msg = f"{path}: not an image OpenCV can read"
-            raise ReadError(msg)
-        if img.ndim == 3:
-            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-        return img
-    from ..readers.thermal import read_thermal
-
     return read_thermal(path).temperature
 
 
 def target_from_args(args):
     """The target spec from ``--target`` and its options (``--dot-diameter``, ``--box-margin``)."""
-    import dataclasses
 
-    from .calibration import CalibrationError, parse_target
 
     spec = parse_target(args.target)
     if getattr(args, "dot_diameter", None) is not None:
@@ -58,41 +56,31 @@ def target_from_args(args):
 
 
 def cmd_calibrate(args):
-    from ..cli import Progress
-    from .calibration import calibrate
-    from .calibration_report import write_calibration_report
-
     spec = target_from_args(args)
     detector = None
     if args.marker:
-        from .coded_target import coded_target_from_image, detect_coded
-
         if spec.kind != "chessboard":
             msg = "--marker goes with a chessboard target (a coded chessboard)"
-            raise ValueError(msg)
+            raise InputError(msg)
         coded = coded_target_from_image(args.marker, spec.size, cols=spec.cols, rows=spec.rows)
-        detector = lambda im: detect_coded(im, coded)  # noqa: E731
+        detector = lambda im: detect_coded(im, coded)
     images = [(str(p), load_calibration_image(p)) for p in args.images]
     result = calibrate([im for _, im in images], spec, names=[n for n, _ in images], progress=Progress("detecting"), detector=detector)
-    out = {k: v for k, v in result.items() if not k.startswith("_")}
-    Path(args.output).write_text(json.dumps(out, indent=1))
+    Path(args.output).write_text(json.dumps(result.to_json(), indent=1))
     if args.report:
         write_calibration_report(result, images, args.report)
-    K = np.array(result["K"])
-    print(f"RMS {result['rms']:.3f} px (mean |dx| {result['mean_abs_dx']:.3f}, |dy| {result['mean_abs_dy']:.3f}) from {result['images_used']} images; "
+    K = np.array(result.K)
+    print(f"RMS {result.rms:.3f} px (mean |dx| {result.mean_abs_dx:.3f}, |dy| {result.mean_abs_dy:.3f}) from {result.images_used} images; "
           f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} cy {K[1, 2]:.2f}")
-    for r in result["images_rejected"]:
+    for r in result.images_rejected:
         print(f"  skipped {r['image']}: {r['reason']}")
     print(f"camera: {args.output}" + (f", report: {args.report}" if args.report else ""))
     return 0
 
 
 def cmd_calibrate_turntable(args):
-    from ..camera import Ring, TurntableRig
-    from .calibration import calibrate_turntable
-
     spec = target_from_args(args)
-    camera = json.loads(Path(args.camera).read_text())
+    intrinsics, _ = load_camera_file(args.camera)
     images = [load_calibration_image(p) for p in args.images]
     if args.indices:
         indices = [int(x) for x in args.indices.split(",")]
@@ -100,34 +88,13 @@ def cmd_calibrate_turntable(args):
         indices = list(range(len(images)))
     if len(indices) != len(images):
         msg = f"--indices gives {len(indices)} turntable positions for {len(images)} images"
-        raise ValueError(msg)
+        raise InputError(msg)
     angles = [args.step_deg * i for i in indices]
-    old = None
-    if args.append and Path(args.output).exists():
-        old = TurntableRig.load(args.output)
-        if not np.allclose(old.K, np.asarray(camera["K"], dtype=float), rtol=1e-6, atol=1e-9):
-            msg = f"{args.output} was calibrated with other intrinsics than {args.camera}: the rings of one rig share one camera"
-            raise ValueError(msg)
-    # a further ring shares the rig's axis and world (the target left where it was)
-    axis = (old.axis_direction, old.axis_point) if old is not None and any(r.name != args.ring for r in old.rings) else None
-    res = calibrate_turntable(images, angles, spec, camera["K"], camera["distortion"], names=[str(p) for p in args.images], axis=axis)
-    W, H = camera.get("image_size", [None, None])
-    ring = Ring(args.ring, np.array(res["R"]), np.array(res["t"]), n_views=args.views, step_deg=args.step_deg, start_deg=0.0)
-    rings = [ring]
-    if old is not None:
-        rings = [r for r in old.rings if r.name != args.ring] + rings
-    rig = TurntableRig(K=camera["K"], distortion=camera["distortion"], width=W, height=H, axis_point=res["axis_point"],
-                       axis_direction=res["axis_direction"], rings=rings)
-    data = rig.to_dict()
-    fits = {}
-    if old is not None:
-        with open(args.output) as f:
-            fits = json.load(f).get("turntable_fit", {})
-        if "rms" in fits:  # a file written by an earlier version: one ring's fit
-            fits = {}
-    fits[args.ring] = {k: res[k] for k in ("rms", "images_used", "angles_deg", "axis_fixed")}
-    data["turntable_fit"] = fits
-    Path(args.output).write_text(json.dumps(data, indent=1))
+    old = TurntableRig.load(args.output) if args.append and Path(args.output).exists() else None
+    res = calibrate_turntable(images, angles, spec, intrinsics.K, intrinsics.distortion, names=[str(p) for p in args.images],
+                              axis=shared_axis(old, args.ring))
+    rig = rig_with_ring(res, intrinsics, ring_name=args.ring, n_views=args.views, step_deg=args.step_deg, rig=old)
+    save_rig(args.output, rig, res, args.ring)
     how = "the rig's axis kept" if res["axis_fixed"] else "axis fitted"
     print(f"turntable axis {np.round(res['axis_direction'], 5).tolist()} through {np.round(res['axis_point'], 3).tolist()} "
           f"(target frame at angle 0; {how}); joint fit RMS {res['rms']:.3f} px; rig: {args.output} ({args.views} views of ring {args.ring!r}, "

@@ -6,6 +6,7 @@ of such views. These helpers convert both ways; every filter reads its cameras h
 """
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,7 +14,8 @@ from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonCore import vtkDoubleArray, vtkStringArray
 from vtkmodules.vtkCommonDataModel import vtkImageData, vtkMultiBlockDataSet
 
-from .camera import Camera
+from ..camera import Camera
+from ..errors import InputError
 
 __all__ = ["ViewData", "view_image", "read_view", "scan_multiblock", "multiblock_views", "set_field", "get_field"]
 
@@ -54,6 +56,22 @@ def get_field(fd, name, default=None):
     if isinstance(arr, vtkStringArray):
         return arr.GetValue(0) if arr.GetNumberOfValues() else default
     return vtk_to_numpy(arr).astype(np.float64)
+
+
+def set_json(fd, name, data):
+    """Store ``data`` (JSON-able) in field data as a one-value string array ``name``: how
+    a stage's statistics travel with its output."""
+    arr = vtkStringArray()
+    arr.SetName(name)
+    arr.InsertNextValue(json.dumps(data))
+    fd.RemoveArray(name)
+    fd.AddArray(arr)
+
+
+def get_json(fd, name, default=None):
+    """The data :func:`set_json` stored (``default`` when the array is absent)."""
+    text = get_field(fd, name)
+    return default if text is None else json.loads(text)
 
 
 def view_image(view: ViewData):
@@ -99,7 +117,7 @@ def read_view(image, index=0):
     t = get_field(fd, "CameraT")
     if K is None or R is None or t is None:
         msg = f"view block {index} has no camera in its field data (CameraK, CameraR, CameraT)"
-        raise ValueError(msg)
+        raise InputError(msg)
     W, H, _ = image.GetDimensions()
     cam = Camera(K=K.reshape(3, 3), R=R.reshape(3, 3), t=t, distortion=get_field(fd, "CameraDistortion", np.zeros(5)), width=W, height=H)
     pd = image.GetPointData()
@@ -111,7 +129,7 @@ def read_view(image, index=0):
         modality = "visual"
     else:
         msg = f"view block {index} has neither a Temperature nor an RGB point array"
-        raise ValueError(msg)
+        raise InputError(msg)
     mask = pd.GetArray("Mask")
     mask = None if mask is None else vtk_to_numpy(mask).reshape(H, W).astype(bool)
     time = get_field(fd, "CaptureTime", np.zeros(1))[0]
@@ -155,7 +173,7 @@ def multiblock_views(mb):
     """The views (list of :class:`ViewData`) of a scan multiblock, in block order."""
     if mb is None:
         msg = "no views: the input is empty"
-        raise ValueError(msg)
+        raise InputError(msg)
     if isinstance(mb, vtkImageData):
         return [read_view(mb, 0)]
     views = []

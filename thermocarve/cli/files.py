@@ -6,56 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
-
-def _arrays(data):
-    from vtkmodules.util.numpy_support import vtk_to_numpy
-
-    out = {}
-    for assoc, attrs in (("point", data.GetPointData()), ("cell", data.GetCellData()), ("field", data.GetFieldData())):
-        for i in range(attrs.GetNumberOfArrays()):
-            arr = attrs.GetArray(i)
-            if arr is None:
-                continue
-            values = vtk_to_numpy(arr).astype(np.float64)
-            finite = values[np.isfinite(values)]
-            out[arr.GetName()] = {"association": assoc, "components": arr.GetNumberOfComponents(),
-                                  "range": [float(finite.min()), float(finite.max())] if finite.size else None}
-    return out
-
-
-def _jsonable(value):
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items() if not isinstance(v, np.ndarray) or v.size < 100}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    return value
-
-
-def describe(path, **options):
-    """What a file holds, as the dict that ``thermocarve info --json`` prints."""
-    from . import kind_of, read
-
-    kind = kind_of(path)
-    obj = read(path, **options)
-    if kind == "thermal":
-        t = obj.temperature
-        finite = t[np.isfinite(t)]
-        meta = {k: v for k, v in obj.metadata.items() if k != "raw"}
-        return {"format": meta.get("format", "thermal frame"), "points": int(t.size), "cells": 0, "time_steps": [],
-                "arrays": {"Temperature": {"association": "point", "components": 1, "range": [float(finite.min()), float(finite.max())]}},
-                "metadata": _jsonable({**meta, "shape": list(t.shape)})}
-    if kind == "fea":
-        data = obj.data
-        return {"format": obj.metadata["format"], "points": int(data.GetNumberOfPoints()), "cells": int(data.GetNumberOfCells()),
-                "time_steps": obj.metadata.get("time_steps", []), "arrays": _arrays(data), "metadata": _jsonable(obj.metadata)}
-    scan = obj
-    return {"format": "thermocarve.scan", "points": 0, "cells": 0, "time_steps": sorted({v.time for v in scan.views}),
-            "arrays": {}, "metadata": {"name": scan.name, "views": len(scan.views), "cameras": {k: v.to_dict() for k, v in scan.cameras.items()},
-                                       "units": scan.units, "bounds": scan.bounds, "environment": scan.environment}}
+from ..errors import InputError
+from ..readers.describe import describe
+from ..readers.rigs import import_rig
+from ..readers.thermal import read_thermal
+from ..scan import write_frame
 
 
 def _parse_options(pairs):
@@ -63,7 +18,7 @@ def _parse_options(pairs):
     for item in pairs or []:
         if "=" not in item:
             msg = f"--option must look like KEY=VALUE, got {item!r}"
-            raise ValueError(msg)
+            raise InputError(msg)
         key, value = item.split("=", 1)
         try:
             options[key] = json.loads(value)
@@ -94,13 +49,10 @@ def cmd_info(args):
 
 
 def cmd_convert(args):
-    from ..scan import write_frame
-    from .thermal import read_thermal
-
     out = Path(args.output)
     if out.suffix.lower() not in (".tif", ".tiff"):
         msg = f"-o must name a .tiff file, got {out}"
-        raise ValueError(msg)
+        raise InputError(msg)
     options = {"emissivity": args.emissivity, "reflected": args.reflected, "atmospheric": args.atmospheric, "distance": args.distance,
                "humidity": args.humidity, "window_temperature": args.window_temperature, "window_transmission": args.window_transmission}
     options = {k: v for k, v in options.items() if v is not None}
@@ -113,8 +65,6 @@ def cmd_convert(args):
 
 
 def cmd_import_rig(args):
-    from .rigs import import_rig
-
     views = None
     if args.views:
         views = Path(args.views).read_text().split() if Path(args.views).is_file() else args.views.split(",")

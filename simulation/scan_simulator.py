@@ -13,11 +13,14 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from ..camera import Ring, TurntableRig, axis_angle_matrix, look_at
+from ..errors import SimulationError
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
-from .objects import DeepDrawnCup, Defect, Sphere, Torus, capped_cylinder
+from .cup import DeepDrawnCup, write_fea_vtu
+from .shapes import CappedCylinder, Defect, Sphere, Torus
 
 __all__ = ["RingSpec", "SimulationSettings", "make_object", "default_rig", "simulate_scan", "write_fea_vtu", "parse_defect", "parse_size", "parse_rings"]
 
@@ -53,10 +56,10 @@ def parse_size(text):
         w, h = (int(x) for x in str(text).lower().split("x"))
     except ValueError as exc:
         msg = f"--size must look like 320x240, got {text!r}"
-        raise ValueError(msg) from exc
+        raise SimulationError(msg) from exc
     if w < 16 or h < 16 or w > 8192 or h > 8192:
         msg = f"--size must be between 16 and 8192 pixels a side, got {text!r}"
-        raise ValueError(msg)
+        raise SimulationError(msg)
     return w, h
 
 
@@ -69,7 +72,7 @@ def parse_defect(text):
         values = ()
     if len(values) != 4:
         msg = f"--defect must be ANGLE_DEG:HEIGHT_MM:RADIUS_MM:DELTA_C, got {text!r}"
-        raise ValueError(msg)
+        raise SimulationError(msg)
     return values
 
 
@@ -87,14 +90,14 @@ def parse_rings(text, n_views=18, distance=340.0):
             count = int(bits[1]) if len(bits) > 1 else n_views
         except ValueError as exc:
             msg = f"--rings must be ELEV[:VIEWS],... in degrees, got {text!r}"
-            raise ValueError(msg) from exc
+            raise SimulationError(msg) from exc
         if not -89 <= elev <= 89 or count < 1:
             msg = f"--rings: elevation must be within ±89° and views >= 1, got {item!r}"
-            raise ValueError(msg)
+            raise SimulationError(msg)
         rings.append(RingSpec(elev, distance, count))
     if not rings:
         msg = "--rings needs at least one ring"
-        raise ValueError(msg)
+        raise SimulationError(msg)
     return rings
 
 
@@ -107,18 +110,18 @@ def make_object(kind="cup", *, defect=None, ambient=22.0):
     elif kind == "sphere":
         obj = Sphere(center=(0.0, 0.0, 50.0), radius=50.0, ambient=ambient)
     elif kind == "cylinder":
-        obj = capped_cylinder(40.0, 80.0, ambient=ambient)
+        obj = CappedCylinder(40.0, 80.0, ambient=ambient)
     elif kind == "torus":
         obj = Torus(center=(0.0, 0.0, 20.0), major=50.0, minor=20.0, ambient=ambient)
     else:
         msg = f"unknown object {kind!r}; choose one of {OBJECTS}"
-        raise ValueError(msg)
+        raise SimulationError(msg)
     if defect is not None:
         angle, height, radius, delta = defect
         if isinstance(obj, DeepDrawnCup):
             if not 0 <= height <= obj.height:
                 msg = f"defect height {height} mm is outside the cup (0..{obj.height} mm)"
-                raise ValueError(msg)
+                raise SimulationError(msg)
             center = obj.wall_point(angle, height)
         else:
             a = np.deg2rad(angle)
@@ -127,13 +130,13 @@ def make_object(kind="cup", *, defect=None, ambient=22.0):
             s, hit = obj.intersect(origin, direction)
             if not np.isfinite(s[0]):
                 msg = f"defect at angle {angle}°, height {height} mm misses the {kind}"
-                raise ValueError(msg)
+                raise SimulationError(msg)
             center = hit[0]
         obj.defect = Defect(center, radius, delta)
     return obj
 
 
-def part_to_world_matrix(kind, *, nominal=False):
+def part_to_world_matrix(*, nominal=False):
     """Where the part sits on the turntable: part z becomes world +Y (up), turned about
     the axis and a little off it, as a real part never sits exactly where the fixture
     says. ``nominal=True`` gives the fixture's placement (30°, centred), which a scan
@@ -199,7 +202,7 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     (out / "masks").mkdir(parents=True, exist_ok=True)
     obj = make_object(kind, defect=defect, ambient=settings.ambient) if isinstance(kind, str) else kind
     label = kind if isinstance(kind, str) else getattr(obj, "kind", "object")
-    part_to_world = part_to_world_matrix(label)
+    part_to_world = part_to_world_matrix()
     b = obj.bounds()
     corners = np.array([[x, y, z] for x in b[:2] for y in b[2:4] for z in b[4:]])
     wc = corners @ part_to_world[:3, :3].T + part_to_world[:3, 3]
@@ -219,8 +222,6 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
                 temps = settings.ambient + (temps - settings.ambient) * np.exp(-time / settings.cooling_tau)
             frame[hit] = temps
         if settings.blur and settings.blur > 0:
-            import cv2
-
             frame = cv2.GaussianBlur(frame, (0, 0), settings.blur)
         if settings.noise and settings.noise > 0:
             frame = frame + rng.normal(0.0, settings.noise, frame.shape)
@@ -244,7 +245,7 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
             "step_deg": rig.rings[0].step_deg,
             "rings": [r.to_dict() for r in rig.rings],
         },
-        extra={"part_placement": {"to_world": part_to_world_matrix(label, nominal=True).tolist(),
+        extra={"part_placement": {"to_world": part_to_world_matrix(nominal=True).tolist(),
                                   "note": "nominal placement of the part's own frame on the turntable (the fixture's)"}},
     )
     path = save_scan(scan, out)
@@ -267,37 +268,3 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     with open(out / "truth.json", "w", encoding="utf-8") as fh:
         json.dump(truth, fh, indent=1)
     return path
-
-
-def write_fea_vtu(cup, path, *, n_around=120):
-    """Write the defect-free cup as an FEA-like ``.vtu`` in the part's own frame (mm):
-    shell cells of the mid-surface with point arrays ``EffectivePlasticStrain``,
-    ``PredictedTemperature`` (°C) and ``Thickness`` (mm)."""
-    from vtkmodules.util.numpy_support import numpy_to_vtk
-    from vtkmodules.vtkCommonDataModel import VTK_QUAD, VTK_TRIANGLE, vtkUnstructuredGrid
-    from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
-
-    from ..vtk_utils import cell_array, make_points
-
-    points, quads, tris, strain, temperature = cup.fea_mesh(n_around=n_around)
-    grid = vtkUnstructuredGrid()
-    grid.SetPoints(make_points(points))
-    cells = cell_array([*tris, *quads])
-    types = np.concatenate([np.full(len(tris), VTK_TRIANGLE), np.full(len(quads), VTK_QUAD)]).astype(np.uint8)
-    grid.SetCells(numpy_to_vtk(types, deep=True, array_type=3), cells)
-    for name, values in (
-        ("EffectivePlasticStrain", strain),
-        ("PredictedTemperature", temperature),
-        ("Thickness", np.full(len(points), cup.thickness)),
-    ):
-        arr = numpy_to_vtk(np.ascontiguousarray(values, dtype=np.float64), deep=True)
-        arr.SetName(name)
-        grid.GetPointData().AddArray(arr)
-    writer = vtkXMLUnstructuredGridWriter()
-    writer.SetFileName(str(path))
-    writer.SetInputData(grid)
-    writer.SetDataModeToBinary()
-    if writer.Write() != 1:
-        msg = f"{path}: could not write the FEA file"
-        raise OSError(msg)
-    return Path(path)

@@ -1,42 +1,16 @@
-"""The ``thermocarve`` command line: a thin layer over the Python API."""
+"""Subcommands of the simulator: ``simulate`` and ``demo``."""
 from __future__ import annotations
 
-import argparse
-import sys
 import time
 from pathlib import Path
 
-from ._version import __version__
-
-
-class Progress:
-    """A one-line progress bar on stderr: ``Progress("carving")(done, total)``."""
-
-    def __init__(self, label, stream=None, width=30):
-        self.label, self.width = label, width
-        self.stream = stream or sys.stderr
-        self.start = time.perf_counter()
-        self._last = -1
-
-    def __call__(self, done, total):
-        total = max(int(total), 1)
-        filled = int(self.width * done / total)
-        if filled == self._last and done != total:
-            return
-        interactive = getattr(self.stream, "isatty", lambda: False)()
-        if not interactive and done != total:
-            return  # logs get one line per task, terminals a live bar
-        self._last = filled
-        bar = "#" * filled + "-" * (self.width - filled)
-        elapsed = time.perf_counter() - self.start
-        end = "\n" if done >= total else ""
-        self.stream.write(f"\r{self.label:<14} [{bar}] {done}/{total} {elapsed:6.1f} s{end}")
-        self.stream.flush()
+from ..report.run import run_compare
+from ..simulation.scan_simulator import SimulationSettings, parse_defect, parse_rings, parse_size, simulate_scan
+from .comparison import print_regions
+from .progress import Progress
 
 
 def _settings_from_args(args):
-    from .acquisition.simulator import SimulationSettings, parse_rings, parse_size
-
     rings = parse_rings(args.rings, n_views=args.views, distance=args.distance)
     return SimulationSettings(
         size=parse_size(args.size),
@@ -51,8 +25,6 @@ def _settings_from_args(args):
 
 
 def cmd_simulate(args):
-    from .acquisition.simulator import parse_defect, simulate_scan
-
     defect = parse_defect(args.defect) if args.defect else None
     settings = _settings_from_args(args)
     path = simulate_scan(args.out_dir, kind=args.object, defect=defect, settings=settings, progress=Progress("simulating"))
@@ -68,10 +40,6 @@ DEMO_DEFECT = (40.0, 45.0, 12.0, 6.0)
 
 
 def cmd_demo(args):
-    from .acquisition.simulator import SimulationSettings, simulate_scan
-    from .filters.cli_commands import _print_regions
-    from .filters.compare_run import run_compare
-
     out = Path(args.out_dir)
     t0 = time.perf_counter()
     scan_dir = out / "scan"
@@ -89,8 +57,9 @@ def cmd_demo(args):
     print(f"fused mesh:  {out / 'report' / 'measured-fused.vtp'}")
     print(f"report:      {out / 'report' / 'report.html'}")
     print(f"summary:     {out / 'report' / 'summary.json'}")
-    _print_regions(summary)
-    print(f"done in {total:.1f} s (simulation {t_sim:.1f} s, reconstruction {summary['timings'].get('reconstruct', 0.0):.1f} s, comparison and report {total - t_sim - summary['timings'].get('reconstruct', 0.0):.1f} s)")
+    print_regions(summary)
+    t_rec = summary["timings"].get("reconstruct", 0.0)
+    print(f"done in {total:.1f} s (simulation {t_sim:.1f} s, reconstruction {t_rec:.1f} s, comparison and report {total - t_sim - t_rec:.1f} s)")
     return 0
 
 
@@ -109,13 +78,9 @@ def _add_simulation_options(p):
     p.add_argument("--seed", type=int, default=0, help="random seed of the noise (default 0)")
 
 
-def build_parser():
-    parser = argparse.ArgumentParser(prog="thermocarve", description="3D infrared thermography of stamped parts, compared with forming simulation.")
-    parser.add_argument("--version", action="version", version=f"thermocarve {__version__}")
-    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    sub.required = True
-
-    p = sub.add_parser("simulate", help="write a synthetic scan of a known object", description="Write a complete synthetic scan (frames, masks, scan.json, truth.json; for the cup also the nominal FEA .vtu).")
+def register(sub):
+    p = sub.add_parser("simulate", help="write a synthetic scan of a known object",
+                       description="Write a complete synthetic scan (frames, masks, scan.json, truth.json; for the cup also the nominal FEA .vtu).")
     p.add_argument("out_dir", metavar="OUT_DIR")
     _add_simulation_options(p)
     p.set_defaults(func=cmd_simulate)
@@ -123,34 +88,3 @@ def build_parser():
     p = sub.add_parser("demo", help="run the main job on the built-in defect cup", description="Simulate the defect cup with sensor noise and run the pipeline on it.")
     p.add_argument("out_dir", nargs="?", default="demo-output", metavar="OUT_DIR", help="output folder (default: demo-output)")
     p.set_defaults(func=cmd_demo)
-
-    _register_more(sub)
-    return parser
-
-
-def _register_more(sub):
-    """Subcommands of the stages: reconstruction and comparison, readers."""
-    from .filters import cli_commands as filter_commands
-    from .readers import cli_commands as reader_commands
-
-    from . import paraview_env
-    from .acquisition import cli_commands as acquisition_commands
-
-    acquisition_commands.register(sub)
-    filter_commands.register(sub)
-    reader_commands.register(sub)
-    paraview_env.register(sub)
-
-
-def main(argv=None):
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        return args.func(args)
-    except (ValueError, OSError, KeyError, RuntimeError) as exc:
-        print(f"thermocarve {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

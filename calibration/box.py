@@ -1,74 +1,26 @@
 """3-D box targets: a chessboard or a net on two or three faces of a box, meeting at one
 corner of it. Their points are not coplanar, so one image calibrates the camera.
 
-The box frame has its origin at the shared corner; face 0 lies in z = 0 (its pattern
-along x, then y), face 1 in x = 0 (along y, then z), face 2 in y = 0 (along z, then
-x). On each face the pattern starts ``margin`` mm inside the two edges through the
-corner: a chessboard's outer squares begin there (its first inner corner one square
-further in), a net's first crossing is there.
+See :mod:`.target` for the box frame.
 """
 from __future__ import annotations
 
+import itertools
+
+import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
-__all__ = ["face_frames", "box_points"]
+from ..camera import decompose_projection
+from .chessboard import detect_chessboard
+from .net import detect_net, enclosed_cells
+from .preprocess import preprocess
+from .projective import dlt
+from .target import Detection, box_points
 
-_AXES = np.eye(3)
-# (u axis, v axis, normal) of each face
-_FACES = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
-
-
-def _pattern_offset(spec):
-    """Distance from a face's edges to the pattern's first point (mm)."""
-    return spec.margin + (spec.size if spec.face_kind == "chessboard" else 0.0)
-
-
-def face_frames(spec):
-    """For each face: (origin, u axis, v axis, normal, (u extent, v extent)) in mm."""
-    span = spec.cols + 1 if spec.face_kind == "chessboard" else spec.cols - 1
-    span_v = spec.rows + 1 if spec.face_kind == "chessboard" else spec.rows - 1
-    extent = (2 * spec.margin + span * spec.size, 2 * spec.margin + span_v * spec.size)
-    return [(np.zeros(3), _AXES[u], _AXES[v], _AXES[n], extent) for u, v, n in _FACES[: spec.faces]]
-
-
-def box_points(spec):
-    """A list of (cols*rows, 3) arrays: each face's points in OpenCV's order (along u first)."""
-    off = _pattern_offset(spec)
-    j, i = np.meshgrid(np.arange(spec.cols), np.arange(spec.rows))
-    uu = off + j.ravel() * spec.size
-    vv = off + i.ravel() * spec.size
-    return [origin + uu[:, None] * eu + vv[:, None] * ev for origin, eu, ev, _, _ in face_frames(spec)]
-
-
-def dlt(object_points, image_points):
-    """The 3x4 projection matrix from >= 6 non-coplanar 3-D/2-D correspondences: the
-    normalised direct linear transform (Hartley & Zisserman, alg. 7.1)."""
-    X = np.asarray(object_points, dtype=np.float64)
-    x = np.asarray(image_points, dtype=np.float64)
-    if len(X) < 6:
-        msg = "the direct linear transform needs at least 6 points"
-        raise ValueError(msg)
-
-    def normaliser(p):
-        c = p.mean(axis=0)
-        d = np.sqrt(np.mean(np.sum((p - c) ** 2, axis=1)))
-        k = p.shape[1]
-        T = np.eye(k + 1)
-        T[:k, :k] *= np.sqrt(k) / max(d, 1e-12)
-        T[:k, k] = -c * np.sqrt(k) / max(d, 1e-12)
-        return T
-
-    T2, T3 = normaliser(x), normaliser(X)
-    xn = (np.c_[x, np.ones(len(x))] @ T2.T)[:, :2]
-    Xn = np.c_[X, np.ones(len(X))] @ T3.T
-    A = np.zeros((2 * len(X), 12))
-    A[0::2, 4:8] = -Xn
-    A[0::2, 8:12] = xn[:, 1:2] * Xn
-    A[1::2, 0:4] = Xn
-    A[1::2, 8:12] = -xn[:, 0:1] * Xn
-    _, _, Vt = np.linalg.svd(A)
-    Pn = Vt[-1].reshape(3, 4)
-    return np.linalg.inv(T2) @ Pn @ T3
+__all__ = ["detect_box"]
 
 
 def _labellings(n_cols, n_rows, square):
@@ -84,7 +36,6 @@ def _labellings(n_cols, n_rows, square):
 def _hypothesis_rms(X, x):
     """Reprojection RMS (px) of a DLT fit, or inf when the fit puts the target behind the
     camera or needs a mirror image (a wrong assignment of faces)."""
-    from ..camera import decompose_projection
 
     try:
         P = dlt(X, x)
@@ -103,12 +54,9 @@ def _features(img8, planar, lin=None):
     """Feature points of a pattern kind: chessboard saddles (strongly negative Hessian
     determinant, local minima) in the equalised ``img8``, or a net's enclosed cells (their
     wires looked for in ``lin``, the frame without equalisation)."""
-    import cv2
 
     if planar.kind == "net":
-        from .net_target import _enclosed_cells
-
-        return _enclosed_cells(img8, lin)
+        return enclosed_cells(img8, lin)
     f = cv2.GaussianBlur(img8.astype(np.float32), (0, 0), 1.5)
     fxx = cv2.Sobel(f, cv2.CV_32F, 2, 0, ksize=3)
     fyy = cv2.Sobel(f, cv2.CV_32F, 0, 2, ksize=3)
@@ -124,11 +72,7 @@ def _features(img8, planar, lin=None):
 def _face_regions(img, planar, *, link=2.0, pad=1.0):
     """A mask around each cluster of pattern features (its convex hull grown by ``pad``
     feature spacings), largest first."""
-    import cv2
-    from scipy.sparse.csgraph import connected_components
-    from scipy.spatial import cKDTree
 
-    from .calibration import preprocess
 
     pts = _features(preprocess(img), planar, preprocess(img, clahe=False))
     need = max(4, int(0.5 * planar.cols * planar.rows) if planar.kind == "chessboard" else int(0.5 * (planar.cols - 1) * (planar.rows - 1)))
@@ -137,7 +81,6 @@ def _face_regions(img, planar, *, link=2.0, pad=1.0):
     tree = cKDTree(pts)
     spacing = float(np.median(tree.query(pts, k=2)[0][:, 1]))
     pairs = tree.query_pairs(link * spacing, output_type="ndarray")
-    from scipy.sparse import coo_matrix
 
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(pts), len(pts)))
     n, labels = connected_components(graph, directed=False)
@@ -169,9 +112,7 @@ def detect_box(image, spec, *, refine=True, max_rms=None):
     :class:`~.calibration.Detection` of all points found (box coordinates), with
     ``extra["faces"]`` naming the face of each pattern, or ``None`` when fewer than two
     faces are found (one plane does not calibrate from one image)."""
-    import itertools
 
-    from .calibration import Detection, detect_target
 
     planar = spec.planar()
     img = np.asarray(image)
@@ -189,7 +130,7 @@ def detect_box(image, spec, *, refine=True, max_rms=None):
         crop[~mask[y0:y1, x0:x1]] = fill
         border = 16  # room around the pattern for the detectors
         crop = np.pad(crop, border, mode="constant", constant_values=fill)
-        det = detect_target(crop, planar, refine=refine)
+        det = (detect_chessboard if planar.kind == "chessboard" else detect_net)(crop, planar, refine=refine)
         if det is not None:
             det.image_points = det.image_points + [x0 - border, y0 - border]
             found.append(det)

@@ -9,9 +9,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
-from .calibration import Detection, preprocess
+from ..errors import CalibrationError
+from ..images import read_image
+from .preprocess import preprocess
+from .subpixel import fit_blurred_corner
+from .target import Detection
 
 __all__ = ["CodedTarget", "coded_target_from_image", "detect_coded"]
 
@@ -33,12 +38,8 @@ class CodedTarget:
 def coded_target_from_image(path, square_mm, *, cols=None, rows=None):
     """Measure a coded target from its printable image: square size in pixels from the
     checker edges, the marker's bits and box, and which inner corners are real."""
-    import cv2
 
-    t = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    if t is None:
-        msg = f"{path}: not an image"
-        raise ValueError(msg)
+    t = read_image(path, mode="gray", error=CalibrationError, what="target image")
     dark = t < 128
     n, lab, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=4)
     big = int(np.argmax(stats[1:, cv2.CC_STAT_AREA])) + 1
@@ -71,8 +72,6 @@ def coded_target_from_image(path, square_mm, *, cols=None, rows=None):
 
 
 def _dictionary(bits):
-    import cv2
-
     n = bits.shape[0]
     return cv2.aruco.Dictionary(cv2.aruco.Dictionary.getByteListFromBits(bits.astype(np.uint8)), n, 0)
 
@@ -105,46 +104,9 @@ def _saddle(img, u, v, radius, iterations=4):
     return u, v
 
 
-def _fit_corner(img, u, v, radius, e1, e2):
-    """Refine a corner by fitting a blurred-corner model: two straight edges through the
-    corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
-    checker pattern, over a linear background (uneven heating):
-    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``."""
-    from scipy.optimize import least_squares
-    from scipy.special import erf
-
-    h, w = img.shape
-    r = int(radius)
-    iu, iv = int(round(u)), int(round(v))
-    if not (r <= iu < w - r and r <= iv < h - r):
-        return None
-    yy, xx = np.mgrid[iv - r : iv + r + 1, iu - r : iu + r + 1]
-    x, y = xx.ravel().astype(float), yy.ravel().astype(float)
-    z = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel().astype(float)
-    t1 = np.arctan2(e1[1], e1[0]) + np.pi / 2  # normal angles of the two edges
-    t2 = np.arctan2(e2[1], e2[0]) + np.pi / 2
-
-    def model(p):
-        cx, cy, a1, a2, sig, a, b, gx, gy = p
-        d1 = (x - cx) * np.cos(a1) + (y - cy) * np.sin(a1)
-        d2 = (x - cx) * np.cos(a2) + (y - cy) * np.sin(a2)
-        k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
-        return a + gx * (x - u) + gy * (y - v) + b * erf(d1 * k) * erf(d2 * k)
-
-    s1 = np.sign(((x - u) * np.cos(t1) + (y - v) * np.sin(t1)) * ((x - u) * np.cos(t2) + (y - v) * np.sin(t2)))
-    b0 = float(np.mean(z * s1)) if np.any(s1) else 1.0
-    p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0, 0.0, 0.0]
-    fit = least_squares(lambda p: model(p) - z, p0, method="lm", max_nfev=200)
-    cx, cy = fit.x[0], fit.x[1]
-    if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
-        return None
-    return cx, cy
-
-
 def detect_coded(image, target, *, min_corners=12, model_fit=True):
-    """The coded target in one image (a :class:`~thermocarve.acquisition.calibration.Detection`
+    """The coded target in one image (a :class:`~thermocarve.calibration.Detection`
     of the corners found, with their board coordinates), or ``None``."""
-    import cv2
 
     found = None
     for invert in (False, True):
@@ -193,7 +155,7 @@ def detect_coded(image, target, *, min_corners=12, model_fit=True):
         for k, (u, v) in zip(idx, pts):
             o = obj[k, :2]
             ends = cv2.perspectiveTransform(np.array([[o], [o + [target.square, 0]], [o + [0, target.square]]]), Hm).reshape(3, 2)
-            res = _fit_corner(raw, u, v, radius, ends[1] - ends[0], ends[2] - ends[0])
+            res = fit_blurred_corner(raw, u, v, radius, ends[1] - ends[0], ends[2] - ends[0])
             if res is not None:
                 refined.append(res)
                 keep.append(k)

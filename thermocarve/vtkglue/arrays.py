@@ -4,10 +4,14 @@ from __future__ import annotations
 
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk, numpy_to_vtkIdTypeArray, vtk_to_numpy
-from vtkmodules.vtkCommonCore import vtkPoints
+from vtkmodules.vtkCommonCore import vtkOutputWindow, vtkPoints
 from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkPolyData
+from vtkmodules.vtkFiltersCore import vtkTriangleFilter
+from vtkmodules.vtkFiltersGeometry import vtkDataSetSurfaceFilter
 
-__all__ = ["cell_array", "make_points", "polydata", "add_array", "polydata_arrays", "get_array", "run_guarded"]
+from ..errors import InputError
+
+__all__ = ["cell_array", "make_points", "polydata", "add_array", "polydata_arrays", "get_array", "import_pyvista", "outer_surface"]
 
 
 def cell_array(cells):
@@ -65,21 +69,32 @@ def polydata_arrays(poly):
     conn = vtk_to_numpy(polys.GetConnectivityArray())
     if len(offsets) > 1 and not np.all(np.diff(offsets) == 3):
         msg = "the mesh must hold triangles only (run vtkTriangleFilter first)"
-        raise ValueError(msg)
+        raise InputError(msg)
     return pts, conn.reshape(-1, 3).astype(np.int64)
 
 
-def run_guarded(algorithm, output, work):
-    """A pipeline pass of one of ThermoCarve's algorithms: ``work()``; on an error the output
-    is emptied and the error kept in ``algorithm.last_error``, then raised unless the
-    algorithm is ``quiet``. Returns 1 (VTK's "request handled")."""
-    algorithm.last_error = None
-    try:
-        work()
-    except Exception as exc:  # noqa: BLE001 - reported to VTK / the caller, output emptied
-        output.Initialize()
-        algorithm.last_error = exc
-        if algorithm.quiet:
-            return 1
-        raise
-    return 1
+def import_pyvista():
+    """``pyvista``, imported without letting it replace VTK's output window (on import it
+    sends VTK's messages to Python's logging, which in pvpython swallows ``print``)."""
+
+    window = vtkOutputWindow.GetInstance()
+    import pyvista
+
+    vtkOutputWindow.SetInstance(window)
+    return pyvista
+
+
+def outer_surface(dataset):
+    """The outer surface of a dataset (an FEA mesh of shells or solids) as a triangle
+    vtkPolyData, point data kept."""
+    surf = vtkDataSetSurfaceFilter()
+    surf.SetInputData(dataset)
+    tri = vtkTriangleFilter()
+    tri.SetInputConnection(surf.GetOutputPort())
+    tri.PassLinesOff()
+    tri.PassVertsOff()
+    tri.Update()
+    out = tri.GetOutput()
+    result = type(out)()
+    result.ShallowCopy(out)
+    return result

@@ -1,0 +1,273 @@
+"""Sub-pixel models: the blurred corner (two straight edges under a Gaussian blur) for
+chessboards, the background-corrected intensity centroid for dots (with the
+projected-circle correction), and the wire crossing (ridge centres across each wire,
+quadratic wires, their intersection) for nets."""
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.ndimage import map_coordinates
+from scipy.optimize import least_squares
+from scipy.spatial import cKDTree
+from scipy.special import erf
+
+from .preprocess import preprocess
+
+__all__ = ["fit_blurred_corner", "refine_corners", "refine_dots", "circle_centroid_bias", "refine_crossings"]
+
+
+def fit_blurred_corner(img, u, v, radius, e1, e2):
+    """Refine a corner by fitting a blurred-corner model: two straight edges through the
+    corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
+    checker pattern, over a linear background (uneven heating):
+    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``."""
+
+    h, w = img.shape
+    r = int(radius)
+    iu, iv = int(round(u)), int(round(v))
+    if not (r <= iu < w - r and r <= iv < h - r):
+        return None
+    yy, xx = np.mgrid[iv - r : iv + r + 1, iu - r : iu + r + 1]
+    x, y = xx.ravel().astype(float), yy.ravel().astype(float)
+    z = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel().astype(float)
+    t1 = np.arctan2(e1[1], e1[0]) + np.pi / 2  # normal angles of the two edges
+    t2 = np.arctan2(e2[1], e2[0]) + np.pi / 2
+
+    def model(p):
+        cx, cy, a1, a2, sig, a, b, gx, gy = p
+        d1 = (x - cx) * np.cos(a1) + (y - cy) * np.sin(a1)
+        d2 = (x - cx) * np.cos(a2) + (y - cy) * np.sin(a2)
+        k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
+        return a + gx * (x - u) + gy * (y - v) + b * erf(d1 * k) * erf(d2 * k)
+
+    s1 = np.sign(((x - u) * np.cos(t1) + (y - v) * np.sin(t1)) * ((x - u) * np.cos(t2) + (y - v) * np.sin(t2)))
+    b0 = float(np.mean(z * s1)) if np.any(s1) else 1.0
+    p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0, 0.0, 0.0]
+    fit = least_squares(lambda p: model(p) - z, p0, method="lm", max_nfev=200)
+    cx, cy = fit.x[0], fit.x[1]
+    if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
+        return None
+    return cx, cy
+
+
+def refine_corners(image, pts, spec, *, model_fit=True):
+    """Sub-pixel corners on the linearly normalised image (contrast equalisation would
+    bias them): OpenCV's cornerSubPix with a window of about a third of the spacing, then
+    a blurred-corner model (two straight edges, Gaussian blur) fitted to the image around
+    each corner, as for the coded target. Corners the model cannot fit keep cornerSubPix's."""
+
+    lin = preprocess(image, clahe=False).astype(np.float32)
+    grid = pts.reshape(spec.rows, spec.cols, 2)
+    spacing = min(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)), np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
+    half = int(np.clip(round(spacing / 3.0), 2, 15))
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
+    refined = cv2.cornerSubPix(lin, pts.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
+    refined = refined.reshape(-1, 2).astype(np.float64)
+    if not model_fit:
+        return refined
+
+    raw = preprocess(image, clahe=False, flatten_sigma=0).astype(np.float64)
+    g = refined.reshape(spec.rows, spec.cols, 2)
+    du = np.gradient(g, axis=1)
+    dv = np.gradient(g, axis=0)
+    out = refined.copy()
+    radius = max(2, int(0.3 * spacing))
+    for k, (u, v) in enumerate(refined):
+        i, j = divmod(k, spec.cols)
+        res = fit_blurred_corner(raw, u, v, radius, du[i, j], dv[i, j])
+        if res is not None and np.hypot(res[0] - u, res[1] - v) < 0.25 * spacing:
+            out[k] = res
+    return out
+
+
+def refine_dots(image, centres, invert):
+    """Dot centres as intensity centroids on the linearly scaled frame (blur and pixel
+    integration keep a dot's centroid where the dot's own area centroid is), above a
+    plane fitted to a ring just outside each dot (uneven heating). Returns the centres
+    and which of them were measured."""
+
+    # OpenCV found the dots dark in the image inverted as ``invert`` says: bright in the other
+    lin = preprocess(image, clahe=False, flatten_sigma=0, invert=not invert).astype(np.float64)
+    H, W = lin.shape
+    nn = cKDTree(centres).query(centres, k=2)[0][:, 1]
+    out = centres.copy()
+    ok = np.zeros(len(centres), bool)
+    for k, ((u, v), d) in enumerate(zip(centres, nn)):
+        # the dot's own extent first (its pixels above half its height), then the window:
+        # the dot and its blurred rim, the background ring just outside it, clear of neighbours
+        r_out = 0.45 * d
+        x0, x1 = int(np.floor(u - 0.75 * d)), int(np.ceil(u + 0.75 * d)) + 1
+        y0, y1 = int(np.floor(v - 0.75 * d)), int(np.ceil(v + 0.75 * d)) + 1
+        if x0 < 0 or y0 < 0 or x1 > W or y1 > H or d < 5:
+            continue
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        patch = lin[y0:y1, x0:x1]
+        rr = np.hypot(xx - u, yy - v)
+        near = rr <= r_out
+        bg = np.median(patch[(rr > 0.4 * d) & near])
+        top = patch[near].max()
+        if not top > bg:
+            continue
+        above = near & (patch > bg + 0.5 * (top - bg))
+        r_dot = rr[above].max() if above.any() else 0.3 * d
+        r_in = min(r_dot + 3.0, 0.62 * d)
+        ring = (rr > r_in) & (rr <= min(r_in + 2.5, 0.72 * d))
+        if ring.sum() < 8:
+            continue
+        A = np.column_stack([np.ones(ring.sum()), xx[ring], yy[ring]])
+        coef, *_ = np.linalg.lstsq(A, patch[ring], rcond=None)
+        w = patch - (coef[0] + coef[1] * xx + coef[2] * yy)
+        w = np.where(rr <= r_in, w, 0.0)
+        tot = w.sum()
+        if tot <= 0:
+            continue
+        cu, cv = (w * xx).sum() / tot, (w * yy).sum() / tot
+        if np.hypot(cu - u, cv - v) < 0.2 * d:
+            out[k] = (cu, cv)
+            ok[k] = True
+    return out, ok
+
+
+def circle_centroid_bias(obj, rvec, tvec, K, dist, radius, n=96):
+    """Per dot (image px): the centroid of the projected circle of ``radius`` (mm) about
+    each board point minus the projection of the point itself."""
+
+    obj = np.asarray(obj, dtype=np.float64).reshape(-1, 3)
+    a = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)
+    ring = np.column_stack([np.cos(a), np.sin(a), np.zeros(n)]) * radius
+    pts = (obj[:, None, :] + ring[None, :, :]).reshape(-1, 3)
+    rim, _ = cv2.projectPoints(pts, rvec, tvec, K, dist)
+    rim = rim.reshape(len(obj), n, 2)
+    x, y = rim[..., 0], rim[..., 1]
+    x1, y1 = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
+    cross = x * y1 - x1 * y
+    area = 0.5 * cross.sum(axis=1)
+    cx = ((x + x1) * cross).sum(axis=1) / (6.0 * area)
+    cy = ((y + y1) * cross).sum(axis=1) / (6.0 * area)
+    centre, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    return np.column_stack([cx, cy]) - centre.reshape(-1, 2)
+
+
+def _ridge_offsets(img, centres, across, half_width):
+    """Sub-pixel offset (px, along ``across``) of a bright ridge at each of ``centres``
+    (M, 2), sampled over +-``half_width`` px (one value, or one per centre); NaN where
+    no clear ridge is there."""
+
+    half = np.broadcast_to(np.asarray(half_width, dtype=np.float64), (len(centres),))
+    n = max(9, int(np.ceil(2 * half.max())) * 2 + 1)
+    o = np.linspace(-1.0, 1.0, n)[None, :] * half[:, None]
+    p = centres[:, None, :] + o[:, :, None] * across[:, None, :]
+    prof = map_coordinates(img, [p[..., 1].ravel(), p[..., 0].ravel()], order=1, mode="constant", cval=np.nan).reshape(p.shape[:2])
+    # linear baseline through the two ends (uneven heating), then the centroid above half height
+    k = max(2, n // 8)
+    left, right = prof[:, :k].mean(axis=1), prof[:, -k:].mean(axis=1)
+    base = left[:, None] + (right - left)[:, None] * np.linspace(0.0, 1.0, n)[None, :]
+    r = prof - base
+    peak = r.max(axis=1)
+    noise = np.std(np.diff(prof[:, :k], axis=1), axis=1) + 1e-6
+    w = np.clip(r - 0.5 * peak[:, None], 0.0, None)
+    # only the connected run around the maximum counts (not a neighbouring wire)
+    imax = np.argmax(r, axis=1)
+    idx = np.arange(n)[None, :]
+    above = r > 0.5 * peak[:, None]
+    run = np.ones_like(above)
+    for side in (1, -1):
+        reach = np.full(len(r), n, dtype=int)
+        for step in range(1, n):
+            j = imax + side * step
+            inside = (j >= 0) & (j < n)
+            jj = np.clip(j, 0, n - 1)
+            stop = inside & ~above[np.arange(len(r)), jj] & (reach == n)
+            reach[stop] = step
+        lim = imax[:, None] + side * reach[:, None]
+        run &= (idx < lim) if side == 1 else (idx > lim)
+    w = w * run
+    tot = w.sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        off = (w * o).sum(axis=1) / tot
+    clear = np.isfinite(prof).all(axis=1) & (peak > 6 * noise) & (tot > 0) & (imax > 0) & (imax < n - 1)
+    off[~clear] = np.nan
+    return off
+
+
+def _fit_wire(ts, offs, tol=0.25):
+    """Quadratic ``offset(t)`` through the ridge points of one wire (t along ``direction``
+    from ``q``); returns its coefficients (c0, c1, c2) or None. Points further off the
+    curve than ``tol`` px, or 3.5 robust standard deviations of the first fit's residuals
+    when that is more (noise), are dropped one at a time, worst first: a wire's blurred
+    end, the crossing wire too near."""
+    good = np.isfinite(offs)
+    limit = None
+    while good.sum() >= 3:
+        t, d = ts[good], offs[good]
+        has_both_arms = (t < 0).any() and (t > 0).any()
+        deg = 2 if has_both_arms and good.sum() >= 5 else 1
+        c = np.polyfit(t, d, deg)
+        res = np.abs(np.polyval(c, t) - d)
+        if limit is None:  # noisy frames scatter the ridge points more
+            limit = max(tol, 3.5 * 1.4826 * float(np.median(res)))
+        if res.max() <= limit:
+            c = c[::-1]
+            return np.r_[c, np.zeros(3 - len(c))]
+        good[np.flatnonzero(good)[np.argmax(res)]] = False
+    return None
+
+
+def refine_crossings(img, pred, cols, rows, *, passes=2):
+    """Sub-pixel wire crossings from predicted positions ``pred`` ((cols*rows, 2), board
+    order) on a linearly normalised image with bright wires. Returns (points, ok)."""
+    pts = pred.reshape(rows, cols, 2).astype(np.float64).copy()
+    ok = np.ones((rows, cols), bool)
+    for _ in range(passes):
+        # local grid directions: one pitch along each wire, from neighbouring crossings
+        du = np.zeros_like(pts)
+        dv = np.zeros_like(pts)
+        du[:, 1:-1] = 0.5 * (pts[:, 2:] - pts[:, :-2])
+        du[:, 0] = pts[:, 1] - pts[:, 0]
+        du[:, -1] = pts[:, -1] - pts[:, -2]
+        dv[1:-1] = 0.5 * (pts[2:] - pts[:-2])
+        dv[0] = pts[1] - pts[0]
+        dv[-1] = pts[-1] - pts[-2]
+        q = pts.reshape(-1, 2)
+        new = q.copy()
+        good = np.ones(len(q), bool)
+        fits = []
+        for d_along, d_across in ((du.reshape(-1, 2), dv.reshape(-1, 2)), (dv.reshape(-1, 2), du.reshape(-1, 2))):
+            pitch = np.linalg.norm(d_along, axis=1)
+            t_hat = d_along / pitch[:, None]
+            n_hat = np.c_[-t_hat[:, 1], t_hat[:, 0]]
+            ts = np.r_[-np.linspace(0.44, 0.24, 6), np.linspace(0.24, 0.44, 6)]  # in pitches, both arms (clear of the crossing wire)
+            centres = q[:, None, :] + (ts[None, :, None] * pitch[:, None, None]) * t_hat[:, None, :]
+            # across a wire, the next parallel one is a pitch of the other direction away
+            half = np.clip(0.3 * np.linalg.norm(d_across, axis=1), 3.0, 40.0)
+            offs = np.column_stack([_ridge_offsets(img, centres[:, k], n_hat, half) for k in range(len(ts))])
+            coeffs = [_fit_wire(ts * pitch[m], offs[m]) for m in range(len(q))]
+            fits.append((t_hat, n_hat, coeffs))
+        for m in range(len(q)):
+            (tu, nu, cu), (tv, nv, cv) = fits[0], fits[1]
+            a, b = cu[m], cv[m]
+            if a is None or b is None:
+                good[m] = False
+                continue
+            # crossing of  q + s tu + a(s) nu  and  q + r tv + b(r) nv : Newton on (s, r)
+            s_, r_ = 0.0, 0.0
+            for _ in range(8):
+                pa = s_ * tu[m] + (a[0] + a[1] * s_ + a[2] * s_ * s_) * nu[m]
+                pb = r_ * tv[m] + (b[0] + b[1] * r_ + b[2] * r_ * r_) * nv[m]
+                J = np.column_stack([tu[m] + (a[1] + 2 * a[2] * s_) * nu[m], -(tv[m] + (b[1] + 2 * b[2] * r_) * nv[m])])
+                try:
+                    step = np.linalg.solve(J, -(pa - pb))
+                except np.linalg.LinAlgError:
+                    good[m] = False
+                    break
+                s_, r_ = s_ + step[0], r_ + step[1]
+                if np.abs(step).max() < 1e-6:
+                    break
+            shift = s_ * tu[m] + (a[0] + a[1] * s_ + a[2] * s_ * s_) * nu[m]
+            if not np.all(np.isfinite(shift)) or np.linalg.norm(shift) > 0.3 * np.linalg.norm(du.reshape(-1, 2)[m]):
+                good[m] = False
+                continue
+            new[m] = q[m] + shift
+        pts = new.reshape(rows, cols, 2)
+        ok &= good.reshape(rows, cols)
+    return pts.reshape(-1, 2), ok.ravel()

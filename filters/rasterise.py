@@ -1,0 +1,99 @@
+"""The one triangle rasteriser (core, no VTK): a depth buffer of a mesh seen by a camera,
+and optionally an attribute of the nearest triangle at each pixel, interpolated
+perspective-correctly. Fusion uses it for visibility, the 2-D comparison to render the
+FEA's predicted temperature into the camera.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["rasterise"]
+
+
+def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=False, max_pixels_per_triangle=4096):
+    """Rasterise triangles at the pixel centres.
+
+    Parameters
+    ----------
+    u, v : (N,) pixel coordinates of the vertices; z : (N,) camera depth.
+    triangles : (M, 3) vertex ids.
+    values : (N,) an attribute per vertex, or ``None``.
+    cull_backfaces : skip triangles facing away from the camera (outward-oriented
+        triangles wind negatively in the image: u right, v down).
+    max_pixels_per_triangle : triangles covering more pixels (close to the camera) are
+        rasterised one by one, so that memory stays bounded.
+
+    Returns
+    -------
+    ``depth`` (height, width) float64, the depth of the nearest triangle at each pixel
+    centre (``inf`` where none covers it), and, with ``values``, the attribute (height,
+    width) of that triangle there (NaN where none); else ``None``.
+    """
+    u, v, z = (np.asarray(a, dtype=np.float64) for a in (u, v, z))
+    tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    t0, t1, t2 = tri[:, 0], tri[:, 1], tri[:, 2]
+    za, zb, zc = z[t0], z[t1], z[t2]
+    ua, ub, uc = u[t0], u[t1], u[t2]
+    va, vb, vc = v[t0], v[t1], v[t2]
+    keep = (za > 1e-9) & (zb > 1e-9) & (zc > 1e-9) & np.isfinite(ua) & np.isfinite(ub) & np.isfinite(uc)
+    if cull_backfaces:
+        keep &= (ub - ua) * (vc - va) - (vb - va) * (uc - ua) < 0
+    sel = np.nonzero(keep)[0]
+    depth = np.full(height * width, np.inf)
+    value = None if values is None else np.full(height * width, np.nan)
+    vals = None if values is None else np.asarray(values, dtype=np.float64)[tri[sel]]
+    if len(sel):
+        ua, ub, uc, va, vb, vc = ua[sel], ub[sel], uc[sel], va[sel], vb[sel], vc[sel]
+        zt = np.column_stack([za[sel], zb[sel], zc[sel]])
+        u0 = np.maximum(np.ceil(np.minimum(np.minimum(ua, ub), uc)), 0).astype(np.int64)
+        u1 = np.minimum(np.floor(np.maximum(np.maximum(ua, ub), uc)), width - 1).astype(np.int64)
+        v0 = np.maximum(np.ceil(np.minimum(np.minimum(va, vb), vc)), 0).astype(np.int64)
+        v1 = np.minimum(np.floor(np.maximum(np.maximum(va, vb), vc)), height - 1).astype(np.int64)
+        w = u1 - u0 + 1
+        counts = np.where((w > 0) & (v1 >= v0), w * (v1 - v0 + 1), 0)
+        big = counts > max_pixels_per_triangle
+        groups = [np.nonzero(~big & (counts > 0))[0]] + [np.array([t]) for t in np.nonzero(big)[0]]
+        for group in groups:
+            if len(group):
+                _fill(depth, value, group, counts, u0, v0, w, (ua, ub, uc), (va, vb, vc), zt, vals, width)
+    return depth.reshape(height, width), None if value is None else value.reshape(height, width)
+
+
+def _fill(depth, value, group, counts, u0, v0, w, us, vs, zt, vals, width):
+    """Rasterise the triangles ``group`` (indices into the kept triangles) into the buffers."""
+    c = counts[group]
+    total = int(c.sum())
+    tid = np.repeat(group, c)
+    local = np.arange(total) - np.repeat(np.cumsum(c) - c, c)
+    wt = w[tid]
+    px = (u0[tid] + local % wt).astype(np.float64)
+    py = (v0[tid] + local // wt).astype(np.float64)
+    ax, bx, cx = us[0][tid], us[1][tid], us[2][tid]
+    ay, by, cy = vs[0][tid], vs[1][tid], vs[2][tid]
+    area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        inv = 1.0 / area
+        l0 = ((bx - px) * (cy - py) - (by - py) * (cx - px)) * inv
+        l1 = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) * inv
+    l2 = 1.0 - l0 - l1
+    eps = -1e-9
+    inside = np.nonzero((np.abs(area) > 1e-12) & (l0 >= eps) & (l1 >= eps) & (l2 >= eps))[0]
+    t = tid[inside]
+    b0, b1, b2 = l0[inside], l1[inside], l2[inside]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # perspective-correct: 1/z and value/z are linear in the image
+        iz = b0 / zt[t, 0] + b1 / zt[t, 1] + b2 / zt[t, 2]
+        d = 1.0 / iz
+    pix = py[inside].astype(np.int64) * width + px[inside].astype(np.int64)
+    if value is None:
+        np.minimum.at(depth, pix, d)
+        return
+    val = d * (b0 * vals[t, 0] / zt[t, 0] + b1 * vals[t, 1] / zt[t, 1] + b2 * vals[t, 2] / zt[t, 2])
+    # the nearest fragment of each pixel, against what the buffer already holds
+    order = np.lexsort((d, pix))
+    first = np.concatenate([[True], pix[order][1:] != pix[order][:-1]]) if len(order) else np.zeros(0, bool)
+    keep = order[first]
+    nearer = d[keep] < depth[pix[keep]]
+    keep = keep[nearer]
+    depth[pix[keep]] = d[keep]
+    value[pix[keep]] = val[keep]

@@ -1,0 +1,116 @@
+"""Every subcommand run once through the command line, as a user runs it (a fresh
+process), with the answers known from the simulation's truth or the data's own values."""
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from .conftest import shared_data
+
+
+def run(*args, env=None, check=True):
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", *map(str, args)], capture_output=True, text=True, env=env, timeout=600)
+    if check:
+        assert proc.returncode == 0, f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}"
+    return proc
+
+
+def _headless_env():
+    """The environment without an X display when this VTK can render without one (the
+    PyPI wheel's EGL window); ParaView's VTK renders through X only."""
+    env = dict(os.environ)
+    try:
+        from vtkmodules.vtkRenderingOpenGL2 import vtkEGLRenderWindow  # noqa: F401
+    except ImportError:
+        return env, False
+    env.pop("DISPLAY", None)
+    return env, True
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    env, headless = _headless_env()
+    proc = run("demo", out, env=env)
+    return out, proc, headless
+
+
+def test_demo_finds_the_injected_defect_and_warns_of_nothing(demo):
+    out, proc, headless = demo
+    # a normal run prints no warning, also without a display
+    assert "WARN" not in proc.stderr and "bad X server" not in proc.stderr, proc.stderr
+    summary = json.loads((out / "report" / "summary.json").read_text())
+    truth = json.loads((out / "scan" / "truth.json").read_text())
+    hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
+    assert len(hotter) == 1
+    # the defect's centre in the part (FEA) frame, from the simulator's truth
+    assert np.linalg.norm(np.array(hotter[0]["centroid"]) - np.array(truth["defect"]["center"])) < 6.0
+    assert "R1: hotter" in proc.stdout
+    for name in ("report.html", "measured-fused.vtp", "fea-compared.vtp"):
+        assert (out / "report" / name).stat().st_size > 1000
+
+
+def test_compare_of_the_demo_scan_again(demo, tmp_path):
+    out, _, _ = demo
+    proc = run("compare", out / "report" / "measured-fused.vtp", out / "scan" / "fea_nominal.vtu", "-o", tmp_path / "again")
+    summary = json.loads((tmp_path / "again" / "summary.json").read_text())
+    truth = json.loads((out / "scan" / "truth.json").read_text())
+    # from the fused mesh alone (no frames to fuse onto the FEA) the visual hull's blind
+    # spots (the cup's inside, closed over at the flange) map wrong temperatures across, so
+    # other regions may appear; the defect must be among them
+    hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
+    assert any(np.linalg.norm(np.array(r["centroid"]) - np.array(truth["defect"]["center"])) < 8.0 for r in hotter)
+    assert "points compared" in proc.stdout
+
+
+def test_simulate_writes_a_scan_that_info_describes(tmp_path):
+    run("simulate", tmp_path / "s", "--object", "sphere", "--views", "6", "--size", "80x60", "--noise", "0")
+    scan = json.loads((tmp_path / "s" / "scan.json").read_text())
+    assert len(scan["views"]) == 6 and scan["cameras"]["ir"]["width"] == 80
+    info = json.loads(run("info", tmp_path / "s", "--json").stdout)
+    assert info["format"] == "thermocarve.scan" and info["metadata"]["views"] == 6
+    assert len(info["time_steps"]) == 6  # one capture time a view (20 s apart by default)
+
+
+def test_compare_2d_of_a_top_view(tmp_path):
+    # a defect on the cup's bottom seen from above (the simulator's ring at 89° elevation)
+    run("simulate", tmp_path / "top", "--object", "cup", "--views", "1", "--rings", "89", "--defect", "0:0:12:6", "--noise", "0.1")
+    proc = run("compare-2d", tmp_path / "top", tmp_path / "top" / "fea_nominal.vtu", "-o", tmp_path / "out")
+    summary = json.loads((tmp_path / "out" / "summary-2d.json").read_text())
+    assert summary["view"] == "r0-00"
+    assert (tmp_path / "out" / "difference-2d.png").stat().st_size > 1000
+    assert "2-D comparison of view r0-00" in proc.stdout
+
+
+def test_import_rig_of_the_middlebury_dino(tmp_path):
+    folder = shared_data("multiview", "middlebury_dinoSparseRing")
+    good = folder / "dinoSR_good_silhouette_images.txt"
+    proc = run("import-rig", "middlebury", folder / "dinoSR_par.txt", "--images", folder, "-o", tmp_path / "dino", "--views", good, "--length-unit", "m")
+    scan = json.loads((tmp_path / "dino" / "scan.json").read_text())
+    assert len(scan["views"]) == len(good.read_text().split()) == 15
+    assert scan["units"]["length"] == "m"
+    assert "scan written" in proc.stdout
+
+
+def test_a_user_error_is_a_message_and_a_bug_is_not_hidden(tmp_path):
+    # a camera.json without K: the message names the file and the field (exit 2)
+    camera = tmp_path / "camera.json"
+    camera.write_text(json.dumps({"format": "thermocarve.camera", "version": 1, "distortion": [0, 0, 0, 0, 0]}))
+    image = tmp_path / "frame.png"
+    import cv2
+
+    cv2.imwrite(str(image), np.zeros((40, 40), np.uint8))
+    proc = run("calibrate-turntable", image, image, "--camera", camera, "--target", "chessboard:9x6:25", "-o", tmp_path / "rig.json", check=False)
+    assert proc.returncode == 2
+    assert "camera.json: field 'K' is missing" in proc.stderr and "Traceback" not in proc.stderr
+    # a file of another kind
+    camera.write_text(json.dumps({"format": "thermocarve.rig", "version": 1}))
+    proc = run("calibrate-turntable", image, image, "--camera", camera, "--target", "chessboard:9x6:25", "-o", tmp_path / "rig.json", check=False)
+    assert proc.returncode == 2 and "field 'format' is 'thermocarve.rig', expected 'thermocarve.camera'" in proc.stderr
+    # a version this ThermoCarve does not read
+    camera.write_text(json.dumps({"format": "thermocarve.camera", "version": 7, "K": np.eye(3).tolist()}))
+    proc = run("calibrate-turntable", image, image, "--camera", camera, "--target", "chessboard:9x6:25", "-o", tmp_path / "rig.json", check=False)
+    assert proc.returncode == 2 and "field 'version' is 7" in proc.stderr

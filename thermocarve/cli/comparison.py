@@ -1,0 +1,81 @@
+"""Subcommands of the comparison: ``compare`` and ``compare-2d``."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from ..report.frame import run_compare_2d, transform_from_file
+from ..report.run import run_compare
+from .progress import Progress
+
+
+def cmd_compare(args):
+    initial = transform_from_file(args.initial_transform) if args.initial_transform else None
+    summary = run_compare(args.measured, args.fea, args.output, material=args.material, tolerance=args.tolerance, min_region_area=args.min_area,
+                          level=args.level, initial_transform=initial, progress=Progress("comparing"))
+    out = Path(args.output)
+    print(f"report:  {out / 'report.html'}")
+    print(f"summary: {out / 'summary.json'}")
+    print(f"registration residual {summary['registration']['rms']:.3f} {summary['units']['length']} RMS; "
+          f"{summary['statistics'].get('valid_points', 0)} points compared, difference RMS {summary['statistics'].get('difference_rms', float('nan')):.2f} °C")
+    print_regions(summary)
+    return 0
+
+
+def print_regions(summary):
+    regions = summary["regions"]
+    unit = summary.get("units", {}).get("length", "")
+    if not regions:
+        print(f"no abnormal region beyond ±{summary['tolerance']:g} °C")
+    for r in regions:
+        c = r["centroid"]
+        print(f"  R{r['id'] + 1}: {r['class']} by {r['mean_difference']:+.1f} °C (peak {r['peak_difference']:+.1f}), "
+              f"area {r['area']:.0f} {unit}², at ({c[0]:.1f}, {c[1]:.1f}, {c[2]:.1f}) {unit}, angle {r.get('angle_deg', float('nan')):.0f}°")
+
+
+def cmd_compare_2d(args):
+    transform = None
+    if args.transform:
+        transform = transform_from_file(args.transform, inverse=args.transform_is_measured_to_fea)
+    else:
+        print("note: using the scan's nominal part placement; misplacement shows as false regions where the predicted field is steep "
+              "(give the registration of 'thermocarve compare' with --transform SUMMARY.json --transform-is-measured-to-fea)", file=sys.stderr)
+    summary = run_compare_2d(args.scan_dir, args.fea, args.output, view=args.view, transform=transform, material=args.material,
+                             tolerance=args.tolerance, min_pixels=args.min_pixels)
+    out = Path(args.output)
+    print(f"2-D comparison of view {summary['view']}: {out / 'difference-2d.png'}, {out / 'summary-2d.json'}")
+    for r in summary["regions"]:
+        print(f"  R{r['id'] + 1}: {r['class']} by {r['mean_difference']:+.1f} °C (peak {r['peak_difference']:+.1f}), {r['area_px']} px")
+    if not summary["regions"]:
+        print(f"  no abnormal region beyond ±{args.tolerance:g} °C")
+    return 0
+
+
+def register(sub):
+    p = sub.add_parser(
+        "compare",
+        help="measured versus FEA-predicted temperature: registration, same-grid difference, diagnosis, report",
+        description="Compare a fused mesh (.vtp) or a scan folder (reconstructed first) with an FEA result; writes report.html and summary.json.",
+    )
+    p.add_argument("measured", metavar="MEASURED", help="a fused .vtp or a scan folder")
+    p.add_argument("fea", metavar="FEA_FILE", help="the forming simulation's result (.vtu .vtp .vtk .pvtu)")
+    p.add_argument("-o", "--output", required=True, metavar="REPORT_DIR")
+    p.add_argument("--material", default="DC04", help="material for thermal-from-strain when the FEA has no temperature (DC04, DP600, AA5754, AISI304)")
+    p.add_argument("--tolerance", type=float, default=3.0, help="°C beyond which a difference is abnormal (default 3)")
+    p.add_argument("--min-area", type=float, default=20.0, help="smallest abnormal region reported, in the FEA unit squared (default 20)")
+    p.add_argument("--level", type=int, default=8, help="octree level when MEASURED is a scan folder (default 8)")
+    p.add_argument("--initial-transform", default=None, metavar="JSON", help="a 4x4 measured->FEA start for the registration")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("compare-2d", help="one top-view frame against the FEA projected into that camera (shallow parts)",
+                       description="2-D mode: a frame against the FEA rendered from the same camera; writes difference-2d.png and summary-2d.json.")
+    p.add_argument("scan_dir", metavar="SCAN_DIR")
+    p.add_argument("fea", metavar="FEA_FILE")
+    p.add_argument("-o", "--output", required=True, metavar="OUT_DIR")
+    p.add_argument("--view", default=None, help="view id (default: the first)")
+    p.add_argument("--transform", default=None, metavar="JSON", help="4x4 FEA frame -> scan frame (default: the scan's part placement)")
+    p.add_argument("--transform-is-measured-to-fea", action="store_true", help="the --transform file maps scan -> FEA (e.g. a compare summary.json)")
+    p.add_argument("--material", default="DC04")
+    p.add_argument("--tolerance", type=float, default=3.0)
+    p.add_argument("--min-pixels", type=int, default=20)
+    p.set_defaults(func=cmd_compare_2d)

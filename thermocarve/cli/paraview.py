@@ -1,0 +1,27 @@
+"""Subcommands that start ParaView with the plugin: ``pvpython`` and ``paraview``."""
+from __future__ import annotations
+
+import argparse
+import os
+
+from .. import paraview_env
+
+
+def main_pvpython(args):
+    return paraview_env.run("pvpython", [args.script, *args.args])
+
+
+def main_paraview(args):
+    return paraview_env.run("paraview", list(args.files), virtual_display=False if os.environ.get("DISPLAY") else None)
+
+
+def register(sub):
+    p = sub.add_parser("pvpython", help="run a pvpython script with the ThermoCarve plugin loaded",
+                       description="Run a pvpython script with ThermoCarve's plugin and environment (the ParaView 5.11 fix, PV_PLUGIN_PATH).")
+    p.add_argument("script", metavar="SCRIPT")
+    p.add_argument("args", nargs=argparse.REMAINDER, metavar="ARGS")
+    p.set_defaults(func=main_pvpython)
+    p = sub.add_parser("paraview", help="open the ParaView GUI with the ThermoCarve plugin loaded",
+                       description="Open ParaView with ThermoCarve's plugin (ThermoCarve menu) and environment.")
+    p.add_argument("files", nargs="*", metavar="FILES")
+    p.set_defaults(func=main_paraview)

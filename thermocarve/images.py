@@ -1,0 +1,54 @@
+"""The one reader of image files (frames, masks, calibration pictures): OpenCV decodes,
+errors name the file; :func:`image_size` reads only the header."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from .errors import ReadError
+
+__all__ = ["read_image", "image_size", "as_gray"]
+
+_FLAGS = {"unchanged": cv2.IMREAD_UNCHANGED, "gray": cv2.IMREAD_GRAYSCALE}
+
+
+def read_image(path, *, mode="unchanged", error=ReadError, what="image"):
+    """The pixels of an image file as OpenCV decodes them (``mode`` ``"unchanged"``: its
+    own depth and channels, BGR order; ``"gray"``: 8-bit grey). A missing or unreadable
+    file raises ``error`` (a :class:`~thermocarve.errors.ThermoCarveError`) naming the
+    path and ``what`` it was to be."""
+    path = Path(path)
+    if not path.is_file():
+        msg = f"{path}: no such file (the {what})"
+        raise error(msg)
+    image = cv2.imread(str(path), _FLAGS[mode])
+    if image is None:
+        msg = f"{path}: not an image OpenCV can read (truncated or corrupted?)"
+        raise error(msg)
+    return image
+
+
+def image_size(path):
+    """``(width, height)`` of an image file from its header (the pixels are not decoded);
+    ``None`` when the file is missing or not an image."""
+    try:
+        with Image.open(path) as im:
+            return tuple(int(x) for x in im.size)
+    except (OSError, UnidentifiedImageError, ValueError):
+        pass
+    try:
+        image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)  # a format Pillow does not know
+    except cv2.error:
+        return None
+    return None if image is None else (int(image.shape[1]), int(image.shape[0]))
+
+
+def as_gray(image):
+    """A single-channel view of an image: BGR(A) to grey, grey as it is."""
+    image = np.asarray(image)
+    if image.ndim == 3:
+        return cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2GRAY)
+    return image
