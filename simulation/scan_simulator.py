@@ -187,7 +187,7 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     ----------
     out_dir : folder to create (it may exist; its scan files are replaced).
     kind : ``cup``, ``sphere``, ``cylinder`` or ``torus``, or a ready object from
-        :mod:`thermocarve.acquisition.objects`.
+        :mod:`thermocarve.simulation` (a shape, the cup, a triangle mesh).
     defect : ``(angle_deg, height_mm, radius_mm, delta_c)`` or ``None``.
     settings : :class:`SimulationSettings`.
     progress : callable ``progress(done, total)``.

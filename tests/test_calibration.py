@@ -458,6 +458,12 @@ def test_cli_calibrate_and_turntable(tmp_path):
     assert proc.returncode == 0, proc.stderr
     rig = TurntableRig.load(rig_json)
     assert len(rig.cameras()) == 18
+    # the axis the images were rendered about: direction a, through c - t0 in the target's
+    # frame at angle 0 (the rig's world), (100, 0, 50) mm nearest its origin
+    direction = np.asarray(rig.axis_direction)
+    assert np.degrees(np.arccos(min(1.0, abs(direction @ a)))) < 0.1
+    assert np.linalg.norm(np.asarray(rig.axis_point) - [100.0, 0.0, 50.0]) < 0.5
+    assert np.allclose(rig.rings[0].t, [-100.0, -60.0, 470.0], atol=1.0)
 
 
 @pytest.mark.parametrize("fmt", ["pgm8", "tiff-float"])
@@ -499,9 +505,24 @@ def test_real_coded_infrared_board():
     images = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
     spec = parse_target("chessboard:11x9:50.5")
     result = calibrate(images, spec, names=[f.name for f in files], detector=lambda im: detect_coded(im, target))
+    # measured: the board is found in 60 of the 61 images (10-57-35 is out of focus); all
+    # 60 are kept with numpy 2 / scipy 1.17, 56 with ParaView's numpy 1.24 / scipy 1.10
+    # (four images just above 3x the median image RMS there); RMS 0.153 / 0.155 px
     found = 61 - sum(1 for r in result.images_rejected if r["reason"] == "target not found")
-    assert found >= 55
-    assert result.rms <= 0.25
-    assert result.mean_abs_dx <= 0.15 and result.mean_abs_dy <= 0.15
-    # every accepted corner carries its board coordinates: reprojection through the pose agrees
-    assert result.corners_used > 40 * result.images_used
+    assert found == 60
+    assert result.images_used >= 56
+    assert all(r["reason"] == "target not found" or r["reason"].startswith("reprojection RMS") for r in result.images_rejected)
+    assert result.rms <= 0.16
+    assert result.mean_abs_dx <= 0.09 and result.mean_abs_dy <= 0.09
+    # nearly every corner of every image kept (11 x 9 = 99 less those under the marker)
+    assert result.corners_used >= 3000 and result.corners_rejected <= 60
+
+
+def test_the_wire_width_reaches_a_box_of_nets():
+    # the renderer's wire= (wire width as a fraction of the pitch) holds for a box of nets
+    # as for a flat net: wider wires, more of the hot wire temperature in the image
+    spec = parse_target("netbox:7x5:20")
+    thin = render_target(BOX_CAM, spec, board_to_camera=box_pose(), seed=1, wire=0.08, noise=0.0, blur=0.0, bits=0)
+    wide = render_target(BOX_CAM, spec, board_to_camera=box_pose(), seed=1, wire=0.3, noise=0.0, blur=0.0, bits=0)
+    hot = 36.0  # between the cold board (30 °C, with its gradient of ±2 K) and the hot wires (38 °C)
+    assert (wide > hot).sum() > 2.5 * (thin > hot).sum() > 0

@@ -143,7 +143,8 @@ def test_abnormal_regions_on_a_known_field():
     assert [r["class"] for r in regions] == ["hotter", "colder"]
     assert np.allclose(regions[0]["centroid"][:2], [10, 10], atol=1e-9)
     assert np.allclose(regions[1]["centroid"][:2], [30, 28], atol=1e-9)
-    assert regions[0]["area"] == pytest.approx(7 * 7, rel=0.2)
+    # 7 x 7 vertices of a unit grid, each owning a third of its six triangles (1 mm² each)
+    assert regions[0]["area"] == pytest.approx(49.0, abs=1e-9)
     assert np.array_equal(region_id >= 0, hot | cold)
     # mirror symmetry: the hot patch against its mirror image across x = 20
     sym = symmetry_deviation(pts, diff, mode="mirror", axis_point=np.array([20.0, 0, 0]), plane_normal=[1, 0, 0])

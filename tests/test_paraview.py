@@ -5,6 +5,7 @@ these tests (CI also sets THERMOCARVE_REQUIRE_PARAVIEW=1).
 """
 import json
 import os
+import selectors
 import shutil
 import socket
 import subprocess
@@ -162,16 +163,22 @@ def test_client_server_equals_the_local_run(cup):
     env.pop("PV_PLUGIN_PATH")  # the client loads the plugin onto the server, as a user would
     env.pop("DISPLAY", None)  # the server renders nothing: no X server (two xvfb-run -a starting together can pick one display)
     server = subprocess.Popen(["pvserver", f"--server-port={port}", "--timeout=10"], env=env,
-                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
+        # pvserver says when it accepts connections: wait for that line (no polling),
+        # reading the pipe's bytes as they come (a buffered reader would hold them back)
         deadline = time.time() + 60
-        while time.time() < deadline:
-            with socket.socket() as s:
-                if s.connect_ex(("127.0.0.1", port)) == 0:
-                    break
-            time.sleep(0.5)
-        else:
-            pytest.fail("pvserver did not start")
+        said = b""
+        with selectors.DefaultSelector() as sel:
+            sel.register(server.stdout, selectors.EVENT_READ)
+            while b"Accepting connection" not in said:
+                left = deadline - time.time()
+                if left <= 0 or not sel.select(timeout=left):
+                    pytest.fail(f"pvserver did not start: {said!r}")
+                chunk = os.read(server.stdout.fileno(), 4096)
+                if not chunk:
+                    pytest.fail(f"pvserver stopped: {said!r}")
+                said += chunk
         proc = pv("pvpython", [SCRIPTS / "client_server.py", port, plugin_folder() / "ThermoCarve.py", cup, LEVEL])
         remote = _result(proc)
     finally:
@@ -180,6 +187,8 @@ def test_client_server_equals_the_local_run(cup):
             server.wait(timeout=20)
         except subprocess.TimeoutExpired:
             server.kill()
+            server.wait()
+        server.stdout.close()
     assert remote["remote"] is True
     _same(remote, _plain_python_numbers(cup))
 

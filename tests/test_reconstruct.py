@@ -112,10 +112,15 @@ def test_cli_reconstruct(cup_scan, tmp_path):
     reader.SetFileName(str(out))
     reader.Update()
     assert reader.GetOutput().GetNumberOfPoints() == data["n_points"]
-    # the cup's hull: its volume lies between the cup's solid of revolution and its bounding cylinder
-    r_flange, height = 85.0, 60.0
-    assert data["volume"] < np.pi * r_flange**2 * height
-    assert data["volume"] > np.pi * 61.0**2 * 50.0
+    # the cup's visual hull of these 12 silhouettes, measured independently by Monte Carlo
+    # on the pixel-exact masks: at level 6 (voxels of 2.7 mm on a 170 mm part) the surface
+    # lies within half a voxel of the hull, a few per cent of its volume at most (0.6 % measured)
+    from .reference import monte_carlo_hull_volume
+
+    scan = load_scan(cup_scan)
+    hull, err = monte_carlo_hull_volume([scan.mask(v) for v in scan.views], [scan.camera(v) for v in scan.views], scan.bounds, 500_000,
+                                        np.random.default_rng(7))
+    assert abs(data["volume"] - hull) < 0.02 * hull + 3 * err
 
 
 def test_reconstruct_bad_input(cup_scan, tmp_path):

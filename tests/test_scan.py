@@ -133,3 +133,31 @@ def test_integer_frame_is_refused(small_scan, tmp_path):
     scan = load_scan(folder)
     with pytest.raises(ScanError, match="float32"):
         scan.frame(0)
+
+
+def test_loading_a_scan_decodes_no_frame(small_scan, monkeypatch):
+    # load_scan checks every frame's and mask's size from its header; the pixels are
+    # decoded when a frame is used
+    import cv2
+
+    calls = []
+    real = cv2.imread
+    monkeypatch.setattr(cv2, "imread", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
+    scan = load_scan(small_scan)
+    assert calls == []
+    scan.frame(0)
+    assert len(calls) == 1
+
+
+def test_a_comparison_decodes_each_frame_once(small_scan, tmp_path, monkeypatch):
+    # reconstruction and the fusion onto the FEA share the frames read once
+    import thermocarve.scan as scan_module
+    from thermocarve.report.run import run_compare
+
+    folder = tmp_path / "cup"
+    simulate_scan(folder, kind="cup", settings=SimulationSettings(size=(96, 72), rings=[RingSpec(0.0, 340.0, 6)], noise=0.0))
+    calls = []
+    real = scan_module.read_frame
+    monkeypatch.setattr(scan_module, "read_frame", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
+    run_compare(folder, folder / "fea_nominal.vtu", tmp_path / "report", level=5)
+    assert sorted(calls) == sorted({*calls}) and len(calls) == 6
