@@ -168,6 +168,7 @@ def write_polydata(mesh, path):
     writer.SetFileName(str(path))
     writer.SetInputData(mesh)
     writer.SetDataModeToBinary()
+    writer.SetCompressorTypeToLZ4()  # several times faster to write than zlib, a little larger
     if writer.Write() != 1:
         msg = f"{path}: could not write the mesh"
         raise OSError(msg)

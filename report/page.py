@@ -148,10 +148,8 @@ def render_fields(mesh, arrays, out_dir, *, ranges, titles, camera_positions, re
 def write_plots(fea, out_dir, *, axis, axis_point):
     """Scatter of predicted vs measured, histogram of the difference, profiles along the
     height and the angle; PNG paths by name."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # figures made directly (no pyplot: no backend state, no GUI toolkit, faster to import)
+    from matplotlib.figure import Figure
 
 
     pd = fea.GetPointData()
@@ -162,7 +160,8 @@ def write_plots(fea, out_dir, *, axis, axis_point):
     ok = np.isfinite(meas) & np.isfinite(pred)
     out_dir = Path(out_dir)
     paths = {}
-    fig, ax = plt.subplots(figsize=(5, 4.5))
+    fig = Figure(figsize=(5, 4.5))
+    ax = fig.subplots()
     ax.scatter(pred[ok], meas[ok], s=3, alpha=0.4, color="tab:red")
     if ok.any():
         lo, hi = float(min(pred[ok].min(), meas[ok].min())), float(max(pred[ok].max(), meas[ok].max()))
@@ -174,8 +173,8 @@ def write_plots(fea, out_dir, *, axis, axis_point):
     fig.tight_layout()
     paths["scatter"] = out_dir / "scatter.png"
     fig.savefig(paths["scatter"], dpi=90)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(5, 4.5))
+    fig = Figure(figsize=(5, 4.5))
+    ax = fig.subplots()
     ax.hist(diff[ok], bins=60, color="tab:blue")
     ax.set_xlabel("measured - predicted (°C)")
     ax.set_ylabel("points")
@@ -183,11 +182,11 @@ def write_plots(fea, out_dir, *, axis, axis_point):
     fig.tight_layout()
     paths["histogram"] = out_dir / "histogram.png"
     fig.savefig(paths["histogram"], dpi=90)
-    plt.close(fig)
     axis = np.asarray(axis, dtype=float)
     height = (pts - axis_point) @ axis
     angle = part_angle(pts, axis_point, axis)
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2)
     for ax, coord, label, nb in ((axes[0], height, "height along the axis", 40), (axes[1], angle, "angle around the axis (°)", 36)):
         if ok.any():
             edges = np.linspace(coord[ok].min(), coord[ok].max() + 1e-9, nb + 1)
@@ -204,7 +203,6 @@ def write_plots(fea, out_dir, *, axis, axis_point):
     fig.tight_layout()
     paths["profiles"] = out_dir / "profiles.png"
     fig.savefig(paths["profiles"], dpi=90)
-    plt.close(fig)
     return paths
 
 

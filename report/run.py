@@ -57,12 +57,16 @@ def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, 
     if measured.is_dir() or measured.name == "scan.json":
         scan = load_scan(measured)
         length_unit = scan.units.get("length", "mm")
+        t = time.perf_counter()
         multiblock = scan_multiblock(scan)  # the frames decoded once, for the reconstruction and the fusion onto the FEA
+        t_read = time.perf_counter() - t
         mesh, rsummary = reconstruct(scan, level=level, multiblock=multiblock)
+        stages = dict(rsummary["timings"], read=t_read)
+        stages["total"] += t_read
         write_polydata(mesh, out / "measured-fused.vtp")
         views = multiblock_views(multiblock)
-        timings["reconstruct"] = rsummary["timings"]["total"]
-        timings["reconstruct_stages"] = rsummary["timings"]
+        timings["reconstruct"] = stages["total"]
+        timings["reconstruct_stages"] = stages
     else:
         mesh = read_vtk_dataset(measured)
 

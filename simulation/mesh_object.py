@@ -24,6 +24,7 @@ class TriangleMeshObject(KnownObject):
     """
 
     kind = "mesh"
+    thread_safe = False  # one VTK locator shared by every ray
 
     def __init__(self, points, triangles, point_temperature, *, ambient=22.0, defect=None):
         self.points = np.asarray(points, dtype=float)

@@ -10,6 +10,8 @@ Newton cooling between shots; the exact silhouettes become the views' masks.
 from __future__ import annotations
 
 import json
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -211,25 +213,33 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     rng = np.random.default_rng(settings.seed)
     views = []
     cams = rig.cameras()
-    for index, (ring_index, i, cam) in enumerate(cams):
-        view_id = f"r{ring_index}-{i:02d}"
-        time = index * settings.shot_interval
-        hit, points = _render(obj, cam, part_to_world)
-        frame = np.full(hit.shape, settings.ambient, dtype=np.float64)
-        if hit.any():
-            temps = obj.temperature(points[hit.ravel()])
-            if settings.cooling_tau:
-                temps = settings.ambient + (temps - settings.ambient) * np.exp(-time / settings.cooling_tau)
-            frame[hit] = temps
-        if settings.blur and settings.blur > 0:
-            frame = cv2.GaussianBlur(frame, (0, 0), settings.blur)
-        if settings.noise and settings.noise > 0:
-            frame = frame + rng.normal(0.0, settings.noise, frame.shape)
-        write_frame(out / "frames" / f"{view_id}.tiff", frame.astype(np.float32), "thermal")
-        write_mask(out / "masks" / f"{view_id}.png", hit)
-        views.append(View(view_id, f"frames/{view_id}.tiff", "ir", cam.R, cam.t, time, ring_index, f"masks/{view_id}.png"))
-        if progress is not None:
-            progress(index + 1, len(cams))
+    def surface_of(view):
+        """The pixels that see the part and their temperatures (before cooling and noise)."""
+        hit, points = _render(obj, view[2], part_to_world)
+        return hit, obj.temperature(points[hit.ravel()]) if hit.any() else np.zeros(0)
+
+    # the views ray cast side by side (numpy releases the GIL in its array loops); noise,
+    # blur and files follow in view order, so the result does not depend on the threads
+    workers = min(len(cams), os.cpu_count() or 1, 4) if getattr(obj, "thread_safe", False) else 1
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        surfaces = pool.map(surface_of, cams)
+        for index, ((ring_index, i, cam), (hit, temps)) in enumerate(zip(cams, surfaces)):
+            view_id = f"r{ring_index}-{i:02d}"
+            time = index * settings.shot_interval
+            frame = np.full(hit.shape, settings.ambient, dtype=np.float64)
+            if hit.any():
+                if settings.cooling_tau:
+                    temps = settings.ambient + (temps - settings.ambient) * np.exp(-time / settings.cooling_tau)
+                frame[hit] = temps
+            if settings.blur and settings.blur > 0:
+                frame = cv2.GaussianBlur(frame, (0, 0), settings.blur)
+            if settings.noise and settings.noise > 0:
+                frame = frame + rng.normal(0.0, settings.noise, frame.shape)
+            write_frame(out / "frames" / f"{view_id}.tiff", frame.astype(np.float32), "thermal")
+            write_mask(out / "masks" / f"{view_id}.png", hit)
+            views.append(View(view_id, f"frames/{view_id}.tiff", "ir", cam.R, cam.t, time, ring_index, f"masks/{view_id}.png"))
+            if progress is not None:
+                progress(index + 1, len(cams))
     margin = 0.15 * (hi - lo).max()  # room for the visual hull, which overshoots the part
     bounds = [lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin, lo[2] - margin, hi[2] + margin]
     w, h = settings.size

@@ -46,6 +46,7 @@ class KnownObject:
 
     ambient = 22.0
     defect = None
+    thread_safe = True  # intersect() and temperature() are pure numpy: views may be cast side by side
 
     def temperature(self, points):
         """Surface temperature (°C) at part-frame points (N, 3)."""
@@ -202,16 +203,30 @@ class RevolvedProfile(KnownObject):
         oc = origins - centre
         b = np.einsum("ij,ij->i", oc, directions)
         c = np.einsum("ij,ij->i", oc, oc) - radius**2
-        cand = np.nonzero(b * b - c >= 0)[0]
-        r0, z0 = self._p0[:, 0], self._p0[:, 1]
-        r1, z1 = self._p1[:, 0], self._p1[:, 1]
-        flat = np.abs(z1 - z0) < 1e-12
+        disc_sphere = b * b - c
+        cand = np.nonzero(disc_sphere >= 0)[0]
+        # where each ray is inside the bounding sphere, and so the heights it can meet there
+        half = np.sqrt(np.maximum(disc_sphere[cand], 0.0))
+        z_in = origins[cand, 2] + (-b[cand] - half) * directions[cand, 2]
+        z_out = origins[cand, 2] + (-b[cand] + half) * directions[cand, 2]
+        ray_zlo, ray_zhi = np.minimum(z_in, z_out), np.maximum(z_in, z_out)
+        r0_all, z0_all = self._p0[:, 0], self._p0[:, 1]
+        r1_all, z1_all = self._p1[:, 0], self._p1[:, 1]
+        flat_all = np.abs(z1_all - z0_all) < 1e-12
         with np.errstate(divide="ignore", invalid="ignore"):
-            k = np.where(flat, 0.0, (r1 - r0) / np.where(flat, 1.0, z1 - z0))
-        zlo, zhi = np.minimum(z0, z1), np.maximum(z0, z1)
-        rlo, rhi = np.minimum(r0, r1), np.maximum(r0, r1)
+            k_all = np.where(flat_all, 0.0, (r1_all - r0_all) / np.where(flat_all, 1.0, z1_all - z0_all))
+        zlo_all, zhi_all = np.minimum(z0_all, z1_all), np.maximum(z0_all, z1_all)
+        rlo_all, rhi_all = np.minimum(r0_all, r1_all), np.maximum(r0_all, r1_all)
         eps = 1e-9
         for start in range(0, cand.size, chunk):
+            # only the segments within the chunk's heights can be hit (a chunk is a few
+            # image rows: a narrow band of heights for a camera beside the part)
+            lo, hi = ray_zlo[start : start + chunk].min() - 1e-6, ray_zhi[start : start + chunk].max() + 1e-6
+            seg = (zhi_all >= lo) & (zlo_all <= hi)
+            if not seg.any():
+                continue
+            r0, z0, k, flat = r0_all[seg], z0_all[seg], k_all[seg], flat_all[seg]
+            zlo, zhi, rlo, rhi = zlo_all[seg], zhi_all[seg], rlo_all[seg], rhi_all[seg]
             idx = cand[start : start + chunk]
             o, d = origins[idx], directions[idx]
             px, py, pz = o[:, 0:1], o[:, 1:2], o[:, 2:3]
