@@ -16,7 +16,7 @@ from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 from ..errors import InputError
 from ..scan import Scan, load_scan
 from ..vtkglue.views import get_field, get_json, scan_multiblock
-from .algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
+from .reconstruction_algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from .surface import mesh_volume_area
 
 __all__ = ["ReconstructionPipeline", "reconstruct", "reconstruct_to_file", "write_polydata"]

@@ -8,8 +8,8 @@ must be importable by ParaView's Python (``docs/paraview.md``).
 """
 from paraview.util.vtkAlgorithm import smdomain, smhint, smproperty, smproxy
 
-from thermocarve.filters import algorithms as _rec
-from thermocarve.filters import compare_algorithms as _cmp
+from thermocarve.filters import comparison_algorithms as _cmp
+from thermocarve.filters import reconstruction_algorithms as _rec
 from thermocarve.filters.silhouettes import PIPELINE_METHODS
 from thermocarve.readers import algorithms as _rd
 from thermocarve.readers.formats import plugin_extensions

@@ -11,7 +11,7 @@ from __future__ import annotations
 from .errors import ReadError
 from .fea import FeaResult, read_fea_result
 from .formats import FORMATS, extensions, format_of, kind_of
-from .thermal import ThermalFrame
+from .thermal_frames import ThermalFrame
 
 __all__ = ["ReadError", "read", "kind_of", "format_of", "extensions", "FORMATS", "FeaResult", "ThermalFrame"]
 

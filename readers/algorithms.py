@@ -14,7 +14,7 @@ from ..vtkglue.views import set_field
 from .base import ReaderAlgorithm, publish_time_steps
 from .fea import read_fea_result
 from .scan_reader import ScanReader
-from .thermal import read_thermal
+from .thermal_frames import read_thermal
 
 __all__ = ["ThermalFrameReader", "FeaReader", "ScanReader"]
 

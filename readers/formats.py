@@ -19,7 +19,7 @@ from .exodus import read_exodus
 from .frd import read_frd
 from .lsdyna import read_lsdyna
 from .meshio_files import meshio_extensions, read_meshio
-from .thermal import CSV_EXTENSIONS, FLIR_EXTENSIONS, IMAGE_EXTENSIONS, NPY_EXTENSIONS, RAW_EXTENSIONS, read_thermal
+from .thermal_frames import CSV_EXTENSIONS, FLIR_EXTENSIONS, IMAGE_EXTENSIONS, NPY_EXTENSIONS, RAW_EXTENSIONS, read_thermal
 from .vtk_files import VTK_EXTENSIONS, read_vtk
 
 __all__ = ["Format", "FORMATS", "format_of", "kind_of", "extensions", "plugin_extensions", "KINDS"]

@@ -26,7 +26,7 @@ from ..camera import decompose_projection, is_rotation
 from ..images import image_size
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame
 from .errors import ReadError
-from .thermal import read_thermal
+from .thermal_frames import read_thermal
 
 __all__ = ["ReadError", "read_middlebury_par", "read_pmatrices", "read_opencv_storage", "read_colmap", "import_rig", "RIG_FORMATS"]
 

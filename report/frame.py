@@ -11,8 +11,8 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from ..filters.compare2d import compare_frame
-from ..filters.thermal import predicted_temperature_of
+from ..filters.frame_comparison import compare_frame
+from ..filters.strain_heat import predicted_temperature_of
 from ..readers.fea import read_fea
 from ..scan import load_scan
 from ..vtkglue.arrays import outer_surface, polydata_arrays

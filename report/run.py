@@ -15,7 +15,7 @@ from vtkmodules.vtkCommonDataModel import vtkPolyData
 
 from .._version import __version__
 from ..errors import ComparisonError
-from ..filters.compare import compare_meshes
+from ..filters.mesh_comparison import compare_meshes
 from ..filters.pipeline import reconstruct, write_polydata
 from ..readers.fea import read_fea
 from ..readers.vtk_files import read_vtk_dataset

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from thermocarve.filters.compare import compare_meshes
 from thermocarve.filters.comparison import difference_fields, field_statistics
 from thermocarve.filters.diagnosis import abnormal_regions, symmetry_deviation
+from thermocarve.filters.mesh_comparison import compare_meshes
 from thermocarve.filters.pipeline import reconstruct
 from thermocarve.readers.fea import read_fea
 from thermocarve.report.run import run_compare
@@ -218,7 +218,7 @@ def test_report_renders_html_and_numbers(defect_report):
 def test_comparison_vtk_algorithms(defect_report):
     from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
-    from thermocarve.filters.compare_algorithms import DiagnosisFilter, DifferenceFilter, ReferenceFusionFilter, RegistrationFilter, ThermalFromStrainFilter
+    from thermocarve.filters.comparison_algorithms import DiagnosisFilter, DifferenceFilter, ReferenceFusionFilter, RegistrationFilter, ThermalFromStrainFilter
     from thermocarve.readers.algorithms import FeaReader
     from thermocarve.readers.scan_reader import ScanReader
 

@@ -173,7 +173,7 @@ def test_fusion_defaults_are_one_for_the_api_and_the_filter():
     # filter, both with their defaults, must give the same fusion.
     from vtkmodules.vtkCommonDataModel import vtkMultiBlockDataSet
 
-    from thermocarve.filters.algorithms import FusionFilter
+    from thermocarve.filters.reconstruction_algorithms import FusionFilter
     from thermocarve.vtkglue.arrays import add_array, polydata
     from thermocarve.vtkglue.views import ViewData, view_image
 

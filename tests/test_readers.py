@@ -11,7 +11,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from thermocarve.readers import ReadError, read
 from thermocarve.readers.fea import read_fea_result
 from thermocarve.readers.rigs import import_rig
-from thermocarve.readers.thermal import _read_csv, read_thermal
+from thermocarve.readers.thermal_frames import _read_csv, read_thermal
 from thermocarve.scan import load_scan
 
 from .conftest import shared_data

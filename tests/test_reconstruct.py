@@ -8,9 +8,9 @@ import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
 
-from thermocarve.filters.algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from thermocarve.filters.carving import CarvingError, CarvingWarning
 from thermocarve.filters.pipeline import reconstruct
+from thermocarve.filters.reconstruction_algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from thermocarve.filters.silhouettes import SilhouetteWarning
 from thermocarve.readers.rigs import import_rig
 from thermocarve.readers.scan_reader import ScanReader

@@ -65,7 +65,7 @@ def test_carved_cup_aligns_with_its_fea(tmp_path):
 
     from vtkmodules.util.numpy_support import vtk_to_numpy
 
-    from thermocarve.filters.compare import compare_meshes
+    from thermocarve.filters.mesh_comparison import compare_meshes
     from thermocarve.filters.pipeline import reconstruct
     from thermocarve.simulation.scan_simulator import SimulationSettings, simulate_scan
 

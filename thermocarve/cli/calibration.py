@@ -15,7 +15,7 @@ from ..camera import TurntableRig, load_camera_file
 from ..errors import InputError
 from ..images import as_gray, read_image
 from ..readers.errors import ReadError
-from ..readers.thermal import read_thermal
+from ..readers.thermal_frames import read_thermal
 from .progress import Progress
 
 

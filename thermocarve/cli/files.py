@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import InputError
 from ..readers.describe import describe
 from ..readers.rigs import import_rig
-from ..readers.thermal import read_thermal
+from ..readers.thermal_frames import read_thermal
 from ..scan import write_frame
 
 

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from thermocarve.filters.compare2d import compare_frame
+from thermocarve.filters.frame_comparison import compare_frame
 from thermocarve.readers.fea import read_fea
 from thermocarve.scan import load_scan
 from thermocarve.simulation.cup import DeepDrawnCup
@@ -74,7 +74,7 @@ def test_a_ring_shaped_region_is_found_whole():
     cam = Camera(K=[[600.0, 0, 159.5], [0, 600.0, 119.5], [0, 0, 1]], R=R, t=t, width=320, height=240)
     r = np.hypot(pts[:, 0] - 50.0, pts[:, 1] - 50.0)
     measured = 30.0 + 6.0 * ((r > 15.0) & (r < 25.0))
-    from thermocarve.filters.compare2d import render_attribute
+    from thermocarve.filters.frame_comparison import render_attribute
 
     _, frame = render_attribute(cam, pts, tris, measured)
     frame = np.where(np.isfinite(frame), frame, 22.0)
@@ -89,7 +89,7 @@ def test_a_ring_shaped_region_is_found_whole():
 def test_frame_comparison_filter_matches_the_core(tmp_path):
     # the VTK algorithm (as ParaView runs it) must give what compare_frame gives on the
     # same view, FEA and placement
-    from thermocarve.filters.compare_algorithms import FrameComparisonFilter
+    from thermocarve.filters.comparison_algorithms import FrameComparisonFilter
     from thermocarve.readers.algorithms import FeaReader, ScanReader
 
     centre = np.array([20.0, 15.0, 1.0])

@@ -13,12 +13,12 @@ from ..errors import ComparisonError
 from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
 from ..vtkglue.arrays import add_array, make_points, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, set_json
-from .compare import _placement, compare_meshes, fuse_onto_reference, outer_surface
-from .compare2d import compare_frame
 from .comparison import apply_transform
 from .diagnosis import abnormal_regions, hot_spots, symmetry_deviation
+from .frame_comparison import compare_frame
+from .mesh_comparison import _placement, compare_meshes, fuse_onto_reference, outer_surface
 from .registration import register_meshes
-from .thermal import material_from_options, predicted_temperature, predicted_temperature_of
+from .strain_heat import material_from_options, predicted_temperature, predicted_temperature_of
 
 __all__ = ["ThermalFromStrainFilter", "RegistrationFilter", "DifferenceFilter", "ReferenceFusionFilter", "DiagnosisFilter", "FrameComparisonFilter"]
 

@@ -19,7 +19,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from ..errors import ComparisonError
 from ..vtkglue.arrays import add_array, get_array, outer_surface, polydata, polydata_arrays
 from .comparison import compare_fields, fuse_onto_reference
-from .thermal import material_from_options, predicted_temperature_of
+from .strain_heat import material_from_options, predicted_temperature_of
 
 __all__ = ["ComparisonResult", "compare_meshes", "fuse_onto_reference"]
 

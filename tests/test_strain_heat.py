@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from thermocarve.filters.thermal import material_from_options, predicted_temperature, temperature_increments
+from thermocarve.filters.strain_heat import material_from_options, predicted_temperature, temperature_increments
 from thermocarve.materials import MATERIALS, adiabatic_temperature_rise, get_material
 
 
