@@ -171,6 +171,33 @@ def default_rig(settings, object_height, look_height):
     return TurntableRig(K=K, rings=rings, width=w, height=h)
 
 
+def world_bounds(obj, part_to_world):
+    """The lowest and highest corner (3,) each of the object's box placed on the table."""
+    b = obj.bounds()
+    corners = np.array([[x, y, z] for x in b[:2] for y in b[2:4] for z in b[4:]])
+    wc = corners @ part_to_world[:3, :3].T + part_to_world[:3, 3]
+    return wc.min(axis=0), wc.max(axis=0)
+
+
+def simulated_rig(obj, settings=None):
+    """The simulator's rig for ``obj`` (rings of ``settings``) and where the part sits:
+    ``(TurntableRig, part_to_world 4x4)``."""
+    settings = settings or SimulationSettings()
+    part_to_world = part_to_world_matrix()
+    lo, hi = world_bounds(obj, part_to_world)
+    return default_rig(settings, hi[1] - lo[1], 0.5 * (lo[1] + hi[1])), part_to_world
+
+
+def render_frame(obj, camera, part_to_world, *, ambient=22.0):
+    """One radiometric frame (H, W) °C of ``obj`` seen by ``camera`` (ambient where no
+    ray meets it) and its silhouette (H, W) bool: no noise, blur or cooling."""
+    hit, points = _render(obj, camera, part_to_world)
+    frame = np.full(hit.shape, ambient, dtype=np.float64)
+    if hit.any():
+        frame[hit] = obj.temperature(points[hit.ravel()])
+    return frame, hit
+
+
 def _render(obj, camera, part_to_world):
     """Ray cast one view: (hit mask (H, W), part-frame hit points (H*W, 3))."""
     origins, dirs = camera.pixel_rays()
@@ -205,10 +232,7 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     obj = make_object(kind, defect=defect, ambient=settings.ambient) if isinstance(kind, str) else kind
     label = kind if isinstance(kind, str) else getattr(obj, "kind", "object")
     part_to_world = part_to_world_matrix()
-    b = obj.bounds()
-    corners = np.array([[x, y, z] for x in b[:2] for y in b[2:4] for z in b[4:]])
-    wc = corners @ part_to_world[:3, :3].T + part_to_world[:3, 3]
-    lo, hi = wc.min(axis=0), wc.max(axis=0)
+    lo, hi = world_bounds(obj, part_to_world)
     rig = default_rig(settings, hi[1] - lo[1], 0.5 * (lo[1] + hi[1]))
     rng = np.random.default_rng(settings.seed)
     views = []

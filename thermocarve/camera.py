@@ -445,11 +445,14 @@ class TurntableRig:
     def view_pose(self, ring, index):
         """World-to-camera ``(R_i, t_i)`` of view ``index`` of ``ring`` (a Ring or its name)."""
         ring = self.ring(ring)
-        Q = self.turn(ring.start_deg + index * ring.step_deg)
+        return self.pose_at(ring, ring.start_deg + index * ring.step_deg)
+
+    def pose_at(self, ring, angle_deg):
+        """World-to-camera ``(R, t)`` of ``ring``'s camera with the table turned to ``angle_deg``."""
+        ring = self.ring(ring)
+        Q = self.turn(angle_deg)
         c = self.axis_point
-        R_i = ring.R @ Q
-        t_i = ring.t + ring.R @ (c - Q @ c)
-        return R_i, t_i
+        return ring.R @ Q, ring.t + ring.R @ (c - Q @ c)
 
     def ring(self, ring):
         if isinstance(ring, Ring):

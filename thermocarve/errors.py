@@ -18,6 +18,7 @@ __all__ = [
     "CarvingError",
     "SimulationError",
     "ComparisonError",
+    "DeviceError",
 ]
 
 
@@ -56,3 +57,8 @@ class SimulationError(ThermoCarveError):
 
 class ComparisonError(ThermoCarveError):
     """Measured and predicted fields that cannot be compared."""
+
+
+class DeviceError(ThermoCarveError):
+    """A turntable or camera that does not answer, answers wrongly, or reports a fault;
+    the message names the device and what it said."""

@@ -1,0 +1,187 @@
+"""Infrared cameras: one small interface (open, grab one radiometric frame as °C with its
+metadata and capture time, close), a camera that watches the folder a vendor's software
+saves into, a replay of a recorded folder, and a simulated camera that renders the
+simulator's part at the turntable's current angle (so that a capture runs end to end
+without hardware)."""
+from __future__ import annotations
+
+import time
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from ..camera import Camera as PinholeCamera
+from ..errors import DeviceError, InputError, ReadError
+from ..readers.formats import extensions
+from ..readers.thermal_frames import read_thermal
+from ..simulation.scan_simulator import SimulationSettings, make_object, render_frame, simulated_rig
+
+__all__ = ["Grab", "ThermalCamera", "SimulatedCamera", "FolderCamera", "ReplayCamera", "open_camera"]
+
+
+@dataclass
+class Grab:
+    """One frame: ``temperature`` (H, W) float32 °C, when it was taken (UTC, and the
+    monotonic clock for intervals), and what the camera or file said about it."""
+
+    temperature: np.ndarray
+    time_utc: str
+    time_monotonic: float
+    metadata: dict = field(default_factory=dict)
+
+
+def _now():
+    return datetime.now(timezone.utc).isoformat(timespec="microseconds"), time.monotonic()
+
+
+class ThermalCamera(ABC):
+    """The interface every camera has."""
+
+    name = "camera"
+
+    def open(self):
+        return self
+
+    @abstractmethod
+    def grab(self):
+        """One radiometric frame (:class:`Grab`)."""
+
+    def close(self):  # noqa: B027 - nothing to release unless the camera holds a device
+        """Release the camera."""
+
+    def __enter__(self):
+        return self.open()
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class SimulatedCamera(ThermalCamera):
+    """Renders a known object (the simulator's ``cup``, ``sphere``, ...) from ring
+    ``ring`` of ``rig`` with the table where ``turntable`` says it is, with Gaussian
+    sensor noise of ``noise`` °C."""
+
+    name = "simulated camera"
+
+    def __init__(self, turntable, *, kind="cup", rig=None, ring=0, noise=0.1, seed=0, settings=None, defect=None):
+        self.turntable = turntable
+        self.object = make_object(kind, defect=defect)
+        settings = settings or SimulationSettings()
+        default, self.part_to_world = simulated_rig(self.object, settings)
+        self.rig = rig or default
+        self.ring = self.rig.rings[ring]
+        self.width, self.height = self.rig.width, self.rig.height
+        self.noise = float(noise)
+        self.ambient = settings.ambient
+        self._rng = np.random.default_rng(seed)
+
+    def grab(self):
+        angle = self.turntable.position()
+        R, t = self.rig.pose_at(self.ring, angle)
+        cam = PinholeCamera(K=self.rig.K, R=R, t=t, distortion=self.rig.distortion, width=self.width, height=self.height)
+        frame, _ = render_frame(self.object, cam, self.part_to_world, ambient=self.ambient)
+        if self.noise > 0:
+            frame = frame + self._rng.normal(0.0, self.noise, frame.shape)
+        utc, mono = _now()
+        return Grab(frame.astype(np.float32), utc, mono, {"camera": self.name, "angle_deg": angle})
+
+
+class FolderCamera(ThermalCamera):
+    """The folder a vendor's software (FLIR Tools / ResearchIR, Optris PIX Connect, ...)
+    saves radiometric files into: each grab waits for the next new file that is complete
+    (its size steady over ``stable_s`` and readable by ThermoCarve's readers), at most
+    ``timeout`` seconds. Files there before :meth:`open` are not taken."""
+
+    name = "folder camera"
+
+    def __init__(self, folder, *, timeout=60.0, stable_s=0.2, poll_s=0.05, clock=time.monotonic, wait=time.sleep):
+        self.folder = Path(folder)
+        self.timeout, self.stable_s, self.poll_s = float(timeout), float(stable_s), float(poll_s)
+        self._clock, self._wait = clock, wait
+        self._seen = set()
+
+    def _files(self):
+        known = set(extensions("thermal"))
+        return sorted(p for p in self.folder.iterdir() if p.is_file() and p.suffix.lower() in known)
+
+    def open(self):
+        if not self.folder.is_dir():
+            msg = f"folder camera: {self.folder} is not a folder"
+            raise InputError(msg)
+        self._seen = set(self._files())
+        return self
+
+    def grab(self):
+        deadline = self._clock() + self.timeout
+        sizes = {}
+        while self._clock() <= deadline:
+            for path in self._files():
+                if path in self._seen:
+                    continue
+                size = path.stat().st_size
+                first = sizes.setdefault(path, (size, self._clock()))
+                if first[0] != size:
+                    sizes[path] = (size, self._clock())  # still being written
+                    continue
+                if self._clock() - first[1] < self.stable_s:
+                    continue
+                try:
+                    frame = read_thermal(path)
+                except ReadError:
+                    continue  # not complete yet (or not a frame): looked at again
+                self._seen.add(path)
+                utc, mono = _now()
+                meta = {k: v for k, v in frame.metadata.items() if k != "raw"}
+                return Grab(np.asarray(frame.temperature, dtype=np.float32), meta.get("capture_time", utc), mono, {"source": str(path), **meta})
+            self._wait(self.poll_s)
+        msg = f"folder camera: no new complete frame in {self.folder} within {self.timeout:g} s"
+        raise DeviceError(msg)
+
+
+class ReplayCamera(ThermalCamera):
+    """The frames of a recorded folder, in name order, one a grab."""
+
+    name = "replay camera"
+
+    def __init__(self, folder):
+        self.folder = Path(folder)
+        self._queue = []
+
+    def open(self):
+        known = set(extensions("thermal"))
+        if not self.folder.is_dir():
+            msg = f"replay camera: {self.folder} is not a folder"
+            raise InputError(msg)
+        self._queue = sorted(p for p in self.folder.iterdir() if p.is_file() and p.suffix.lower() in known)
+        return self
+
+    def grab(self):
+        if not self._queue:
+            msg = f"replay camera: no frame left in {self.folder}"
+            raise DeviceError(msg)
+        path = self._queue.pop(0)
+        frame = read_thermal(path)
+        utc, mono = _now()
+        meta = {k: v for k, v in frame.metadata.items() if k != "raw"}
+        return Grab(np.asarray(frame.temperature, dtype=np.float32), meta.get("capture_time", utc), mono, {"source": str(path), **meta})
+
+
+def open_camera(spec, *, turntable=None, rig=None):
+    """A camera from a spec: ``simulated[:OBJECT]``, ``folder:DIR`` or ``replay:DIR``."""
+    kind, _, arg = str(spec).partition(":")
+    kind = kind.strip().lower()
+    if kind == "simulated":
+        if turntable is None:
+            msg = "the simulated camera renders the part at the turntable's angle: it needs a turntable"
+            raise InputError(msg)
+        return SimulatedCamera(turntable, kind=arg or "cup", rig=rig)
+    if kind in ("folder", "replay"):
+        if not arg:
+            msg = f"camera {spec!r}: give the folder, e.g. {kind}:frames/"
+            raise InputError(msg)
+        return FolderCamera(arg) if kind == "folder" else ReplayCamera(arg)
+    msg = f"camera {spec!r}: use simulated[:OBJECT], folder:DIR or replay:DIR"
+    raise InputError(msg)

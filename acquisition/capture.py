@@ -1,0 +1,203 @@
+"""A capture session: turn, confirm, settle, grab, write, journal; at the end a scan.
+
+For each view: the turntable turns to the view's angle and confirms it, the session
+waits ``settle`` seconds, the camera grabs, the frame is written under a temporary name,
+flushed to disk and renamed (so a file under its final name is always whole), and one
+line is appended to the journal ``capture.jsonl`` (flushed to disk: view, commanded and
+reported angle, UTC and seconds from the first shot, camera, file, SHA-256). Killed at
+any moment, a session loses at most the frame in flight; ``resume=True`` continues from
+the journal with no view lost or taken twice. At the end ``scan.json`` is written (the
+rig's poses, the capture times, the ambient from the frames' background), ready for
+``thermocarve reconstruct``.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from ..errors import DeviceError, InputError
+from ..scan import Scan, View, save_scan
+from .turntable import Turntable
+
+__all__ = ["capture", "read_journal", "JOURNAL"]
+
+JOURNAL = "capture.jsonl"
+
+
+def _fsync_dir(folder):
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _write_atomic(path, data):
+    """``data`` (bytes) under ``path``: written to a temporary name in the same folder,
+    flushed to disk, renamed."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
+
+
+def _tiff_bytes(frame):
+    ok, buf = cv2.imencode(".tiff", np.ascontiguousarray(frame, dtype=np.float32))
+    if not ok:
+        msg = "OpenCV could not encode the frame as TIFF"
+        raise OSError(msg)
+    return buf.tobytes()
+
+
+def read_journal(path):
+    """The journal's complete lines (a line cut short by a kill is left out)."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    out = []
+    for raw in path.read_bytes().split(b"\n"):
+        if not raw.strip():
+            continue
+        try:
+            out.append(json.loads(raw))
+        except json.JSONDecodeError:
+            continue  # the last line, cut short
+    return out
+
+
+def _ambient(frame, margin=0.05):
+    """The background's temperature: the median of the frame's outer band (the part is
+    framed in the middle)."""
+    h, w = frame.shape
+    m = max(1, int(round(margin * min(h, w))))
+    band = np.concatenate([frame[:m].ravel(), frame[-m:].ravel(), frame[:, :m].ravel(), frame[:, -m:].ravel()])
+    return float(np.median(band))
+
+
+def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=None, settle=0.0, resume=False, name=None, progress=None,
+            clock=time.monotonic, wait=time.sleep):
+    """Capture one ring of views into ``out_dir`` and write its ``scan.json``.
+
+    Parameters
+    ----------
+    rig : :class:`~thermocarve.camera.TurntableRig` (from ``calibrate-turntable``, or the
+        simulator's): the camera's intrinsics and the ring's poses.
+    turntable : a :class:`~thermocarve.acquisition.turntable.Turntable`.
+    camera : a :class:`~thermocarve.acquisition.cameras.ThermalCamera`.
+    views, step_deg : how many views (default the ring's) or the step between them
+        (default 360 / views).
+    settle : seconds between the confirmed position and the grab (the table stops shaking).
+    resume : continue the journal of an interrupted session.
+
+    Returns
+    -------
+    Path of ``scan.json``.
+    """
+    if not isinstance(turntable, Turntable):
+        msg = f"turntable must be a Turntable driver, got {type(turntable).__name__}"
+        raise InputError(msg)
+    ring_spec = rig.rings[ring]
+    n = int(views) if views is not None else ring_spec.n_views
+    step = float(step_deg) if step_deg is not None else (360.0 / n if views is not None else ring_spec.step_deg)
+    if n < 1 or not step > 0 or not settle >= 0:
+        msg = f"a capture needs at least one view, a positive step and a non-negative settle time (got {n}, {step}, {settle})"
+        raise InputError(msg)
+    out = Path(out_dir)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    journal_path = out / JOURNAL
+    done = {}
+    if journal_path.exists():
+        if not resume:
+            msg = f"{out} holds a capture already ({JOURNAL}): give resume to continue it, or another folder"
+            raise InputError(msg)
+        for entry in read_journal(journal_path):
+            file = out / entry["file"]
+            if file.is_file() and hashlib.sha256(file.read_bytes()).hexdigest() == entry["sha256"]:
+                done[entry["view"]] = entry
+    for stale in (out / "frames").glob(".*.tmp"):
+        stale.unlink()  # a frame in flight when the last session was killed
+    start_utc = next(iter(done.values()))["start_utc"] if done else datetime.now(timezone.utc).isoformat(timespec="microseconds")
+    camera.open()
+    turntable.connect()
+    try:
+        if not done:
+            turntable.zero()
+        with open(journal_path, "a", encoding="utf-8") as journal:
+            for k in range(n):
+                view_id = f"r{ring}-{k:02d}"
+                if view_id in done:
+                    continue
+                angle = ring_spec.start_deg + k * step
+                reported = turntable.goto(angle)
+                if settle:
+                    wait(settle)
+                grab = camera.grab()
+                data = _tiff_bytes(grab.temperature)
+                rel = f"frames/{view_id}.tiff"
+                _write_atomic(out / rel, data)
+                first = min([e["time_utc"] for e in done.values()] + [grab.time_utc])
+                entry = {"view": view_id, "index": k, "ring": ring, "angle_deg": angle, "reported_deg": float(reported), "time_utc": grab.time_utc,
+                         "time_s": _seconds_between(first, grab.time_utc), "camera": camera.name, "file": rel,
+                         "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": _ambient(grab.temperature),
+                         "shape": list(grab.temperature.shape)}
+                journal.write(json.dumps(entry) + "\n")
+                journal.flush()
+                os.fsync(journal.fileno())
+                done[view_id] = entry
+                if progress is not None:
+                    progress(len(done), n)
+    except KeyboardInterrupt:
+        turntable.stop()
+        raise
+    except DeviceError:
+        turntable.stop()
+        raise
+    finally:
+        turntable.close()
+        camera.close()
+    return _write_scan(out, rig, ring, done, name)
+
+
+def _seconds_between(a, b):
+    return (datetime.fromisoformat(b) - datetime.fromisoformat(a)).total_seconds()
+
+
+def _write_scan(out, rig, ring, done, name):
+    entries = sorted(done.values(), key=lambda e: e["index"])
+    first = min(e["time_utc"] for e in entries)
+    height, width = entries[0]["shape"]
+    if rig.width is not None and (width, height) != (rig.width, rig.height):
+        msg = f"the camera's frames are {width}x{height} but the rig was calibrated for {rig.width}x{rig.height}"
+        raise InputError(msg)
+    views = []
+    for e in entries:
+        R, t = rig.pose_at(rig.rings[ring], e["reported_deg"])
+        views.append(View(e["view"], e["file"], "ir", R, t, _seconds_between(first, e["time_utc"]), ring, None))
+    intr = rig.intrinsics
+    intr.width, intr.height = width, height
+    ambient = float(np.median([e["ambient_c"] for e in entries]))
+    scan = Scan(
+        name=name or out.name,
+        cameras={"ir": intr},
+        views=views,
+        root=out,
+        environment={"ambient": ambient, "reflected": ambient, "emissivity": 0.95},
+        rig={"turntable_axis": {"point": rig.axis_point.tolist(), "direction": rig.axis_direction.tolist()},
+             "rings": [r.to_dict() for r in rig.rings]},
+        extra={"capture": {"start_utc": first, "journal": JOURNAL, "views": len(entries), "ambient_from": "the frames' background"}},
+    )
+    return save_scan(scan, out)

@@ -1,0 +1,131 @@
+"""Capture sessions: a simulated turntable and camera give the scan that the simulator
+gives; a capture killed at any moment resumes with every view exactly once; the GRBL
+driver drives a whole session; the folder camera takes only complete new files."""
+import hashlib
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+
+from thermocarve.acquisition.cameras import FolderCamera, SimulatedCamera
+from thermocarve.acquisition.capture import capture, read_journal
+from thermocarve.acquisition.grbl_emulator import GrblEmulator
+from thermocarve.acquisition.turntable import GrblTurntable, SimulatedTurntable
+from thermocarve.errors import DeviceError
+from thermocarve.filters.carving import octree_carve
+from thermocarve.filters.silhouettes import extract_silhouette
+from thermocarve.scan import load_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+
+SETTINGS = SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 12)], noise=0.1)
+
+
+def _occupancy(scan, bounds):
+    masks = [extract_silhouette(scan.frame(v), method="threshold", ambient=22.0, margin=2.0)[0] for v in scan.views]
+    return octree_carve(masks, [scan.camera(v) for v in scan.views], bounds, max_level=6).full_occupancy()
+
+
+def test_a_simulated_capture_reconstructs_to_the_simulators_hull(tmp_path):
+    table = SimulatedTurntable()
+    camera = SimulatedCamera(table, kind="sphere", settings=SETTINGS, seed=4)
+    path = capture(tmp_path / "captured", rig=camera.rig, turntable=table, camera=camera)
+    captured = load_scan(path)
+    assert [v.id for v in captured.views] == [f"r0-{k:02d}" for k in range(12)]
+    assert table.moves == [30.0 * k for k in range(12)]
+    assert captured.environment["ambient"] == pytest.approx(22.0, abs=0.05)  # the frames' background
+    assert all(b >= a for a, b in zip([v.time for v in captured.views], [v.time for v in captured.views][1:]))
+    simulate_scan(tmp_path / "simulated", kind="sphere", settings=SETTINGS)
+    simulated = load_scan(tmp_path / "simulated")
+    bounds = simulated.bounds
+    a, b = _occupancy(captured, bounds), _occupancy(simulated, bounds)
+    iou = (a & b).sum() / (a | b).sum()
+    assert iou >= 0.99, iou
+
+
+def test_a_capture_through_the_grbl_driver(tmp_path):
+    with GrblEmulator(speed=200.0) as emu:
+        table = GrblTurntable(emu.port, timeout=5.0, boot_time=0.5)
+        camera = SimulatedCamera(table, kind="cylinder", settings=SimulationSettings(size=(80, 60), rings=[RingSpec(0.0, 340.0, 6)]))
+        path = capture(tmp_path, rig=camera.rig, turntable=table, camera=camera)
+        journal = read_journal(tmp_path / "capture.jsonl")
+        assert [round(e["reported_deg"], 3) for e in journal] == [0.0, 60.0, 120.0, 180.0, 240.0, 300.0]
+        assert emu.overflowed == 0  # never more than GRBL's 128-byte buffer in flight
+        assert len(load_scan(path).views) == 6
+
+
+def test_a_capture_that_cannot_turn_stops_and_keeps_what_it_has(tmp_path):
+    with GrblEmulator(speed=200.0) as emu:
+        table = GrblTurntable(emu.port, timeout=5.0, boot_time=0.5)
+        camera = SimulatedCamera(table, kind="cylinder", settings=SimulationSettings(size=(80, 60), rings=[RingSpec(0.0, 340.0, 6)]))
+        emu.when_moved(100.0, emu.hard_limit)  # between the second and the third view
+        with pytest.raises(DeviceError, match="ALARM:1"):
+            capture(tmp_path, rig=camera.rig, turntable=table, camera=camera)
+    journal = read_journal(tmp_path / "capture.jsonl")
+    assert [e["view"] for e in journal] == ["r0-00", "r0-01"]
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["r0-00.tiff", "r0-01.tiff"]
+    with pytest.raises(ValueError, match="give resume"):
+        capture(tmp_path, rig=camera.rig, turntable=SimulatedTurntable(), camera=camera)
+
+
+def test_killed_at_random_moments_a_capture_resumes_with_every_view_once(tmp_path):
+    rng = np.random.default_rng(2026)
+    command = [sys.executable, "-m", "thermocarve", "capture", "--turntable", "simulated", "--camera", "simulated:sphere", "--views", "8"]
+    killed_mid_run = 0
+    for run in range(20):
+        out = tmp_path / f"run{run}"
+        proc = subprocess.Popen([*command, str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            proc.wait(timeout=float(rng.uniform(0.6, 2.6)))  # the process starts, then captures for about a second
+        except subprocess.TimeoutExpired:
+            proc.kill()  # SIGKILL: no clean-up of any kind
+            proc.wait()
+            killed_mid_run += 1
+        resumed = subprocess.run([*command, str(out), "--resume"], capture_output=True, text=True, timeout=120)
+        assert resumed.returncode == 0, resumed.stderr
+        journal = read_journal(out / "capture.jsonl")
+        views = [e["view"] for e in journal]
+        assert sorted(views) == [f"r0-{k:02d}" for k in range(8)], views  # every view, exactly once
+        for e in journal:
+            data = (out / e["file"]).read_bytes()
+            assert hashlib.sha256(data).hexdigest() == e["sha256"]
+            frame = cv2.imread(str(out / e["file"]), cv2.IMREAD_UNCHANGED)
+            assert frame is not None and frame.shape == (240, 320)
+        assert not list((out / "frames").glob(".*.tmp"))
+        assert len(load_scan(out).views) == 8
+    assert killed_mid_run >= 5  # the kills did land in the middle of captures
+
+
+def test_the_folder_camera_takes_only_complete_new_files(tmp_path):
+    clock = [0.0]
+    writes = []
+
+    def wait(seconds):  # the vendor's software writes while the camera waits
+        clock[0] += seconds
+        if writes:
+            writes.pop(0)()
+
+    old = tmp_path / "old.npy"
+    np.save(old, np.full((4, 5), 30.0))
+    camera = FolderCamera(tmp_path, timeout=5.0, stable_s=0.2, clock=lambda: clock[0], wait=wait).open()
+    target = tmp_path / "new.npy"
+    np.save(tmp_path / "full.npy", np.full((4, 5), 41.5))
+    full = (tmp_path / "full.npy").read_bytes()
+    (tmp_path / "full.npy").unlink()
+    writes += [lambda: target.write_bytes(full[:40]), lambda: target.write_bytes(full[:90]), lambda: target.write_bytes(full)]
+    grab = camera.grab()
+    assert grab.metadata["source"] == str(target)
+    assert np.allclose(grab.temperature, 41.5)
+    with pytest.raises(DeviceError, match="no new complete frame"):
+        camera.grab()  # the old file is never taken
+
+
+def test_turntable_command(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "turntable", "simulated", "goto", "30"], capture_output=True, text=True)
+    assert proc.returncode == 0 and "at 30.000°" in proc.stdout
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "turntable", "grbl:/dev/does-not-exist", "status"], capture_output=True, text=True)
+    assert proc.returncode == 2 and "cannot open the port" in proc.stderr and "Traceback" not in proc.stderr
+    status = subprocess.run([sys.executable, "-m", "thermocarve", "turntable", "simulated", "status"], capture_output=True, text=True)
+    assert json.loads(status.stdout.split("\n", 1)[1])["position_deg"] == 0.0

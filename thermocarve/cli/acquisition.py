@@ -1,0 +1,99 @@
+"""Subcommands of the hardware: ``capture`` and ``turntable``."""
+from __future__ import annotations
+
+import json
+
+from ..acquisition.cameras import SimulatedCamera, open_camera
+from ..acquisition.capture import capture
+from ..acquisition.turntable import SimulatedTurntable, open_turntable
+from ..camera import TurntableRig
+from ..errors import InputError
+from .progress import Progress
+
+
+def _turntable_options(args, spec):
+    options = {}
+    if getattr(args, "steps_per_degree", None) is not None:
+        options["steps_per_degree"] = args.steps_per_degree
+    if getattr(args, "feed", None) is not None:
+        options["feed_deg_per_min"] = args.feed
+    if getattr(args, "homing", False):
+        options["homing"] = True
+    return options if spec.split(":")[0].lower() == "grbl" else {}
+
+
+def cmd_capture(args):
+    table = open_turntable(args.turntable, **_turntable_options(args, args.turntable))
+    rig = TurntableRig.load(args.rig) if args.rig else None
+    if len(args.camera) != 1:
+        msg = "one --camera a capture for now (each camera needs its own calibrated rig)"
+        raise InputError(msg)
+    camera = open_camera(args.camera[0], turntable=table, rig=rig)
+    if rig is None:
+        if not isinstance(camera, SimulatedCamera):
+            msg = "give --rig rig.json (from 'thermocarve calibrate-turntable'): only the simulated camera has a rig of its own"
+            raise InputError(msg)
+        rig = camera.rig
+    if args.views is not None and args.step_deg is not None:
+        msg = "give --views or --step-deg, not both"
+        raise InputError(msg)
+    views = args.views
+    if args.step_deg is not None:
+        views = int(round(360.0 * args.turns / args.step_deg))
+    elif views is not None:
+        views = views * args.turns
+    step = args.step_deg if args.step_deg is not None else (360.0 * args.turns / views if views else None)
+    path = capture(args.out_dir, rig=rig, turntable=table, camera=camera, views=views, step_deg=step, settle=args.settle, resume=args.resume,
+                   progress=Progress("capturing"))
+    print(f"scan written: {path}")
+    print(f"journal:      {path.parent / 'capture.jsonl'}")
+    return 0
+
+
+def cmd_turntable(args):
+    table = open_turntable(args.spec, **_turntable_options(args, args.spec))
+    if isinstance(table, SimulatedTurntable):
+        print("note: the simulated turntable forgets its position between commands")
+    with table:
+        if args.action == "status":
+            print(json.dumps(table.status(), indent=1))
+        elif args.action == "home":
+            table.home()
+            print(f"homed: {table.position():.3f}°")
+        elif args.action in ("rotate", "goto"):
+            if args.degrees is None:
+                msg = f"'turntable {args.action}' needs an angle in degrees"
+                raise InputError(msg)
+            got = table.rotate_by(args.degrees) if args.action == "rotate" else table.goto(args.degrees)
+            print(f"at {got:.3f}°")
+    return 0
+
+
+def _device_options(p):
+    p.add_argument("--steps-per-degree", type=float, default=None, help="GRBL: what $100 should be (a different value is warned about)")
+    p.add_argument("--feed", type=float, default=None, metavar="DEG_PER_MIN", help="GRBL: rotation speed (default 720 °/min)")
+    p.add_argument("--homing", action="store_true", help="GRBL: the table has a home switch ($22=1): home it ($H) on connect and for 'home'")
+
+
+def register(sub):
+    p = sub.add_parser("capture", help="drive a turntable and a camera into a scan folder",
+                       description="Turn, confirm, settle, grab, write each frame atomically and journal it; write scan.json at the end. "
+                                   "Turntables: grbl:PORT, line:PORT, manual, simulated. Cameras: folder:DIR, replay:DIR, simulated[:OBJECT].")
+    p.add_argument("out_dir", metavar="OUT_DIR")
+    p.add_argument("--rig", default=None, metavar="rig.json", help="the calibrated rig (without it, the simulated camera's own rig)")
+    p.add_argument("--turntable", required=True, metavar="SPEC")
+    p.add_argument("--camera", action="append", required=True, metavar="SPEC")
+    p.add_argument("--views", type=int, default=None, help="views per turn (default the rig's ring)")
+    p.add_argument("--step-deg", type=float, default=None, help="degrees between views (instead of --views)")
+    p.add_argument("--turns", type=int, default=1, help="turns (2: every angle seen twice, a while apart)")
+    p.add_argument("--settle", type=float, default=0.0, metavar="S", help="seconds between the confirmed position and the shot")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted capture from its journal")
+    _device_options(p)
+    p.set_defaults(func=cmd_capture)
+    p = sub.add_parser("turntable", help="bench set-up of a turntable: status, rotate, goto, home",
+                       description="Talk to a turntable: SPEC is grbl:PORT, line:PORT, manual or simulated.")
+    p.add_argument("spec", metavar="SPEC")
+    p.add_argument("action", choices=("status", "rotate", "goto", "home"))
+    p.add_argument("degrees", nargs="?", type=float, default=None)
+    _device_options(p)
+    p.set_defaults(func=cmd_turntable)
