@@ -25,12 +25,12 @@ ten times faster than the real feed rate), so that tests do not wait for real mo
 from __future__ import annotations
 
 import os
-import pty
 import re
 import select
 import threading
 import time
-import tty
+
+from .pty_device import PtyDevice
 
 __all__ = ["GrblEmulator", "BANNER"]
 
@@ -45,17 +45,14 @@ DEFAULT_SETTINGS = {
 }
 
 
-class GrblEmulator:
+class GrblEmulator(PtyDevice):
     """GRBL 1.1 on a pty; ``port`` is the device path a serial port opens."""
 
     def __init__(self, *, settings=None, speed=1.0):
+        super().__init__()
         self.settings = dict(DEFAULT_SETTINGS)
         self.settings.update(settings or {})
         self.speed = float(speed)
-        self.master, slave = pty.openpty()
-        tty.setraw(slave)
-        self.port = os.ttyname(slave)
-        self._slave = slave
         self.position = [0.0, 0.0, 0.0]
         self.state = "Idle"
         self.overflowed = 0
@@ -71,34 +68,17 @@ class GrblEmulator:
         self._triggers = []  # (travel in X, action): faults that strike part-way through a motion
         self._travel = 0.0
         self._lock = threading.RLock()
-        self._stop = threading.Event()
         self._connected = True
-        self._thread = threading.Thread(target=self._run, name="grbl-emulator", daemon=True)
 
     # -- life cycle ---------------------------------------------------------------------
     def start(self):
-        self._thread.start()
+        super().start()
         self._say("")
         self._say(BANNER)
         if self.settings[22]:
             self.state = "Alarm"  # homing enabled: locked until homed or unlocked
             self._say("[MSG:'$H'|'$X' to unlock]")
         return self
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=5)
-        for fd in (self.master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    def __enter__(self):
-        return self.start()
-
-    def __exit__(self, *exc):
-        self.close()
 
     # -- faults -------------------------------------------------------------------------
     def stall(self):

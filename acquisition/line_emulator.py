@@ -3,49 +3,24 @@
 from __future__ import annotations
 
 import os
-import pty
 import re
 import select
-import threading
-import tty
+
+from .pty_device import PtyDevice
 
 __all__ = ["LineEmulator"]
 
 
-class LineEmulator:
+class LineEmulator(PtyDevice):
     """``ID``, ``POS?``, ``GOTO``, ``ROT``, ``ZERO``, ``STOP``, each answered when done;
     ``slip_deg`` makes every move land that far off (a slipping belt)."""
 
     def __init__(self, *, steps_per_turn=3200, slip_deg=0.0):
+        super().__init__()
         self.steps = int(steps_per_turn)
         self.slip = float(slip_deg)
         self.angle = 0.0
         self.lines = []
-        self.master, slave = pty.openpty()
-        tty.setraw(slave)
-        self._slave = slave
-        self.port = os.ttyname(slave)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
-
-    def start(self):
-        self._thread.start()
-        return self
-
-    def close(self):
-        self._stop.set()
-        self._thread.join(timeout=5)
-        for fd in (self.master, self._slave):
-            try:
-                os.close(fd)
-            except OSError:
-                pass
-
-    def __enter__(self):
-        return self.start()
-
-    def __exit__(self, *exc):
-        self.close()
 
     def _say(self, text):
         os.write(self.master, (text + "\r\n").encode("ascii"))

@@ -140,6 +140,18 @@ def check_file_header(data, path, fmt, version=FILE_VERSION):
         raise CameraError(msg)
 
 
+def _load_json(path, fmt):
+    """A JSON file of format ``fmt`` (checked with :func:`check_file_header`)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+    except json.JSONDecodeError as exc:
+        msg = f"{path}: not JSON ({exc})"
+        raise CameraError(msg) from exc
+    check_file_header(data, path, fmt)
+    return data
+
+
 def _field(data, key, path, shape=None):
     if key not in data:
         msg = f"{path}: field {key!r} is missing"
@@ -179,13 +191,7 @@ def load_camera_file(path, *, modality="thermal"):
     """The :class:`Intrinsics` of a ``camera.json`` written by ``thermocarve calibrate``
     (format ``thermocarve.camera``, version 1), and the whole file as a dict. Raises
     :class:`~thermocarve.errors.CameraError` naming the file and the field."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            data = json.load(fh)
-    except json.JSONDecodeError as exc:
-        msg = f"{path}: not JSON ({exc})"
-        raise CameraError(msg) from exc
-    check_file_header(data, path, CAMERA_FORMAT)
+    data = _load_json(path, CAMERA_FORMAT)
     K = _field(data, "K", path, (3, 3))
     dist = np.zeros(5)
     d = np.ravel(np.asarray(data.get("distortion", []), dtype=float)) if isinstance(data.get("distortion", []), list) else None
@@ -505,13 +511,7 @@ class TurntableRig:
     @classmethod
     def load(cls, path):
         """A ``rig.json`` (format ``thermocarve.rig``, version 1); errors name the file and field."""
-        try:
-            with open(path, encoding="utf-8") as fh:
-                data = json.load(fh)
-        except json.JSONDecodeError as exc:
-            msg = f"{path}: not JSON ({exc})"
-            raise CameraError(msg) from exc
-        check_file_header(data, path, RIG_FORMAT)
+        data = _load_json(path, RIG_FORMAT)
         for key in ("K", "rings"):
             _field(data, key, path)
         if not isinstance(data["rings"], list) or not all(isinstance(r, dict) for r in data["rings"]):
