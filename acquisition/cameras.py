@@ -15,6 +15,7 @@ import numpy as np
 
 from ..camera import Camera as PinholeCamera
 from ..errors import DeviceError, InputError, ReadError
+from ..readers.flir_sequence import read_seq
 from ..readers.formats import extensions
 from ..readers.thermal_frames import read_thermal
 from ..simulation.scan_simulator import SimulationSettings, make_object, render_frame, simulated_rig
@@ -142,35 +143,44 @@ class FolderCamera(ThermalCamera):
 
 
 class ReplayCamera(ThermalCamera):
-    """The frames of a recorded folder, in name order, one a grab."""
+    """The frames of a recorded folder (in name order) or of a FLIR ``.seq`` sequence (in
+    its order, with its capture times), one a grab."""
 
     name = "replay camera"
 
-    def __init__(self, folder):
-        self.folder = Path(folder)
+    def __init__(self, source):
+        self.source = Path(source)
         self._queue = []
 
     def open(self):
         known = set(extensions("thermal"))
-        if not self.folder.is_dir():
-            msg = f"replay camera: {self.folder} is not a folder"
+        if self.source.is_file() and self.source.suffix.lower() == ".seq":
+            seq = read_seq(self.source)
+            self._queue = [(frame, meta) for frame, meta in zip(seq.temperatures, seq.metadata)]
+        elif self.source.is_dir():
+            self._queue = sorted(p for p in self.source.iterdir() if p.is_file() and p.suffix.lower() in known)
+        else:
+            msg = f"replay camera: {self.source} is neither a folder of frames nor a .seq sequence"
             raise InputError(msg)
-        self._queue = sorted(p for p in self.folder.iterdir() if p.is_file() and p.suffix.lower() in known)
         return self
 
     def grab(self):
         if not self._queue:
-            msg = f"replay camera: no frame left in {self.folder}"
+            msg = f"replay camera: no frame left in {self.source}"
             raise DeviceError(msg)
-        path = self._queue.pop(0)
-        frame = read_thermal(path)
+        item = self._queue.pop(0)
         utc, mono = _now()
+        if isinstance(item, tuple):
+            frame, meta = item
+            meta = {k: v for k, v in meta.items() if k != "radiometric"}
+            return Grab(np.asarray(frame, dtype=np.float32), meta.get("capture_time", utc), mono, {"source": str(self.source), **meta})
+        frame = read_thermal(item)
         meta = {k: v for k, v in frame.metadata.items() if k != "raw"}
-        return Grab(np.asarray(frame.temperature, dtype=np.float32), meta.get("capture_time", utc), mono, {"source": str(path), **meta})
+        return Grab(np.asarray(frame.temperature, dtype=np.float32), meta.get("capture_time", utc), mono, {"source": str(item), **meta})
 
 
 def open_camera(spec, *, turntable=None, rig=None):
-    """A camera from a spec: ``simulated[:OBJECT]``, ``folder:DIR`` or ``replay:DIR``."""
+    """A camera from a spec: ``simulated[:OBJECT]``, ``folder:DIR`` or ``replay:DIR|FILE.seq``."""
     kind, _, arg = str(spec).partition(":")
     kind = kind.strip().lower()
     if kind == "simulated":
@@ -183,5 +193,5 @@ def open_camera(spec, *, turntable=None, rig=None):
             msg = f"camera {spec!r}: give the folder, e.g. {kind}:frames/"
             raise InputError(msg)
         return FolderCamera(arg) if kind == "folder" else ReplayCamera(arg)
-    msg = f"camera {spec!r}: use simulated[:OBJECT], folder:DIR or replay:DIR"
+    msg = f"camera {spec!r}: use simulated[:OBJECT], folder:DIR or replay:DIR|FILE.seq"
     raise InputError(msg)

@@ -149,7 +149,7 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
                 data = _tiff_bytes(grab.temperature)
                 rel = f"frames/{view_id}.tiff"
                 _write_atomic(out / rel, data)
-                first = min([e["time_utc"] for e in done.values()] + [grab.time_utc])
+                first = _earliest([e["time_utc"] for e in done.values()] + [grab.time_utc])
                 entry = {"view": view_id, "index": k, "ring": ring, "angle_deg": angle, "reported_deg": float(reported), "time_utc": grab.time_utc,
                          "time_s": _seconds_between(first, grab.time_utc), "camera": camera.name, "file": rel,
                          "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": _ambient(grab.temperature),
@@ -172,13 +172,18 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
     return _write_scan(out, rig, ring, done, name)
 
 
+def _earliest(stamps):
+    """The earliest of ISO 8601 time stamps (compared as times, whatever their zones)."""
+    return min(stamps, key=datetime.fromisoformat)
+
+
 def _seconds_between(a, b):
     return (datetime.fromisoformat(b) - datetime.fromisoformat(a)).total_seconds()
 
 
 def _write_scan(out, rig, ring, done, name):
     entries = sorted(done.values(), key=lambda e: e["index"])
-    first = min(e["time_utc"] for e in entries)
+    first = _earliest([e["time_utc"] for e in entries])
     height, width = entries[0]["shape"]
     if rig.width is not None and (width, height) != (rig.width, rig.height):
         msg = f"the camera's frames are {width}x{height} but the rig was calibrated for {rig.width}x{rig.height}"

@@ -47,6 +47,12 @@ def describe(path, **options):
         return {"format": meta.get("format", "thermal frame"), "points": int(t.size), "cells": 0, "time_steps": [],
                 "arrays": {"Temperature": {"association": "point", "components": 1, "range": [float(finite.min()), float(finite.max())]}},
                 "metadata": _jsonable({**meta, "shape": list(t.shape)})}
+    if kind == "sequence":
+        t = obj.temperatures
+        finite = t[np.isfinite(t)]
+        return {"format": "FLIR radiometric sequence", "points": int(t[0].size), "cells": 0, "time_steps": [float(x) for x in obj.times],
+                "arrays": {"Temperature": {"association": "point", "components": 1, "range": [float(finite.min()), float(finite.max())]}},
+                "metadata": _jsonable({"frames": len(t), "shape": list(t.shape[1:]), **(obj.metadata[0] if obj.metadata else {})})}
     if kind == "fea":
         data = obj.data
         return {"format": obj.metadata["format"], "points": int(data.GetNumberOfPoints()), "cells": int(data.GetNumberOfCells()),

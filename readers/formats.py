@@ -16,6 +16,7 @@ from ..scan import load_scan
 from .ansys import read_ansys
 from .errors import ReadError
 from .exodus import read_exodus
+from .flir_sequence import read_seq
 from .frd import read_frd
 from .lsdyna import read_lsdyna
 from .meshio_files import meshio_extensions, read_meshio
@@ -24,7 +25,7 @@ from .vtk_files import VTK_EXTENSIONS, read_vtk
 
 __all__ = ["Format", "FORMATS", "format_of", "kind_of", "extensions", "plugin_extensions", "KINDS"]
 
-KINDS = ("thermal", "fea", "scan")
+KINDS = ("thermal", "sequence", "fea", "scan")
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,7 @@ FORMATS = (
     Format("CSV temperature export", "thermal", CSV_EXTENSIONS, read_thermal),
     Format("numpy array", "thermal", NPY_EXTENSIONS, read_thermal),
     Format("headerless raw frame", "thermal", RAW_EXTENSIONS, read_thermal),
+    Format("FLIR radiometric sequence", "sequence", (".seq",), read_seq),
     Format("VTK", "fea", VTK_EXTENSIONS, read_vtk),
     Format("Exodus II", "fea", (".e", ".exo", ".ex2", ".exii", ".g"), read_exodus),
     Format("LS-DYNA d3plot", "fea", (".d3plot",), read_lsdyna, prefixes=("d3plot",)),
@@ -96,5 +98,5 @@ def format_of(path):
 
 
 def kind_of(path):
-    """``thermal``, ``fea`` or ``scan`` for a path."""
+    """``thermal``, ``sequence``, ``fea`` or ``scan`` for a path."""
     return format_of(path).kind
