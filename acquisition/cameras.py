@@ -67,7 +67,7 @@ class SimulatedCamera(ThermalCamera):
 
     name = "simulated camera"
 
-    def __init__(self, turntable, *, kind="cup", rig=None, ring=0, noise=0.1, seed=0, settings=None, defect=None):
+    def __init__(self, turntable, *, kind="cup", rig=None, ring=0, noise=0.1, seed=0, settings=None, defect=None, fps=None, clock=None):
         self.turntable = turntable
         self.object = make_object(kind, defect=defect)
         settings = settings or SimulationSettings()
@@ -78,15 +78,27 @@ class SimulatedCamera(ThermalCamera):
         self.noise = float(noise)
         self.ambient = settings.ambient
         self._rng = np.random.default_rng(seed)
+        # a stream: each grab waits for the next frame of a camera running at ``fps``, on
+        # ``clock`` (a VirtualClock in simulations: the wait moves it on)
+        self.fps, self.clock = fps, clock
+        self._next = None
 
     def grab(self):
-        angle = self.turntable.position()
+        if self.fps:
+            now = self.clock()
+            self._next = now if self._next is None else max(self._next + 1.0 / self.fps, now)
+            self.clock.advance_to(self._next)
+        exposure = self.clock() if self.clock is not None else None
+        true_angle = getattr(self.turntable, "angle_at", None)
+        angle = true_angle(exposure) if (true_angle is not None and exposure is not None) else self.turntable.position()
         R, t = self.rig.pose_at(self.ring, angle)
         cam = PinholeCamera(K=self.rig.K, R=R, t=t, distortion=self.rig.distortion, width=self.width, height=self.height)
         frame, _ = render_frame(self.object, cam, self.part_to_world, ambient=self.ambient)
         if self.noise > 0:
             frame = frame + self._rng.normal(0.0, self.noise, frame.shape)
         utc, mono = _now()
+        if exposure is not None:
+            mono = exposure
         return Grab(frame.astype(np.float32), utc, mono, {"camera": self.name, "angle_deg": angle})
 
 

@@ -181,7 +181,9 @@ def _seconds_between(a, b):
     return (datetime.fromisoformat(b) - datetime.fromisoformat(a)).total_seconds()
 
 
-def _write_scan(out, rig, ring, done, name):
+def _write_scan(out, rig, ring, done, name, times=None):
+    """``scan.json`` of the journal's entries; ``times`` (seconds from the first view, by
+    view id) where the frames' own clock is not UTC (a simulated stream)."""
     entries = sorted(done.values(), key=lambda e: e["index"])
     first = _earliest([e["time_utc"] for e in entries])
     height, width = entries[0]["shape"]
@@ -191,7 +193,8 @@ def _write_scan(out, rig, ring, done, name):
     views = []
     for e in entries:
         R, t = rig.pose_at(rig.rings[ring], e["reported_deg"])
-        views.append(View(e["view"], e["file"], "ir", R, t, _seconds_between(first, e["time_utc"]), ring, None))
+        when = times[e["view"]] if times else _seconds_between(first, e["time_utc"])
+        views.append(View(e["view"], e["file"], "ir", R, t, when, ring, None))
     intr = rig.intrinsics
     intr.width, intr.height = width, height
     ambient = float(np.median([e["ambient_c"] for e in entries]))

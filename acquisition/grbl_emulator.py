@@ -307,6 +307,8 @@ class GrblEmulator(PtyDevice):
                     target[i] = start[i] + axes[a] if self._relative else axes[a]
             feed = self._feed if motion == 1 else self.settings[110]
             self._queue.append(("move", target, feed))
+            if self.state == "Idle":
+                self.state = "Run"  # the cycle starts by itself once a motion is planned
         return self._say("ok", answer=True)
 
     def _system(self, line):

@@ -124,24 +124,63 @@ class Turntable(ABC):
 
 
 class SimulatedTurntable(Turntable):
-    """A table that is where it is told to be (for simulated captures and tests)."""
+    """A table that is where it is told to be (for simulated captures and tests); a
+    continuous rotation follows a trapezoidal speed profile (``acceleration`` °/s²) on
+    ``clock``, so that its angle between position reports is not a straight line."""
 
     name = "simulated turntable"
 
-    def __init__(self):
+    def __init__(self, *, clock=time.monotonic, acceleration=90.0):
         self._angle = 0.0
         self.moves = []
+        self.clock = clock
+        self.acceleration = float(acceleration)
+        self._motion = None  # (t0, start angle, total, speed) of a continuous rotation
 
     def zero(self):
         self._angle = 0.0
 
     def goto(self, angle_deg):
+        self._motion = None
         self._angle = float(angle_deg)
         self.moves.append(self._angle)
         return self._angle
 
+    def start_rotation(self, delta_deg, speed_deg_s):
+        """Start turning by ``delta_deg`` at ``speed_deg_s`` and return at once."""
+        self._motion = (self.clock(), self._angle, float(delta_deg), float(speed_deg_s))
+
+    def angle_at(self, t):
+        """The true angle at clock time ``t`` (the motion's profile)."""
+        if self._motion is None:
+            return self._angle
+        t0, a0, total, v = self._motion
+        a = self.acceleration
+        dt = max(0.0, t - t0)
+        ramp = v / a  # seconds to full speed
+        sign = 1.0 if total >= 0 else -1.0
+        dist = abs(total)
+        if dist < v * ramp:  # never reaches full speed
+            ramp = (dist / a) ** 0.5
+            v = a * ramp
+        cruise = (dist - v * ramp) / v  # seconds at full speed
+        if dt < ramp:
+            s = 0.5 * a * dt * dt
+        elif dt < ramp + cruise:
+            s = 0.5 * v * ramp + v * (dt - ramp)
+        else:
+            left = max(0.0, 2 * ramp + cruise - dt)
+            s = dist - 0.5 * a * left * left
+        return a0 + sign * min(s, dist)
+
+    def moving(self):
+        if self._motion is None:
+            return False
+        t0, a0, total, _ = self._motion
+        return abs(self.angle_at(self.clock()) - (a0 + total)) > 1e-9
+
     def position(self):
-        return self._angle
+        return round(self.angle_at(self.clock()), 3)  # reported to a thousandth of a degree, as GRBL does
 
 
 class ManualTurntable(Turntable):
@@ -405,6 +444,7 @@ class GrblTurntable(_SerialDevice):
         self._send("G4 P0.01", f"the end of the move by {delta:+.4f}°", wait_for=self.timeout + seconds)
 
     def goto(self, angle_deg):
+        self._rotation_target = None
         target = float(angle_deg)
         start = self.position()
         delta = target - start
@@ -427,6 +467,22 @@ class GrblTurntable(_SerialDevice):
             msg = f"{self.name} on {self.port_name}: asked for {target:.3f}°, the board reports {got:.3f}° (a stalled or slipping table?)"
             raise DeviceError(msg)
         return got
+
+    def start_rotation(self, delta_deg, speed_deg_s):
+        """Start turning by ``delta_deg`` at ``speed_deg_s`` and return at once (GRBL
+        answers a motion line when it is planned); :meth:`position` follows the motion."""
+        start = self.position()
+        self._send(f"G91 G1 X{float(delta_deg):.4f} F{60.0 * float(speed_deg_s):.1f}", f"the continuous rotation by {float(delta_deg):+.2f}°")
+        self._rotation_target = start + float(delta_deg)
+
+    def moving(self):
+        """Whether the table is still turning (a board may say Idle for a moment after a
+        motion is planned and before it starts: not yet at the target is moving too)."""
+        s = self._status()
+        if s["state"] in ("Run", "Hold:0", "Jog"):
+            return True
+        target = getattr(self, "_rotation_target", None)
+        return s["state"] == "Idle" and target is not None and abs(s["mpos"][0] - target) > self.tolerance
 
     def stop(self):
         """Feed hold (``!``) then a soft reset (0x18): the motion stops at once, and GRBL
