@@ -15,18 +15,20 @@ images into ``out_dir/frames``. Formats:
 """
 from __future__ import annotations
 
+import json
 import shutil
+from datetime import datetime
 from pathlib import Path
 
 import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ..camera import decompose_projection, is_rotation
+from ..camera import TurntableRig, decompose_projection, is_rotation
 from ..images import image_size
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame
 from .errors import ReadError
-from .thermal_frames import read_thermal
+from .thermal_frames import THERMAL_EXTENSIONS, read_thermal
 
 __all__ = ["ReadError", "read_middlebury_par", "read_pmatrices", "read_opencv_storage", "read_colmap", "import_rig", "RIG_FORMATS"]
 
@@ -328,3 +330,70 @@ def read_colmap(path, images_dir=None):
 
 
 RIG_FORMATS = {"middlebury": read_middlebury_par, "pmatrices": read_pmatrices, "opencv": read_opencv_storage, "colmap": read_colmap}
+
+
+def import_thermocarve_rig(rig_file, images_dir, out_dir, *, name=None, views=None):
+    """A scan from ThermoCarve's own ``rig.json`` (``thermocarve calibrate-turntable``)
+    and the frames taken on that rig: the frames (radiometric files in name order, or
+    ``views``) are the rig's views ring by ring; capture times from a ``capture.jsonl``
+    journal beside the frames, else from each FLIR file's own capture time; the ambient
+    from the frames' background (the median of their outer band).
+
+    Returns the path of ``scan.json``.
+    """
+    rig = TurntableRig.load(rig_file)
+    images_dir, out = Path(images_dir), Path(out_dir)
+    if not images_dir.is_dir():
+        msg = f"{images_dir}: not a folder of frames"
+        raise ReadError(msg)
+    known = set(THERMAL_EXTENSIONS)
+    names = list(views) if views is not None else sorted(p.name for p in images_dir.iterdir() if p.suffix.lower() in known)
+    cams = rig.cameras()
+    if len(names) != len(cams):
+        msg = f"{rig_file} has {len(cams)} views ({', '.join(f'{r.name}: {r.n_views}' for r in rig.rings)}) but {images_dir} holds {len(names)} frames"
+        raise ReadError(msg)
+    journal = {}
+    if (images_dir / "capture.jsonl").is_file():
+        for raw in (images_dir / "capture.jsonl").read_text().splitlines():
+            try:
+                entry = json.loads(raw)
+            except json.JSONDecodeError:
+                continue  # a line cut short
+            journal[Path(entry.get("file", "")).name] = entry
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    scan_views, stamps, ambients, from_journal = [], [], [], True
+    for image, (ring, index, cam) in zip(names, cams):
+        frame = read_thermal(images_dir / image)
+        t = frame.temperature
+        if rig.width is not None and (t.shape[1], t.shape[0]) != (rig.width, rig.height):
+            msg = f"{images_dir / image}: {t.shape[1]}x{t.shape[0]}, but {rig_file} was calibrated for {rig.width}x{rig.height}"
+            raise ReadError(msg)
+        view_id = f"r{ring}-{index:02d}"
+        write_frame(out / "frames" / f"{view_id}.tiff", t, "thermal")
+        entry = journal.get(image)
+        from_journal &= entry is not None
+        stamps.append(entry["time_s"] if entry is not None else frame.metadata.get("capture_time"))
+        h, w = t.shape
+        m = max(1, int(round(0.05 * min(h, w))))
+        ambients.append(float(np.median(np.concatenate([t[:m].ravel(), t[-m:].ravel(), t[:, :m].ravel(), t[:, -m:].ravel()]))))
+        scan_views.append(View(view_id, f"frames/{view_id}.tiff", "ir", cam.R, cam.t, 0.0, ring, None))
+    if from_journal:
+        times, source = [float(x) for x in stamps], "capture journal"
+    elif all(isinstance(x, str) for x in stamps):
+        first = min(datetime.fromisoformat(x) for x in stamps)
+        times, source = [(datetime.fromisoformat(x) - first).total_seconds() for x in stamps], "the frames' capture times"
+    else:
+        msg = (f"{images_dir}: the frames carry no capture times (no capture.jsonl, not all FLIR files): the comparison needs them "
+               "(the part cools during a scan)")
+        raise ReadError(msg)
+    for v, when in zip(scan_views, times):
+        v.time = when
+    intr = rig.intrinsics
+    intr.width, intr.height = w, h
+    ambient = float(np.median(ambients))
+    scan = Scan(name=name or out.name, cameras={"ir": intr}, views=scan_views, root=out,
+                environment={"ambient": ambient, "reflected": ambient, "emissivity": 0.95},
+                rig={"turntable_axis": {"point": rig.axis_point.tolist(), "direction": rig.axis_direction.tolist()},
+                     "rings": [r.to_dict() for r in rig.rings]},
+                extra={"import": {"rig": str(rig_file), "times_from": source, "ambient_from": "the frames' background"}})
+    return save_scan(scan, out)

@@ -129,3 +129,31 @@ def test_turntable_command(tmp_path):
     assert proc.returncode == 2 and "cannot open the port" in proc.stderr and "Traceback" not in proc.stderr
     status = subprocess.run([sys.executable, "-m", "thermocarve", "turntable", "simulated", "status"], capture_output=True, text=True)
     assert json.loads(status.stdout.split("\n", 1)[1])["position_deg"] == 0.0
+
+
+def test_a_rig_json_and_its_frames_become_a_scan(tmp_path):
+    # the simulator's frames, taken on its rig: imported through the rig file, every view
+    # gets the rig's pose, the journal's capture time and the background's ambient
+    simulate_scan(tmp_path / "sim", kind="sphere", settings=SimulationSettings(size=(80, 60), rings=[RingSpec(0.0, 340.0, 6)], noise=0.0))
+    truth = json.loads((tmp_path / "sim" / "truth.json").read_text())
+    from thermocarve.camera import TurntableRig
+
+    rig = TurntableRig.from_dict(truth["rig"])
+    rig.save(tmp_path / "rig.json")
+    frames = tmp_path / "sim" / "frames"
+    with open(frames / "capture.jsonl", "w") as fh:
+        for k in range(6):
+            fh.write(json.dumps({"file": f"frames/r0-{k:02d}.tiff", "time_s": 21.5 * k}) + "\n")
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "import-rig", "thermocarve", str(tmp_path / "rig.json"), "--images", str(frames),
+                           "-o", str(tmp_path / "imported")], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    imported, original = load_scan(tmp_path / "imported"), load_scan(tmp_path / "sim")
+    assert [v.time for v in imported.views] == [21.5 * k for k in range(6)]
+    assert imported.environment["ambient"] == pytest.approx(22.0, abs=1e-6)
+    for a, b in zip(imported.views, original.views):
+        assert np.allclose(a.R, b.R, atol=1e-9) and np.allclose(a.t, b.t, atol=1e-9)
+        assert np.array_equal(imported.frame(a), original.frame(b))
+    (frames / "capture.jsonl").unlink()
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "import-rig", "thermocarve", str(tmp_path / "rig.json"), "--images", str(frames),
+                           "-o", str(tmp_path / "untimed")], capture_output=True, text=True)
+    assert proc.returncode == 2 and "carry no capture times" in proc.stderr

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..readers.describe import describe
-from ..readers.rigs import import_rig
+from ..readers.rigs import import_rig, import_thermocarve_rig
 from ..readers.thermal_frames import read_thermal
 from ..scan import write_frame
 
@@ -68,7 +68,10 @@ def cmd_import_rig(args):
     views = None
     if args.views:
         views = Path(args.views).read_text().split() if Path(args.views).is_file() else args.views.split(",")
-    path = import_rig(args.format, args.file, args.images, args.output, modality=args.modality, length_unit=args.length_unit, views=views)
+    if args.format == "thermocarve":
+        path = import_thermocarve_rig(args.file, args.images, args.output, views=views)
+    else:
+        path = import_rig(args.format, args.file, args.images, args.output, modality=args.modality, length_unit=args.length_unit, views=views)
     print(f"scan written: {path}")
     return 0
 
@@ -94,7 +97,8 @@ def register(sub):
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("import-rig", help="another tool's camera rig to a scan folder", description="Write scan.json (and copy the images) from a rig file.")
-    p.add_argument("format", choices=("middlebury", "pmatrices", "opencv", "colmap"))
+    p.add_argument("format", choices=("thermocarve", "middlebury", "pmatrices", "opencv", "colmap"),
+                   help="thermocarve: a rig.json of calibrate-turntable with the frames taken on it (thermal, times from capture.jsonl or FLIR files)")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--images", required=True, metavar="DIR")
     p.add_argument("-o", "--output", required=True, metavar="SCAN_DIR")
