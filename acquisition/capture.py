@@ -95,11 +95,14 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
     Parameters
     ----------
     rig : :class:`~thermocarve.camera.TurntableRig` (from ``calibrate-turntable``, or the
-        simulator's): the camera's intrinsics and the ring's poses.
+        simulator's): the camera's intrinsics and the ring's poses; with several cameras a
+        list, one rig each, all in one world (calibrated against the same target placement).
     turntable : a :class:`~thermocarve.acquisition.turntable.Turntable`.
-    camera : a :class:`~thermocarve.acquisition.cameras.ThermalCamera`.
-    views, step_deg : how many views (default the ring's) or the step between them
-        (default 360 / views).
+    camera : a :class:`~thermocarve.acquisition.cameras.ThermalCamera`, or a list: every
+        camera shoots at every position, so N cameras placed around the table need only
+        1/N of the turn (and 1/N of the time the part cools).
+    views, step_deg : how many positions (default the ring's views, divided among the
+        cameras) and the step between them (default the ring's step, or 360 / views).
     settle : seconds between the confirmed position and the grab (the table stops shaking).
     resume : continue the journal of an interrupted session.
 
@@ -110,9 +113,18 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
     if not isinstance(turntable, Turntable):
         msg = f"turntable must be a Turntable driver, got {type(turntable).__name__}"
         raise InputError(msg)
-    ring_spec = rig.rings[ring]
-    n = int(views) if views is not None else ring_spec.n_views
-    step = float(step_deg) if step_deg is not None else (360.0 / n if views is not None else ring_spec.step_deg)
+    cameras = list(camera) if isinstance(camera, (list, tuple)) else [camera]
+    rigs = list(rig) if isinstance(rig, (list, tuple)) else [rig]
+    if len(rigs) != len(cameras):
+        msg = f"{len(cameras)} cameras but {len(rigs)} rigs: each camera needs its own calibration"
+        raise InputError(msg)
+    ring_spec = rigs[0].rings[ring]
+    if views is not None:
+        n = int(views)
+        step = float(step_deg) if step_deg is not None else 360.0 / n
+    else:
+        n = -(-ring_spec.n_views // len(cameras))
+        step = float(step_deg) if step_deg is not None else ring_spec.step_deg
     if n < 1 or not step > 0 or not settle >= 0:
         msg = f"a capture needs at least one view, a positive step and a non-negative settle time (got {n}, {step}, {settle})"
         raise InputError(msg)
@@ -131,35 +143,44 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
     for stale in (out / "frames").glob(".*.tmp"):
         stale.unlink()  # a frame in flight when the last session was killed
     start_utc = next(iter(done.values()))["start_utc"] if done else datetime.now(timezone.utc).isoformat(timespec="microseconds")
-    camera.open()
+    for cam in cameras:
+        cam.open()
     turntable.connect()
+    single = len(cameras) == 1
+
+    def view_id(c, k):
+        return f"r{ring}-{k:02d}" if single else f"c{c}-{k:02d}"
+
     try:
         if not done:
             turntable.zero()
         with open(journal_path, "a", encoding="utf-8") as journal:
             for k in range(n):
-                view_id = f"r{ring}-{k:02d}"
-                if view_id in done:
+                if all(view_id(c, k) in done for c in range(len(cameras))):
                     continue
                 angle = ring_spec.start_deg + k * step
                 reported = turntable.goto(angle)
                 if settle:
                     wait(settle)
-                grab = camera.grab()
-                data = _tiff_bytes(grab.temperature)
-                rel = f"frames/{view_id}.tiff"
-                _write_atomic(out / rel, data)
-                first = _earliest([e["time_utc"] for e in done.values()] + [grab.time_utc])
-                entry = {"view": view_id, "index": k, "ring": ring, "angle_deg": angle, "reported_deg": float(reported), "time_utc": grab.time_utc,
-                         "time_s": _seconds_between(first, grab.time_utc), "camera": camera.name, "file": rel,
-                         "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": _ambient(grab.temperature),
-                         "shape": list(grab.temperature.shape)}
-                journal.write(json.dumps(entry) + "\n")
-                journal.flush()
-                os.fsync(journal.fileno())
-                done[view_id] = entry
+                for c, cam in enumerate(cameras):
+                    vid = view_id(c, k)
+                    if vid in done:
+                        continue
+                    grab = cam.grab()
+                    data = _tiff_bytes(grab.temperature)
+                    rel = f"frames/{vid}.tiff"
+                    _write_atomic(out / rel, data)
+                    first = _earliest([e["time_utc"] for e in done.values()] + [grab.time_utc])
+                    entry = {"view": vid, "index": k, "ring": ring, "camera_index": c, "angle_deg": angle, "reported_deg": float(reported),
+                             "time_utc": grab.time_utc, "time_s": _seconds_between(first, grab.time_utc), "camera": cam.name, "file": rel,
+                             "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": _ambient(grab.temperature),
+                             "shape": list(grab.temperature.shape)}
+                    journal.write(json.dumps(entry) + "\n")
+                    journal.flush()
+                    os.fsync(journal.fileno())
+                    done[vid] = entry
                 if progress is not None:
-                    progress(len(done), n)
+                    progress(k + 1, n)
     except KeyboardInterrupt:
         turntable.stop()
         raise
@@ -168,8 +189,9 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
         raise
     finally:
         turntable.close()
-        camera.close()
-    return _write_scan(out, rig, ring, done, name)
+        for cam in cameras:
+            cam.close()
+    return _write_scan(out, rigs, ring, done, name)
 
 
 def _earliest(stamps):
@@ -182,30 +204,38 @@ def _seconds_between(a, b):
 
 
 def _write_scan(out, rig, ring, done, name, times=None):
-    """``scan.json`` of the journal's entries; ``times`` (seconds from the first view, by
-    view id) where the frames' own clock is not UTC (a simulated stream)."""
-    entries = sorted(done.values(), key=lambda e: e["index"])
+    """``scan.json`` of the journal's entries (``rig``: one rig, or one per camera);
+    ``times`` (seconds from the first view, by view id) where the frames' own clock is not
+    UTC (a simulated stream)."""
+    rigs = list(rig) if isinstance(rig, (list, tuple)) else [rig]
+    entries = sorted(done.values(), key=lambda e: (e["index"], e.get("camera_index", 0)))
     first = _earliest([e["time_utc"] for e in entries])
-    height, width = entries[0]["shape"]
-    if rig.width is not None and (width, height) != (rig.width, rig.height):
-        msg = f"the camera's frames are {width}x{height} but the rig was calibrated for {rig.width}x{rig.height}"
-        raise InputError(msg)
-    views = []
+    cameras, views = {}, []
     for e in entries:
-        R, t = rig.pose_at(rig.rings[ring], e["reported_deg"])
+        c = e.get("camera_index", 0)
+        key = "ir" if len(rigs) == 1 else f"ir{c}"
+        height, width = e["shape"]
+        r = rigs[c]
+        if key not in cameras:
+            if r.width is not None and (width, height) != (r.width, r.height):
+                msg = f"camera {c}'s frames are {width}x{height} but its rig was calibrated for {r.width}x{r.height}"
+                raise InputError(msg)
+            intr = r.intrinsics
+            intr.width, intr.height = width, height
+            cameras[key] = intr
+        R, t = r.pose_at(r.rings[ring], e["reported_deg"])
         when = times[e["view"]] if times else _seconds_between(first, e["time_utc"])
-        views.append(View(e["view"], e["file"], "ir", R, t, when, ring, None))
-    intr = rig.intrinsics
-    intr.width, intr.height = width, height
+        views.append(View(e["view"], e["file"], key, R, t, when, ring if len(rigs) == 1 else c, None))
     ambient = float(np.median([e["ambient_c"] for e in entries]))
+    main = rigs[0]
     scan = Scan(
         name=name or out.name,
-        cameras={"ir": intr},
+        cameras=cameras,
         views=views,
         root=out,
         environment={"ambient": ambient, "reflected": ambient, "emissivity": 0.95},
-        rig={"turntable_axis": {"point": rig.axis_point.tolist(), "direction": rig.axis_direction.tolist()},
-             "rings": [r.to_dict() for r in rig.rings]},
-        extra={"capture": {"start_utc": first, "journal": JOURNAL, "views": len(entries), "ambient_from": "the frames' background"}},
+        rig={"turntable_axis": {"point": main.axis_point.tolist(), "direction": main.axis_direction.tolist()},
+             "rings": [r.to_dict() for rr in rigs for r in rr.rings]},
+        extra={"capture": {"start_utc": first, "journal": JOURNAL, "views": len(entries), "cameras": len(rigs), "ambient_from": "the frames' background"}},
     )
     return save_scan(scan, out)

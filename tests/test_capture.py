@@ -157,3 +157,26 @@ def test_a_rig_json_and_its_frames_become_a_scan(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "thermocarve", "import-rig", "thermocarve", str(tmp_path / "rig.json"), "--images", str(frames),
                            "-o", str(tmp_path / "untimed")], capture_output=True, text=True)
     assert proc.returncode == 2 and "carry no capture times" in proc.stderr
+
+
+def test_two_cameras_halve_the_turn_and_give_the_same_hull(tmp_path):
+    # a second camera on the far side of the table (its rig: the first one's turned by
+    # 180°): nine positions of 20° give the eighteen views of one full ring
+    from thermocarve.camera import Ring, TurntableRig
+
+    table = SimulatedTurntable()
+    settings = SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 18)], noise=0.1)
+    near = SimulatedCamera(table, kind="sphere", settings=settings, seed=1)
+    r0 = near.rig.rings[0]
+    R, t = near.rig.pose_at(r0, 180.0)
+    far_rig = TurntableRig(K=near.rig.K, distortion=near.rig.distortion, width=near.rig.width, height=near.rig.height,
+                           axis_point=near.rig.axis_point, axis_direction=near.rig.axis_direction, rings=[Ring("far", R, t, 18, 20.0)])
+    far = SimulatedCamera(table, kind="sphere", settings=settings, seed=2, rig=far_rig)
+    path = capture(tmp_path / "two", rig=[near.rig, far_rig], turntable=table, camera=[near, far], views=9, step_deg=20.0)
+    scan = load_scan(path)
+    assert table.moves == [20.0 * k for k in range(9)]  # 160°: less than half a turn
+    assert sorted(scan.cameras) == ["ir0", "ir1"] and len(scan.views) == 18
+    simulate_scan(tmp_path / "one", kind="sphere", settings=settings)
+    one = load_scan(tmp_path / "one")
+    a, b = _occupancy(scan, one.bounds), _occupancy(one, one.bounds)
+    assert (a & b).sum() / (a | b).sum() >= 0.99

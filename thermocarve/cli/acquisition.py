@@ -24,27 +24,27 @@ def _turntable_options(args, spec):
 
 def cmd_capture(args):
     table = open_turntable(args.turntable, **_turntable_options(args, args.turntable))
-    rig = TurntableRig.load(args.rig) if args.rig else None
-    if len(args.camera) != 1:
-        msg = "one --camera a capture for now (each camera needs its own calibrated rig)"
+    rigs = [TurntableRig.load(r) for r in args.rig or []]
+    if rigs and len(rigs) != len(args.camera):
+        msg = f"{len(args.camera)} --camera but {len(rigs)} --rig: give each camera its rig (in the same order)"
         raise InputError(msg)
-    camera = open_camera(args.camera[0], turntable=table, rig=rig)
-    if rig is None:
-        if not isinstance(camera, SimulatedCamera):
-            msg = "give --rig rig.json (from 'thermocarve calibrate-turntable'): only the simulated camera has a rig of its own"
+    cameras = [open_camera(spec, turntable=table, rig=rigs[i] if rigs else None) for i, spec in enumerate(args.camera)]
+    if not rigs:
+        if not all(isinstance(c, SimulatedCamera) for c in cameras) or len(cameras) > 1:
+            msg = "give --rig rig.json (from 'thermocarve calibrate-turntable') for each camera: only one simulated camera has a rig of its own"
             raise InputError(msg)
-        rig = camera.rig
+        rigs = [cameras[0].rig]
     if args.views is not None and args.step_deg is not None:
         msg = "give --views or --step-deg, not both"
         raise InputError(msg)
     views = args.views
     if args.step_deg is not None:
-        views = int(round(360.0 * args.turns / args.step_deg))
+        views = int(round(360.0 * args.turns / args.step_deg / len(cameras)))
     elif views is not None:
         views = views * args.turns
     step = args.step_deg if args.step_deg is not None else (360.0 * args.turns / views if views else None)
-    path = capture(args.out_dir, rig=rig, turntable=table, camera=camera, views=views, step_deg=step, settle=args.settle, resume=args.resume,
-                   progress=Progress("capturing"))
+    path = capture(args.out_dir, rig=rigs if len(rigs) > 1 else rigs[0], turntable=table, camera=cameras if len(cameras) > 1 else cameras[0],
+                   views=views, step_deg=step, settle=args.settle, resume=args.resume, progress=Progress("capturing"))
     print(f"scan written: {path}")
     print(f"journal:      {path.parent / 'capture.jsonl'}")
     return 0
@@ -80,7 +80,8 @@ def register(sub):
                        description="Turn, confirm, settle, grab, write each frame atomically and journal it; write scan.json at the end. "
                                    "Turntables: grbl:PORT, line:PORT, manual, simulated. Cameras: folder:DIR, replay:DIR, simulated[:OBJECT].")
     p.add_argument("out_dir", metavar="OUT_DIR")
-    p.add_argument("--rig", default=None, metavar="rig.json", help="the calibrated rig (without it, the simulated camera's own rig)")
+    p.add_argument("--rig", action="append", default=None, metavar="rig.json",
+                   help="the calibrated rig of each --camera, in the same order (without it, the simulated camera's own rig)")
     p.add_argument("--turntable", required=True, metavar="SPEC")
     p.add_argument("--camera", action="append", required=True, metavar="SPEC")
     p.add_argument("--views", type=int, default=None, help="views per turn (default the rig's ring)")
