@@ -155,7 +155,7 @@ class FolderCamera(ThermalCamera):
 
 
 class ReplayCamera(ThermalCamera):
-    """The frames of a recorded folder (in name order) or of a FLIR ``.seq`` sequence (in
+    """The frames of a recorded folder (in name order) or of a FLIR ``.seq``/``.csq`` sequence (in
     its order, with its capture times), one a grab."""
 
     name = "replay camera"
@@ -166,7 +166,7 @@ class ReplayCamera(ThermalCamera):
 
     def open(self):
         known = set(extensions("thermal"))
-        if self.source.is_file() and self.source.suffix.lower() == ".seq":
+        if self.source.is_file() and self.source.suffix.lower() in (".seq", ".csq"):
             seq = read_seq(self.source)
             self._queue = [(frame, meta) for frame, meta in zip(seq.temperatures, seq.metadata)]
         elif self.source.is_dir():

@@ -94,6 +94,22 @@ def _decode_raw(blob, width, height, endian, path):
             msg = f"{path}: the embedded raw PNG cannot be decoded as 16-bit"
             raise ReadError(msg)
         return img.byteswap()  # FLIR writes the PNG's 16-bit samples in the wrong byte order
+    if blob[:4] == b"\xff\xd8\xff\xf7" or (blob[:4] == b"\xff\xd8\xff\xe8" and blob[6:11] == b"SPIFF"):
+        # JPEG-LS (its frame header first, as FLIR's .csq writes it, or a SPIFF header first)
+        try:
+            import imagecodecs
+        except ImportError as exc:
+            msg = f"{path}: JPEG-LS compressed frames (a .csq sequence) need imagecodecs: pip install imagecodecs"
+            raise ReadError(msg) from exc
+        try:
+            img = np.asarray(imagecodecs.jpegls_decode(blob))
+        except Exception as exc:
+            msg = f"{path}: the JPEG-LS frame cannot be decoded ({exc})"
+            raise ReadError(msg) from exc
+        if img.shape != (height, width):
+            msg = f"{path}: the JPEG-LS frame is {img.shape[1]}x{img.shape[0]}, the record says {width}x{height}"
+            raise ReadError(msg)
+        return img.astype(np.uint16)
     if blob[:4] in (b"II*\x00", b"MM\x00*"):
         img = cv2.imdecode(np.frombuffer(blob, np.uint8), cv2.IMREAD_UNCHANGED)
         if img is None or img.dtype != np.uint16:

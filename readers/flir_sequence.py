@@ -1,4 +1,5 @@
-"""FLIR radiometric sequences (``.seq``): a stack of FFF records, one per frame, each
+"""FLIR radiometric sequences (``.seq``, and ``.csq`` whose frames' raw images are
+JPEG-LS compressed, decoded with imagecodecs): a stack of FFF records, one per frame, each
 with its raw image, its camera calibration and its capture time; read with the FFF
 parser of :mod:`.flir` frame by frame.
 
@@ -58,7 +59,7 @@ def _frame_end(data, start, path):
 
 
 def read_seq(path, **overrides):
-    """Every frame of a FLIR ``.seq`` as temperatures (°C) with its capture time;
+    """Every frame of a FLIR ``.seq`` or ``.csq`` as temperatures (°C) with its capture time;
     ``overrides`` as for :func:`~.flir.raw_to_temperature` (emissivity, reflected, ...).
     A file cut short in its last frame keeps the complete frames, with a warning."""
     path = Path(path)

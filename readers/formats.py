@@ -55,7 +55,7 @@ FORMATS = (
     Format("CSV temperature export", "thermal", CSV_EXTENSIONS, read_thermal),
     Format("numpy array", "thermal", NPY_EXTENSIONS, read_thermal),
     Format("headerless raw frame", "thermal", RAW_EXTENSIONS, read_thermal),
-    Format("FLIR radiometric sequence", "sequence", (".seq",), read_seq),
+    Format("FLIR radiometric sequence", "sequence", (".seq", ".csq"), read_seq),
     Format("VTK", "fea", VTK_EXTENSIONS, read_vtk),
     Format("Exodus II", "fea", (".e", ".exo", ".ex2", ".exii", ".g"), read_exodus),
     Format("LS-DYNA d3plot", "fea", (".d3plot",), read_lsdyna, prefixes=("d3plot",)),

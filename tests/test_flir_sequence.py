@@ -51,3 +51,57 @@ def test_a_sequence_replays_frame_by_frame_with_its_capture_times():
     assert second.temperature.shape == (480, 640)
     with pytest.raises(DeviceError, match="no frame left"):
         camera.grab()
+
+
+def _as_csq(seq_bytes):
+    """A .csq from a .seq by FLIR's FFF layout: each frame's FFF record rebuilt
+    (a 64-byte header, its directory of 32-byte entries: type, offset at 0x0C, length at
+    0x10; then the records) with the raw image (a 32-byte raw header, then the image)
+    JPEG-LS compressed, as FLIR's .csq stores it."""
+    import struct
+
+    import imagecodecs
+
+    from thermocarve.readers.flir_sequence import MAGIC, _frame_end
+
+    out, start = b"", 0
+    while start != -1 and start < len(seq_bytes):
+        end = _frame_end(seq_bytes, start, "seq")
+        frame = seq_bytes[start:end]
+        e = ">" if 100 <= struct.unpack_from(">i", frame, 0x14)[0] < 1000 else "<"
+        dir_offset, dir_count = struct.unpack_from(e + "ii", frame, 0x18)
+        entries = [bytearray(frame[dir_offset + 32 * i: dir_offset + 32 * (i + 1)]) for i in range(dir_count)]
+        records = []
+        for entry in entries:
+            rtype = struct.unpack_from(e + "H", entry, 0)[0]
+            off, length = struct.unpack_from(e + "ii", entry, 0x0C)
+            data = frame[off: off + length] if length > 0 else b""
+            if rtype == 0x01:  # the raw image: 16-bit samples in the .seq, JPEG-LS in the .csq
+                re_ = ">" if struct.unpack_from(">H", data, 0)[0] == 2 else "<"
+                w, h = struct.unpack_from(re_ + "HH", data, 2)
+                raw = np.frombuffer(data[0x20: 0x20 + 2 * w * h], dtype=re_ + "u2").reshape(h, w).astype(np.uint16)
+                data = data[:0x20] + bytes(imagecodecs.jpegls_encode(raw))
+            records.append(data)
+        header = bytearray(frame[:64])
+        struct.pack_into(e + "ii", header, 0x18, 64, dir_count)
+        body, offset = b"", 64 + 32 * dir_count
+        for entry, data in zip(entries, records):
+            if len(data):
+                struct.pack_into(e + "ii", entry, 0x0C, offset, len(data))
+                offset += len(data)
+                body += data
+        out += bytes(header) + b"".join(bytes(x) for x in entries) + body
+        start = seq_bytes.find(MAGIC, end)
+    return out
+
+
+def test_a_csq_of_jpeg_ls_frames_reads_as_its_seq(tmp_path):
+    seq_path = shared_data(*SEQ, "SampleSEQ.seq")
+    csq = tmp_path / "SampleCSQ.csq"
+    csq.write_bytes(_as_csq(seq_path.read_bytes()))
+    assert kind_of(csq) == "sequence"
+    a, b = read(seq_path), read(csq)
+    # JPEG-LS is lossless: the same raw counts, the same temperatures and times
+    assert np.array_equal(a.temperatures, b.temperatures)
+    assert np.array_equal(a.times, b.times)
+    assert csq.stat().st_size < 0.8 * seq_path.stat().st_size  # and it was compressed
