@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from ..camera import Camera as PinholeCamera
@@ -20,7 +21,7 @@ from ..readers.formats import extensions
 from ..readers.thermal_frames import read_thermal
 from ..simulation.scan_simulator import SimulationSettings, make_object, render_frame, simulated_rig
 
-__all__ = ["Grab", "ThermalCamera", "SimulatedCamera", "FolderCamera", "ReplayCamera", "open_camera"]
+__all__ = ["Grab", "ThermalCamera", "SimulatedCamera", "FolderCamera", "ReplayCamera", "UvcCamera", "open_camera", "y16_to_celsius", "split_frame_to_celsius"]
 
 
 @dataclass
@@ -191,8 +192,84 @@ class ReplayCamera(ThermalCamera):
         return Grab(np.asarray(frame.temperature, dtype=np.float32), meta.get("capture_time", utc), mono, {"source": str(item), **meta})
 
 
+def y16_to_celsius(frame, *, scale=0.01, offset=-273.15):
+    """A radiometric Y16 frame (uint16) to °C: a Lepton 3.5 on a PureThermal board in
+    radiometric (TLinear) mode sends centikelvin, ``T = counts * 0.01 - 273.15``."""
+    counts = np.asarray(frame)
+    if counts.dtype != np.uint16 or counts.ndim != 2:
+        msg = f"a Y16 frame is (H, W) uint16, got {counts.dtype} {counts.shape}"
+        raise DeviceError(msg)
+    return (counts.astype(np.float64) * scale + offset).astype(np.float32)
+
+
+def split_frame_to_celsius(frame, *, scale=1.0 / 64.0, offset=-273.15):
+    """The TC001 / P2 Pro style frame: the image half on top, the temperature half below
+    as 16-bit words in units of 1/64 K (little-endian byte pairs, as the UVC stream
+    delivers them: (2H, W, 2) uint8, or the raw (1, 2H*W*2) buffer with the height given
+    by the array's own shape). Returns the bottom half as °C."""
+    data = np.asarray(frame)
+    if data.ndim != 3 or data.shape[2] != 2 or data.dtype != np.uint8 or data.shape[0] % 2:
+        msg = f"a split frame is (2H, W, 2) uint8, got {data.dtype} {data.shape}"
+        raise DeviceError(msg)
+    half = data.shape[0] // 2
+    words = data[half:].astype(np.uint16)
+    counts = words[..., 0] | (words[..., 1] << 8)
+    return (counts.astype(np.float64) * scale + offset).astype(np.float32)
+
+
+class UvcCamera(ThermalCamera):
+    """A radiometric UVC camera through OpenCV's V4L2 backend: ``mode="y16"`` for a
+    Lepton on a PureThermal board (Y16 in centikelvin), ``mode="split"`` for TC001 /
+    P2 Pro style cameras (image and temperature halves in one YUYV frame). RGB
+    conversion is switched off so the 16-bit samples arrive as they are (OpenCV 4.11)."""
+
+    name = "UVC camera"
+
+    def __init__(self, index=0, *, mode="y16", width=None, height=None, capture_factory=None):
+        if mode not in ("y16", "split"):
+            msg = f"UVC mode must be 'y16' or 'split', got {mode!r}"
+            raise InputError(msg)
+        self.index, self.mode, self.width, self.height = index, mode, width, height
+        self._factory = capture_factory or (lambda: cv2.VideoCapture(int(self.index), cv2.CAP_V4L2))
+        self.cap = None
+
+    def open(self):
+        self.cap = self._factory()
+        if self.cap is None or not self.cap.isOpened():
+            msg = f"UVC camera {self.index}: cannot open it (is it plugged in, is /dev/video{self.index} readable?)"
+            raise DeviceError(msg)
+        if self.mode == "y16":
+            self.cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"Y16 "))
+        self.cap.set(cv2.CAP_PROP_CONVERT_RGB, 0)
+        if self.width:
+            self.cap.set(cv2.CAP_PROP_FRAME_WIDTH, self.width)
+        if self.height:
+            self.cap.set(cv2.CAP_PROP_FRAME_HEIGHT, 2 * self.height if self.mode == "split" else self.height)
+        return self
+
+    def grab(self):
+        ok, frame = self.cap.read()
+        if not ok or frame is None:
+            msg = f"UVC camera {self.index}: no frame (unplugged, or another program holds it)"
+            raise DeviceError(msg)
+        utc, mono = _now()
+        if self.mode == "y16":
+            if frame.dtype == np.uint8 and frame.ndim == 2 and frame.shape[0] == 1 and self.width and self.height:
+                frame = frame.view(np.uint16).reshape(self.height, self.width)  # a raw buffer: some OpenCV builds
+            temp = y16_to_celsius(frame)
+        else:
+            temp = split_frame_to_celsius(frame)
+        return Grab(temp, utc, mono, {"camera": self.name, "mode": self.mode})
+
+    def close(self):
+        if self.cap is not None:
+            self.cap.release()
+            self.cap = None
+
+
 def open_camera(spec, *, turntable=None, rig=None):
-    """A camera from a spec: ``simulated[:OBJECT]``, ``folder:DIR`` or ``replay:DIR|FILE.seq``."""
+    """A camera from a spec: ``simulated[:OBJECT]``, ``folder:DIR``, ``replay:DIR|FILE.seq``,
+    ``uvc:N`` (Y16, a Lepton on PureThermal) or ``uvc-split:N`` (TC001 / P2 Pro)."""
     kind, _, arg = str(spec).partition(":")
     kind = kind.strip().lower()
     if kind == "simulated":
@@ -200,10 +277,17 @@ def open_camera(spec, *, turntable=None, rig=None):
             msg = "the simulated camera renders the part at the turntable's angle: it needs a turntable"
             raise InputError(msg)
         return SimulatedCamera(turntable, kind=arg or "cup", rig=rig)
+    if kind in ("uvc", "uvc-split"):
+        try:
+            index = int(arg or 0)
+        except ValueError as exc:
+            msg = f"camera {spec!r}: the UVC device number, e.g. uvc:0"
+            raise InputError(msg) from exc
+        return UvcCamera(index, mode="y16" if kind == "uvc" else "split")
     if kind in ("folder", "replay"):
         if not arg:
             msg = f"camera {spec!r}: give the folder, e.g. {kind}:frames/"
             raise InputError(msg)
         return FolderCamera(arg) if kind == "folder" else ReplayCamera(arg)
-    msg = f"camera {spec!r}: use simulated[:OBJECT], folder:DIR or replay:DIR|FILE.seq"
+    msg = f"camera {spec!r}: use simulated[:OBJECT], folder:DIR, replay:DIR|FILE.seq, uvc:N or uvc-split:N"
     raise InputError(msg)

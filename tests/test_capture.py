@@ -180,3 +180,44 @@ def test_two_cameras_halve_the_turn_and_give_the_same_hull(tmp_path):
     one = load_scan(tmp_path / "one")
     a, b = _occupancy(scan, one.bounds), _occupancy(one, one.bounds)
     assert (a & b).sum() / (a | b).sum() >= 0.99
+
+
+def test_uvc_radiometric_frames_to_celsius():
+    from thermocarve.acquisition.cameras import UvcCamera, split_frame_to_celsius, y16_to_celsius
+
+    # a Lepton 3.5 in TLinear mode: centikelvin, 30000 -> 300.00 K -> 26.85 °C
+    y16 = np.full((120, 160), 30000, np.uint16)
+    y16[10, 20] = 31500  # 315.00 K -> 41.85 °C
+    t = y16_to_celsius(y16)
+    assert t[0, 0] == pytest.approx(26.85, abs=1e-4) and t[10, 20] == pytest.approx(41.85, abs=1e-4)
+    # a TC001 frame: the picture on top, below it 16-bit words of 1/64 K, low byte first
+    counts = np.full((192, 256), 19210, np.uint16)  # 19210 / 64 = 300.15625 K -> 27.00625 °C
+    split = np.zeros((384, 256, 2), np.uint8)
+    split[192:, :, 0], split[192:, :, 1] = counts & 0xFF, counts >> 8
+    assert np.allclose(split_frame_to_celsius(split), 27.00625, atol=1e-4)
+    with pytest.raises(DeviceError, match="uint16"):
+        y16_to_celsius(np.zeros((4, 4), np.uint8))
+
+    class Capture:  # what OpenCV's VideoCapture gives for a Y16 stream with RGB conversion off
+        def __init__(self):
+            self.props = {}
+
+        def isOpened(self):
+            return True
+
+        def set(self, key, value):
+            self.props[key] = value
+            return True
+
+        def read(self):
+            return True, y16
+
+        def release(self):
+            self.props["released"] = True
+
+    cap = Capture()
+    cam = UvcCamera(0, capture_factory=lambda: cap).open()
+    assert cap.props[cv2.CAP_PROP_CONVERT_RGB] == 0 and cap.props[cv2.CAP_PROP_FOURCC] == cv2.VideoWriter_fourcc(*"Y16 ")
+    assert cam.grab().temperature[10, 20] == pytest.approx(41.85, abs=1e-4)
+    cam.close()
+    assert cap.props["released"]
