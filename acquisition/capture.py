@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from ..errors import DeviceError, InputError
+from ..jsonio import dumps
 from ..scan import Scan, View, save_scan
 from .turntable import Turntable
 
@@ -175,7 +176,7 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
                              "time_utc": grab.time_utc, "time_s": _seconds_between(first, grab.time_utc), "camera": cam.name, "file": rel,
                              "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": _ambient(grab.temperature),
                              "shape": list(grab.temperature.shape)}
-                    journal.write(json.dumps(entry) + "\n")
+                    journal.write(dumps(entry) + "\n")
                     journal.flush()
                     os.fsync(journal.fileno())
                     done[vid] = entry

@@ -7,7 +7,6 @@ at every view.
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import time
 from pathlib import Path
@@ -15,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..jsonio import dumps
 from .capture import JOURNAL, _ambient, _tiff_bytes, _write_atomic, _write_scan
 
 __all__ = ["VirtualClock", "angles_at", "pick_views", "capture_continuous"]
@@ -113,7 +113,7 @@ def capture_continuous(out_dir, *, rig, turntable, camera, views=18, speed_deg_s
                      "file": rel, "sha256": hashlib.sha256(data).hexdigest(), "frame": int(i), "continuous": True,
                      "ambient_c": _ambient(frames[i].temperature), "shape": list(frames[i].temperature.shape),
                      "true_deg": frames[i].metadata.get("angle_deg")}
-            journal.write(json.dumps(entry) + "\n")
+            journal.write(dumps(entry) + "\n")
             journal.flush()
             os.fsync(journal.fileno())
             done[view_id] = entry

@@ -11,6 +11,7 @@ from scipy.optimize import least_squares
 
 from ..camera import Ring, TurntableRig, axis_angle_matrix
 from ..errors import CalibrationError
+from ..jsonio import write_json
 from .detect import detect_target
 from .target import Detection
 
@@ -238,5 +239,5 @@ def save_rig(path, rig, fit, ring_name):
     fits[ring_name] = {k: fit[k] for k in ("rms", "images_used", "angles_deg", "axis_fixed")}
     data = rig.to_dict()
     data["turntable_fit"] = {name: fits[name] for name in (r.name for r in rig.rings) if name in fits}
-    path.write_text(json.dumps(data, indent=1), encoding="utf-8")
+    write_json(path, data)
     return path

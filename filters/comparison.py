@@ -19,7 +19,7 @@ from .diagnosis import abnormal_regions, hot_spots, part_angle, symmetry_deviati
 from .fusion import FusionOptions, FusionView, fuse_temperatures
 from .registration import closest_point_distances, register_meshes
 
-__all__ = ["map_field", "difference_fields", "field_statistics", "apply_transform", "compare_fields", "fuse_onto_reference", "vertex_normals"]
+__all__ = ["map_field", "difference_fields", "field_statistics", "apply_transform", "compare_fields", "fuse_onto_reference", "vertex_normals", "verdict"]
 
 
 def apply_transform(points, T):
@@ -189,3 +189,48 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
     }
     return {"transform": T, "registration": reg, "fea": fea, "measured": {"points": m_fea, "PredictedTemperature": predicted_on_measured},
             "edge": edge, "summary": summary}
+
+
+# when a comparison supports a verdict (docs/reliability.md)
+MIN_COMPARED_FRACTION = 0.2  # of the FEA surface's points with both fields (the demo's single ring: 0.47)
+MIN_COMPARED_POINTS = 50
+MAX_RESIDUAL_FRACTION = 0.02  # registration RMS, of the FEA surface's bounding-box diagonal (the demo: 1.1 mm of 200 mm)
+MIN_INLIER_FRACTION = 0.5
+KELVIN_SUSPECTED_C = 200.0  # a freshly stamped part is tens of degrees above ambient, not hundreds
+
+
+def verdict(summary, fea_points, predicted, transform):
+    """Whether a comparison's findings can be trusted, and why not: ``{"given": bool,
+    "reasons": [...]}``. Refused: too little compared, a registration residual too large
+    for the part's size (or too few inliers), a transform that is not a finite rigid
+    motion (a mirror, a shear, NaN) once the unit scale is taken out, an FEA field with
+    few finite values, or temperatures that look like kelvin."""
+    reasons = []
+    stats, reg = summary.get("statistics", {}), summary.get("registration", {})
+    fraction, points = stats.get("valid_fraction", 0.0), stats.get("valid_points", 0)
+    if not (fraction >= MIN_COMPARED_FRACTION and points >= MIN_COMPARED_POINTS):
+        reasons.append(f"only {100 * fraction:.1f} % of the FEA surface ({points} points) was compared; at least "
+                       f"{100 * MIN_COMPARED_FRACTION:.0f} % and {MIN_COMPARED_POINTS} points are needed (add views or rings)")
+    diag = float(np.linalg.norm(np.ptp(np.asarray(fea_points, dtype=float), axis=0))) if len(fea_points) else 0.0
+    rms = reg.get("rms", float("nan"))
+    if not (np.isfinite(rms) and rms <= MAX_RESIDUAL_FRACTION * diag):
+        reasons.append(f"the registration residual ({rms:.3g}) exceeds {100 * MAX_RESIDUAL_FRACTION:.0f} % of the part's size ({diag:.3g}): "
+                       "the measured part may not be this FEA's, or not placed as recorded")
+    if reg.get("inlier_fraction", 1.0) < MIN_INLIER_FRACTION:
+        reasons.append(f"only {100 * reg['inlier_fraction']:.0f} % of the measured points lie near the FEA surface after registration")
+    T = np.asarray(transform, dtype=float)
+    scale = reg.get("unit_scale", 1.0) or 1.0
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        reasons.append("the registration is not a finite 4x4 transform")
+    else:
+        R = T[:3, :3] / scale
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-3 or np.linalg.det(R) < 0:
+            reasons.append("the registration is not a rigid motion (a mirror, a shear or a wrong scale): the part may be mirrored or upside down")
+    p = np.asarray(predicted, dtype=float)
+    finite = np.isfinite(p)
+    if finite.mean() < 0.5:
+        reasons.append(f"the FEA's predicted temperature is finite at only {100 * finite.mean():.0f} % of its points")
+    elif np.median(p[finite]) > KELVIN_SUSPECTED_C:
+        reasons.append(f"the FEA's predicted temperature has a median of {np.median(p[finite]):.0f}: kelvin, not °C? "
+                       "(give temperature_unit=K to the reader)")
+    return {"given": not reasons, "reasons": reasons}

@@ -18,7 +18,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from ..errors import ComparisonError
 from ..vtkglue.arrays import add_array, get_array, outer_surface, polydata, polydata_arrays
-from .comparison import compare_fields, fuse_onto_reference
+from .comparison import compare_fields, fuse_onto_reference, verdict
 from .strain_heat import material_from_options, predicted_temperature_of
 
 __all__ = ["ComparisonResult", "compare_meshes", "fuse_onto_reference"]
@@ -74,6 +74,12 @@ def compare_meshes(
         (``MeasuredTemperature``), which sidesteps the visual hull's blind spots
         (concavities); without them the fused mesh's temperatures are mapped across.
     """
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        msg = f"the tolerance must be a positive number of °C, got {tolerance}"
+        raise ComparisonError(msg)
+    if not (np.isfinite(min_region_area) and min_region_area >= 0):
+        msg = f"the smallest region area must be a non-negative number, got {min_region_area}"
+        raise ComparisonError(msg)
     m_pts, m_tris = polydata_arrays(measured)
     m_temp = get_array(measured.GetPointData(), "Temperature")
     if m_temp is None:
@@ -130,6 +136,7 @@ def compare_meshes(
     }
     summary = {k: summary[k] for k in ("registration", "statistics", "offset_removed", "tolerance", "min_region_area", "max_distance", "regions",
                                        "hot_spots", "symmetry", "thermal", "measured_on_fea")}
+    summary["verdict"] = verdict(summary, f_pts, predicted, T)
     if reg.rms > 5 * res["edge"]:
         warnings.warn(f"registration residual {reg.rms:.3g} is large compared with the mesh's edge length {res['edge']:.3g}", UserWarning, stacklevel=2)
     return ComparisonResult(out, m_out, summary)

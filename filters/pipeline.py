@@ -2,7 +2,7 @@
 scan -> silhouettes -> octree carving -> surface -> fusion."""
 from __future__ import annotations
 
-import json
+import os
 import time
 import warnings
 from dataclasses import dataclass, field
@@ -14,6 +14,8 @@ from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
 from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
 from ..errors import InputError
+from ..jsonio import write_json
+from ..outputs import check_outputs
 from ..scan import Scan, load_scan
 from ..vtkglue.views import get_field, get_json, scan_multiblock
 from .reconstruction_algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
@@ -162,25 +164,40 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
 
 
 def write_polydata(mesh, path):
+    """Write a ``.vtp`` under a temporary name beside ``path``, then rename it: a run
+    killed while writing leaves the previous file (or none), never a truncated one."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
     writer = vtkXMLPolyDataWriter()
-    writer.SetFileName(str(path))
+    writer.SetFileName(str(tmp))
     writer.SetInputData(mesh)
     writer.SetDataModeToBinary()
     writer.SetCompressorTypeToLZ4()  # several times faster to write than zlib, a little larger
     if writer.Write() != 1:
+        tmp.unlink(missing_ok=True)
         msg = f"{path}: could not write the mesh"
         raise OSError(msg)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
     return path
 
 
 def reconstruct_to_file(scan, out_path, *, summary_path=None, progress=None, **options):
-    """Run :func:`reconstruct` and write the fused mesh (``.vtp``) and the summary JSON."""
+    """Run :func:`reconstruct` and write the fused mesh (``.vtp``) and the summary JSON;
+    neither may be one of the scan's own files, nor the two one file."""
+    if not isinstance(scan, Scan):
+        scan = load_scan(scan)
+    inputs = {"the scan's scan.json": scan.root / "scan.json"}
+    for v in scan.views:
+        inputs[f"frame {v.image}"] = scan.root / v.image
+        if v.mask:
+            inputs[f"mask {v.mask}"] = scan.root / v.mask
+    check_outputs(inputs=inputs, files={"the mesh": out_path, "the summary": summary_path})
     mesh, summary = reconstruct(scan, progress=progress, **options)
     write_polydata(mesh, out_path)
     summary["output"] = str(out_path)
     if summary_path is not None:
-        with open(summary_path, "w", encoding="utf-8") as fh:
-            json.dump(summary, fh, indent=1)
+        write_json(summary_path, summary)
     return summary

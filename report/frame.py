@@ -13,6 +13,7 @@ import numpy as np
 from ..errors import InputError
 from ..filters.frame_comparison import compare_frame
 from ..filters.strain_heat import predicted_temperature_of
+from ..jsonio import write_json
 from ..readers.fea import read_fea
 from ..scan import load_scan
 from ..vtkglue.arrays import outer_surface, polydata_arrays
@@ -83,5 +84,5 @@ def run_compare_2d(scan_dir, fea_path, out_dir, *, view=None, transform=None, ma
     summary = {"view": chosen.id, "regions": result["regions"], "hot_spots": result["hot_spots"], "offset_removed": result["offset"],
                "difference_range": [float(d[finite].min()), float(d[finite].max())] if finite.any() else None, "tolerance": tolerance,
                "fea_to_world": np.asarray(transform).tolist()}
-    (out / "summary-2d.json").write_text(json.dumps(summary, indent=1))
+    write_json(out / "summary-2d.json", summary)
     return summary

@@ -18,6 +18,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkCommonCore import vtkLookupTable
 
 from ..filters.diagnosis import part_angle
+from ..jsonio import write_json
 
 __all__ = ["render_fields", "write_plots", "write_report"]
 
@@ -226,7 +227,7 @@ def write_report(out_dir, summary, renders, plots):
     """Write ``report.html`` (self-contained, from ``templates/report.html.j2``,
     autoescaped) and ``summary.json`` into ``out_dir``."""
     out_dir = Path(out_dir)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    write_json(out_dir / "summary.json", summary)
     cams = sorted({ci for _, ci in renders})
     fields = ("MeasuredTemperature", "PredictedTemperature", "TemperatureDifference")
     render_rows = [[renders[(name, ci)] for name in fields if (name, ci) in renders] for ci in cams]

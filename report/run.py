@@ -17,6 +17,7 @@ from .._version import __version__
 from ..errors import ComparisonError
 from ..filters.mesh_comparison import compare_meshes
 from ..filters.pipeline import reconstruct, write_polydata
+from ..outputs import check_outputs, folder_written_whole
 from ..readers.fea import read_fea
 from ..readers.vtk_files import read_vtk_dataset
 from ..scan import load_scan
@@ -44,12 +45,23 @@ def report_cameras(points, axis, axis_point, angle_deg=0.0):
     ]
 
 
-def run_compare(measured, fea_path, out_dir, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None):
+def run_compare(measured, fea_path, out_dir, **options):
     """Compare ``measured`` (a fused ``.vtp`` or a scan folder) with an FEA file and write
-    ``report.html`` and ``summary.json`` into ``out_dir``. Returns the summary."""
+    ``report.html`` and ``summary.json`` into ``out_dir``. Returns the summary.
+
+    The report folder is written aside and put in place whole when it is complete (an
+    interrupted run leaves the previous report as it was); it may not be, or hold, an
+    input. Options: ``material``, ``tolerance``, ``min_region_area``, ``level``,
+    ``initial_transform``, ``progress``.
+    """
+    check_outputs(inputs={"the measured": measured, "the FEA": fea_path}, folders={"the report folder": out_dir})
+    with folder_written_whole(out_dir) as staging:
+        summary = _compare_into(measured, fea_path, staging, **options)
+    return summary
+
+
+def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None):
     t0 = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     measured = Path(measured)
     views = None
     timings = {}

@@ -9,7 +9,6 @@ Newton cooling between shots; the exact silhouettes become the views' masks.
 """
 from __future__ import annotations
 
-import json
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -20,6 +19,8 @@ import numpy as np
 
 from ..camera import Ring, TurntableRig, axis_angle_matrix, look_at
 from ..errors import SimulationError
+from ..jsonio import dumps
+from ..outputs import folder_written_whole
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
 from .cup import DeepDrawnCup, write_fea_vtu
 from .shapes import CappedCylinder, Defect, Sphere, Torus
@@ -214,7 +215,8 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
 
     Parameters
     ----------
-    out_dir : folder to create (it may exist; its scan files are replaced).
+    out_dir : folder to create; an existing one is replaced whole once the new scan is
+        complete (an interrupted run leaves it as it was, never old and new frames mixed).
     kind : ``cup``, ``sphere``, ``cylinder`` or ``torus``, or a ready object from
         :mod:`thermocarve.simulation` (a shape, the cup, a triangle mesh).
     defect : ``(angle_deg, height_mm, radius_mm, delta_c)`` or ``None``.
@@ -225,8 +227,14 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     -------
     Path of ``scan.json``.
     """
+    with folder_written_whole(out_dir) as staging:
+        _simulate_into(staging, kind=kind, defect=defect, settings=settings, name=name, progress=progress, write_fea=write_fea)
+    return Path(out_dir) / "scan.json"
+
+
+def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
     settings = settings or SimulationSettings()
-    out = Path(out_dir)
+    out = Path(out)
     (out / "frames").mkdir(parents=True, exist_ok=True)
     (out / "masks").mkdir(parents=True, exist_ok=True)
     obj = make_object(kind, defect=defect, ambient=settings.ambient) if isinstance(kind, str) else kind
@@ -300,5 +308,5 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
         write_fea_vtu(obj, fea)
         truth["fea_file"] = fea.name
     with open(out / "truth.json", "w", encoding="utf-8") as fh:
-        json.dump(truth, fh, indent=1)
+        fh.write(dumps(truth, indent=1))
     return path

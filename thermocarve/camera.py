@@ -24,6 +24,7 @@ import numpy as np
 from scipy.linalg import rq
 
 from .errors import CameraError
+from .jsonio import write_json
 
 __all__ = [
     "Intrinsics",
@@ -505,8 +506,7 @@ class TurntableRig:
         )
 
     def save(self, path):
-        with open(path, "w", encoding="utf-8") as fh:
-            json.dump(self.to_dict(), fh, indent=2)
+        write_json(path, self.to_dict(), indent=2)
 
     @classmethod
     def load(cls, path):

@@ -19,6 +19,7 @@ import numpy as np
 from .camera import Camera, Intrinsics, decompose_projection, is_rotation
 from .errors import ScanError
 from .images import image_size, read_image
+from .jsonio import dumps
 
 __all__ = [
     "FORMAT",
@@ -382,7 +383,7 @@ def save_scan(scan, folder=None):
     file = folder / "scan.json"
     tmp = file.with_suffix(".json.tmp")
     with open(tmp, "w", encoding="utf-8") as fh:
-        json.dump(data, fh, indent=1)
+        fh.write(dumps(data, indent=1))
     os.replace(tmp, file)
     scan.root = folder
     return file

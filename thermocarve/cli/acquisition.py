@@ -1,13 +1,12 @@
 """Subcommands of the hardware: ``capture`` and ``turntable``."""
 from __future__ import annotations
 
-import json
-
 from ..acquisition.cameras import SimulatedCamera, open_camera
 from ..acquisition.capture import capture
 from ..acquisition.turntable import SimulatedTurntable, open_turntable
 from ..camera import TurntableRig
 from ..errors import InputError
+from ..jsonio import dumps
 from .progress import Progress
 
 
@@ -56,7 +55,7 @@ def cmd_turntable(args):
         print("note: the simulated turntable forgets its position between commands")
     with table:
         if args.action == "status":
-            print(json.dumps(table.status(), indent=1))
+            print(dumps(table.status(), indent=1))
         elif args.action == "home":
             table.home()
             print(f"homed: {table.position():.3f}°")

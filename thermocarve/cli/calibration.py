@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ from ..calibration.turntable import rig_with_ring, save_rig, shared_axis
 from ..camera import TurntableRig, load_camera_file
 from ..errors import InputError
 from ..images import as_gray, read_image
+from ..jsonio import write_json
 from ..readers.errors import ReadError
 from ..readers.thermal_frames import read_thermal
 from .progress import Progress
@@ -66,7 +66,7 @@ def cmd_calibrate(args):
         detector = lambda im: detect_coded(im, coded)
     images = [(str(p), load_calibration_image(p)) for p in args.images]
     result = calibrate([im for _, im in images], spec, names=[n for n, _ in images], progress=Progress("detecting"), detector=detector)
-    Path(args.output).write_text(json.dumps(result.to_json(), indent=1))
+    write_json(args.output, result.to_json())
     if args.report:
         write_calibration_report(result, images, args.report)
     K = np.array(result.K)

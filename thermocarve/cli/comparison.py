@@ -19,7 +19,21 @@ def cmd_compare(args):
     print(f"registration residual {summary['registration']['rms']:.3f} {summary['units']['length']} RMS; "
           f"{summary['statistics'].get('valid_points', 0)} points compared, difference RMS {summary['statistics'].get('difference_rms', float('nan')):.2f} °C")
     print_regions(summary)
-    return 0
+    return verdict_exit(summary)
+
+
+NO_VERDICT = 3  # the exit code of a comparison that cannot support a verdict (docs/reliability.md)
+
+
+def verdict_exit(summary):
+    """Print why there is no verdict (exit code 3), or return 0."""
+    verdict = summary.get("verdict") or {"given": True}
+    if verdict["given"]:
+        return 0
+    print("NO VERDICT: these findings cannot be trusted:", file=sys.stderr)
+    for reason in verdict["reasons"]:
+        print(f"  - {reason}", file=sys.stderr)
+    return NO_VERDICT
 
 
 def print_regions(summary):

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..jsonio import dumps
 from ..readers.describe import describe
 from ..readers.rigs import import_rig, import_thermocarve_rig
 from ..readers.thermal_frames import read_thermal
@@ -30,7 +31,7 @@ def _parse_options(pairs):
 def cmd_info(args):
     info = describe(args.file, **_parse_options(args.option))
     if args.json:
-        print(json.dumps(info, indent=1))
+        print(dumps(info, indent=1))
         return 0
     print(f"{args.file}: {info['format']}, {info['points']} points, {info['cells']} cells")
     if info["time_steps"]:

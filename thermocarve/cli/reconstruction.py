@@ -1,12 +1,12 @@
 """Subcommand of the reconstruction: ``reconstruct``."""
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 from ..errors import InputError
 from ..filters.pipeline import reconstruct_to_file
 from ..filters.silhouettes import PIPELINE_METHODS
+from ..jsonio import dumps
 from .progress import Progress
 
 
@@ -34,7 +34,7 @@ def cmd_reconstruct(args):
     if args.summary:
         print(f"summary: {args.summary}")
     if args.json:
-        print(json.dumps({k: v for k, v in summary.items() if k != "views"}, indent=1))
+        print(dumps({k: v for k, v in summary.items() if k != "views"}, indent=1))
     return 0
 
 

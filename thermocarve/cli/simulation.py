@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..report.run import run_compare
 from ..simulation.scan_simulator import SimulationSettings, parse_defect, parse_rings, parse_size, simulate_scan
-from .comparison import print_regions
+from .comparison import print_regions, verdict_exit
 from .progress import Progress
 
 
@@ -58,9 +58,10 @@ def cmd_demo(args):
     print(f"report:      {out / 'report' / 'report.html'}")
     print(f"summary:     {out / 'report' / 'summary.json'}")
     print_regions(summary)
+    code = verdict_exit(summary)
     t_rec = summary["timings"].get("reconstruct", 0.0)
     print(f"done in {total:.1f} s (simulation {t_sim:.1f} s, reconstruction {t_rec:.1f} s, comparison and report {total - t_sim - t_rec:.1f} s)")
-    return 0
+    return code
 
 
 def _add_simulation_options(p):

@@ -16,6 +16,7 @@ from vtkmodules.vtkCommonDataModel import vtkImageData, vtkMultiBlockDataSet
 
 from ..camera import Camera
 from ..errors import InputError
+from ..jsonio import dumps
 
 __all__ = ["ViewData", "view_image", "read_view", "scan_multiblock", "multiblock_views", "set_field", "get_field"]
 
@@ -63,7 +64,7 @@ def set_json(fd, name, data):
     a stage's statistics travel with its output."""
     arr = vtkStringArray()
     arr.SetName(name)
-    arr.InsertNextValue(json.dumps(data))
+    arr.InsertNextValue(dumps(data))
     fd.RemoveArray(name)
     fd.AddArray(arr)
 

@@ -1,0 +1,144 @@
+"""Reliability: no verdict a comparison cannot support, outputs that never touch inputs,
+files never found half written, strict JSON."""
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridReader, vtkXMLUnstructuredGridWriter
+
+from thermocarve.jsonio import write_json
+from thermocarve.outputs import folder_written_whole
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+
+
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "thermocarve", *map(str, args)], capture_output=True, text=True, timeout=600)
+
+
+def _strict(text):
+    def refuse(name):
+        raise ValueError(f"not standard JSON: {name}")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.fixture(scope="module")
+def cup(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cup") / "scan"
+    simulate_scan(out, kind="cup", defect=(40.0, 45.0, 12.0, 6.0), settings=SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 12)]))
+    return out
+
+
+def _fea_with(cup, tmp_path, change, name):
+    """The nominal FEA with its PredictedTemperature changed by ``change(values)``."""
+    reader = vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(cup / "fea_nominal.vtu"))
+    reader.Update()
+    grid = reader.GetOutput()
+    values = change(vtk_to_numpy(grid.GetPointData().GetArray("PredictedTemperature")).astype(float))
+    arr = numpy_to_vtk(np.ascontiguousarray(values), deep=True)
+    arr.SetName("PredictedTemperature")
+    grid.GetPointData().RemoveArray("PredictedTemperature")
+    grid.GetPointData().AddArray(arr)
+    path = tmp_path / name
+    writer = vtkXMLUnstructuredGridWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(grid)
+    writer.Write()
+    return path
+
+
+def test_a_sound_comparison_gives_its_verdict_in_strict_json(cup, tmp_path):
+    proc = run("compare", cup, cup / "fea_nominal.vtu", "-o", tmp_path / "report")
+    assert proc.returncode == 0, proc.stderr
+    summary = _strict((tmp_path / "report" / "summary.json").read_text())
+    assert summary["verdict"] == {"given": True, "reasons": []}
+    assert 'data-verdict="none"' not in (tmp_path / "report" / "report.html").read_text()
+
+
+def test_an_fea_in_kelvin_gives_no_verdict(cup, tmp_path):
+    fea = _fea_with(cup, tmp_path, lambda t: t + 273.15, "kelvin.vtu")
+    proc = run("compare", cup, fea, "-o", tmp_path / "report")
+    assert proc.returncode == 3, proc.stderr  # the distinct code: no verdict
+    assert "NO VERDICT" in proc.stderr and "kelvin" in proc.stderr
+    summary = _strict((tmp_path / "report" / "summary.json").read_text())
+    assert summary["verdict"]["given"] is False
+    assert 'data-verdict="none"' in (tmp_path / "report" / "report.html").read_text()
+
+
+def test_an_fea_without_finite_temperatures_gives_no_verdict(cup, tmp_path):
+    fea = _fea_with(cup, tmp_path, lambda t: np.full_like(t, np.nan), "nan.vtu")
+    proc = run("compare", cup, fea, "-o", tmp_path / "report")
+    assert proc.returncode in (2, 3), proc.stderr
+    assert "finite" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_bad_tolerances_are_refused(cup, tmp_path):
+    for value in ("nan", "-1", "0"):
+        proc = run("compare", cup, cup / "fea_nominal.vtu", "-o", tmp_path / "r", "--tolerance", value)
+        assert proc.returncode == 2 and "tolerance must be a positive number" in proc.stderr, proc.stderr
+
+
+def test_outputs_never_touch_inputs(cup, tmp_path):
+    before = (cup / "scan.json").read_bytes()
+    proc = run("reconstruct", cup, "-o", tmp_path / "m.vtp", "--level", "5", "--summary", cup / "scan.json")
+    assert proc.returncode == 2 and "would overwrite it" in proc.stderr
+    assert (cup / "scan.json").read_bytes() == before
+    proc = run("reconstruct", cup, "-o", tmp_path / "m.vtp", "--level", "5", "--summary", tmp_path / "m.vtp")
+    assert proc.returncode == 2 and "the same file" in proc.stderr
+    # a report folder is replaced whole: it may not be, or hold, the scan or the FEA
+    proc = run("compare", cup, cup / "fea_nominal.vtu", "-o", cup)
+    assert proc.returncode == 2 and "holds the measured" in proc.stderr
+    proc = run("compare", cup, cup / "fea_nominal.vtu", "-o", cup.parent)
+    assert proc.returncode == 2 and "holds" in proc.stderr
+    assert (cup / "scan.json").read_bytes() == before
+
+
+def test_a_folder_is_put_in_place_only_whole(tmp_path):
+    target = tmp_path / "report"
+    with folder_written_whole(target) as staging:
+        (staging / "summary.json").write_text("{}")
+    with pytest.raises(RuntimeError):
+        with folder_written_whole(target) as staging:
+            (staging / "summary.json").write_text('{"new": 1}')
+            (staging / "half.png").write_bytes(b"\x89PNG")
+            raise RuntimeError("interrupted")
+    assert sorted(p.name for p in target.iterdir()) == ["summary.json"] and (target / "summary.json").read_text() == "{}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]  # no staging left behind
+
+
+def test_a_killed_reconstruct_leaves_the_previous_mesh(cup, tmp_path):
+    out = tmp_path / "m.vtp"
+    assert run("reconstruct", cup, "-o", out, "--level", "6").returncode == 0
+    good = out.read_bytes()
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        proc = subprocess.Popen([sys.executable, "-m", "thermocarve", "reconstruct", str(cup), "-o", str(out), "--level", "7"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            proc.wait(timeout=float(rng.uniform(1.0, 4.0)))
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        data = out.read_bytes()
+        # the old mesh or a whole new one: never a truncated file under the final name
+        if data != good:
+            from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+            reader = vtkXMLPolyDataReader()
+            reader.SetFileName(str(out))
+            reader.Update()
+            assert reader.GetOutput().GetNumberOfPoints() > 1000
+            good = data
+
+
+def test_json_written_is_standard():
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = write_json(Path(tmp) / "x.json", {"a": float("nan"), "b": [np.inf, np.float32(1.5)], "c": np.int64(3)})
+        assert _strict(path.read_text()) == {"a": None, "b": [None, 1.5], "c": 3}
