@@ -71,31 +71,38 @@ def test_a_capture_that_cannot_turn_stops_and_keeps_what_it_has(tmp_path):
 
 
 def test_killed_at_random_moments_a_capture_resumes_with_every_view_once(tmp_path):
+    import time
+
     rng = np.random.default_rng(2026)
-    command = [sys.executable, "-m", "thermocarve", "capture", "--turntable", "simulated", "--camera", "simulated:sphere", "--views", "8"]
-    killed_mid_run = 0
+    n = 24
+    command = [sys.executable, "-m", "thermocarve", "capture", "--turntable", "simulated", "--camera", "simulated:cup", "--views", str(n)]
+    # how long a whole capture takes here: the kills fall at random moments within it
+    t = time.monotonic()
+    subprocess.run([*command, str(tmp_path / "whole")], check=True, capture_output=True, timeout=300)
+    whole = time.monotonic() - t
+    partial = 0
     for run in range(20):
         out = tmp_path / f"run{run}"
         proc = subprocess.Popen([*command, str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
-            proc.wait(timeout=float(rng.uniform(0.6, 2.6)))  # the process starts, then captures for about a second
+            proc.wait(timeout=float(rng.uniform(0.3, 1.0)) * whole)
         except subprocess.TimeoutExpired:
             proc.kill()  # SIGKILL: no clean-up of any kind
             proc.wait()
-            killed_mid_run += 1
-        resumed = subprocess.run([*command, str(out), "--resume"], capture_output=True, text=True, timeout=120)
+        partial += 0 < len(read_journal(out / "capture.jsonl")) < n
+        resumed = subprocess.run([*command, str(out), "--resume"], capture_output=True, text=True, timeout=300)
         assert resumed.returncode == 0, resumed.stderr
         journal = read_journal(out / "capture.jsonl")
         views = [e["view"] for e in journal]
-        assert sorted(views) == [f"r0-{k:02d}" for k in range(8)], views  # every view, exactly once
+        assert sorted(views) == [f"r0-{k:02d}" for k in range(n)], views  # every view, exactly once
         for e in journal:
             data = (out / e["file"]).read_bytes()
             assert hashlib.sha256(data).hexdigest() == e["sha256"]
             frame = cv2.imread(str(out / e["file"]), cv2.IMREAD_UNCHANGED)
             assert frame is not None and frame.shape == (240, 320)
         assert not list((out / "frames").glob(".*.tmp"))
-        assert len(load_scan(out).views) == 8
-    assert killed_mid_run >= 5  # the kills did land in the middle of captures
+        assert len(load_scan(out).views) == n
+    assert partial >= 5  # the kills did land in the middle of captures
 
 
 def test_the_folder_camera_takes_only_complete_new_files(tmp_path):
