@@ -394,11 +394,22 @@ def octree_carve(
                 if 0 <= s < occ.shape[axis] and full_lo[axis] <= s + full_lo[axis] <= full_hi[axis]:
                     if np.take(occ, s, axis=axis).any():
                         touching.append(f"{'xyz'[axis]}{face}")
+        inside = [max(0, hi - lo + 1) for lo, hi in zip(idx_lo, idx_hi)]
+        fill = float(occ.sum()) / max(1, int(np.prod(inside)))
+        cut = sum(bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in (np.asarray(x, dtype=bool) for x in masks))
+        cause = ""
+        if cut > len(masks) / 2:
+            cause = (f"; the part touches the image border in {cut} of {len(masks)} views: the frames cut it off and the hull swells "
+                     "beyond it (move the camera back, or use a wider lens)")
+        if len(touching) == 6 and fill >= 0.9:
+            msg = (f"the silhouettes carve nothing: the hull fills {100 * fill:.0f} % of the bounds"
+                   + (cause or " (masks that are all part: a threshold below the background, or white masks?)"))
+            raise CarvingError(msg)
         if touching:
             result.touches_bounds = True
             warnings.warn(
-                f"the carved hull touches the bounds at {', '.join(touching)}: the part may extend beyond "
-                "them (enlarge the scan's bounds)",
+                f"the carved hull touches the bounds at {', '.join(touching)}"
+                + (cause or ": the part may extend beyond them (enlarge the scan's bounds)"),
                 CarvingWarning,
                 stacklevel=2,
             )

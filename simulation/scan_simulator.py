@@ -53,6 +53,26 @@ class SimulationSettings:
     ambient: float = 22.0
     step_deg: float | None = None
 
+    def __post_init__(self):
+        def bad(name, rule):
+            msg = f"simulation setting {name} = {getattr(self, name)!r}: {rule}"
+            raise SimulationError(msg)
+
+        w, h = self.size
+        if not (int(w) == w and int(h) == h and w > 0 and h > 0):
+            bad("size", "must be positive whole pixels")
+        for name in ("noise", "blur"):
+            if not (np.isfinite(getattr(self, name)) and getattr(self, name) >= 0):
+                bad(name, "must be a non-negative number")
+        if not (np.isfinite(self.shot_interval) and self.shot_interval >= 0):
+            bad("shot_interval", "must be a non-negative number of seconds")
+        if self.cooling_tau is not None and not (np.isfinite(self.cooling_tau) and self.cooling_tau > 0):
+            bad("cooling_tau", "must be a positive number of seconds (or None: no cooling)")
+        if self.focal is not None and not (np.isfinite(self.focal) and self.focal > 0):
+            bad("focal", "must be a positive number of pixels")
+        if not np.isfinite(self.ambient):
+            bad("ambient", "must be a finite temperature")
+
 
 def parse_size(text):
     try:

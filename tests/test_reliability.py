@@ -142,3 +142,47 @@ def test_json_written_is_standard():
     with tempfile.TemporaryDirectory() as tmp:
         path = write_json(Path(tmp) / "x.json", {"a": float("nan"), "b": [np.inf, np.float32(1.5)], "c": np.int64(3)})
         assert _strict(path.read_text()) == {"a": None, "b": [None, 1.5], "c": 3}
+
+
+@pytest.mark.parametrize("mutate, field, message", [
+    (lambda d: d["cameras"]["ir"]["K"][1].__setitem__(0, 30.0), "cameras.ir.K", "upper triangular"),
+    (lambda d: d["cameras"]["ir"]["K"][2].__setitem__(2, 2.0), "cameras.ir.K", "upper triangular"),
+    (lambda d: d["environment"].__setitem__("emissivity", 0), "environment.emissivity", r"within \(0, 1\]"),
+    (lambda d: d["environment"].__setitem__("emissivity", 5), "environment.emissivity", r"within \(0, 1\]"),
+    (lambda d: d["environment"].__setitem__("humidity", 5), "environment.humidity", r"within \[0, 1\]"),
+    (lambda d: d["cameras"]["ir"].__setitem__("distortion", [0, 0, "x", 0, 0]), "cameras.ir.distortion", "numeric array"),
+])
+def test_implausible_scan_values_are_refused(cup, tmp_path, mutate, field, message):
+    import shutil
+
+    from thermocarve.scan import ScanError, load_scan
+
+    folder = tmp_path / "scan"
+    shutil.copytree(cup, folder)
+    data = json.loads((folder / "scan.json").read_text())
+    mutate(data)
+    (folder / "scan.json").write_text(json.dumps(data))
+    with pytest.raises(ScanError, match=rf"scan.json: {field}: .*{message}"):
+        load_scan(folder)
+
+
+@pytest.mark.parametrize("option, value", [("--noise", "-1"), ("--blur", "-2"), ("--cooling", "0"), ("--shot-interval", "nan")])
+def test_implausible_simulation_settings_are_refused(tmp_path, option, value):
+    proc = run("simulate", tmp_path / "s", "--views", "2", "--size", "40x30", option, value)
+    assert proc.returncode == 2 and "simulation setting" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "s").exists()  # nothing half made
+
+
+def test_silhouettes_that_carve_nothing_are_an_error_with_its_cause():
+    from thermocarve.camera import Camera, look_at
+    from thermocarve.errors import CarvingError
+    from thermocarve.filters.carving import octree_carve
+
+    cams = []
+    for a in range(0, 360, 60):
+        eye = 300.0 * np.array([np.cos(np.radians(a)), 0.0, np.sin(np.radians(a))])
+        R, t = look_at(eye, [0.0, 0.0, 0.0])
+        cams.append(Camera(K=[[200.0, 0, 39.5], [0, 200.0, 29.5], [0, 0, 1]], R=R, t=t, width=80, height=60))
+    full = [np.ones((60, 80), bool)] * len(cams)  # white masks: every pixel "part"
+    with pytest.raises(CarvingError, match=r"carve nothing: the hull fills 100 % of the bounds; the part touches the image border in 6 of 6"):
+        octree_carve(full, cams, [-20, 20, -20, 20, -20, 20], max_level=5)

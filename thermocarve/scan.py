@@ -259,7 +259,9 @@ def _parse(data, root, file, *, check_files=True):
         K = c.matrix(cam.get("K"), (3, 3), f"{where}.K")
         if K[0, 0] <= 0 or K[1, 1] <= 0:
             c.fail(f"{where}.K", "focal lengths must be positive")
-        dist = np.ravel(np.asarray(cam.get("distortion", [0, 0, 0, 0, 0]), dtype=float))
+        if max(abs(K[1, 0]), abs(K[2, 0]), abs(K[2, 1])) > 1e-9 * abs(K[0, 0]) or abs(K[2, 2] - 1.0) > 1e-9:
+            c.fail(f"{where}.K", f"must be upper triangular with K[2][2] = 1 (fx s cx / 0 fy cy / 0 0 1), got {K.tolist()}")
+        dist = c.matrix(cam.get("distortion", [0, 0, 0, 0, 0]), (5,), f"{where}.distortion")
         if dist.size != 5:
             c.fail(f"{where}.distortion", f"must hold 5 numbers (k1 k2 p1 p2 k3), got {dist.size}")
         cameras[name] = Intrinsics(modality, size[0], size[1], K, dist)
@@ -331,6 +333,10 @@ def _parse(data, root, file, *, check_files=True):
     environment.update(data.get("environment") or {})
     for key in ("ambient", "reflected", "emissivity"):
         c.number(environment[key], f"environment.{key}")
+    if not 0 < environment["emissivity"] <= 1:
+        c.fail("environment.emissivity", f"must be within (0, 1], got {environment['emissivity']!r}")
+    if "humidity" in environment and not (c.number(environment["humidity"], "environment.humidity") >= 0 and environment["humidity"] <= 1):
+        c.fail("environment.humidity", f"must be a fraction within [0, 1], got {environment['humidity']!r}")
     known = {"format", "version", "name", "units", "cameras", "views", "bounds", "environment", "rig"}
     extra = {k: v for k, v in data.items() if k not in known}
     return Scan(
