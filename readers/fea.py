@@ -23,7 +23,7 @@ from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkFiltersCore import vtkCellDataToPointData
 
 from ..vtkglue.arrays import make_points, outer_surface
-from .errors import ReadError
+from .errors import FeaReadWarning, ReadError
 from .formats import extensions, format_of
 
 __all__ = ["FeaResult", "read_fea_result", "read_fea", "FeaReadWarning", "LENGTH_SCALE"]
@@ -34,10 +34,6 @@ TEMPERATURE_NAMES = ("PredictedTemperature", "NDTEMP", "Temperature", "TEMPERATU
 STRAIN_NAMES = ("EffectivePlasticStrain", "PE", "EffPlastStrn", "PlasticStrain", "equivalent plastic strain", "EquivalentPlasticStrain",
                 "EQPS", "PEEQ", "eqps", "plastic_strain", "EPS")
 THICKNESS_NAMES = ("Thickness", "thickness", "THICKNESS", "THK")
-
-
-class FeaReadWarning(UserWarning):
-    """A unit was guessed while reading an FEA result."""
 
 
 @dataclass

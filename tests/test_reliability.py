@@ -186,3 +186,27 @@ def test_silhouettes_that_carve_nothing_are_an_error_with_its_cause():
     full = [np.ones((60, 80), bool)] * len(cams)  # white masks: every pixel "part"
     with pytest.raises(CarvingError, match=r"carve nothing: the hull fills 100 % of the bounds; the part touches the image border in 6 of 6"):
         octree_carve(full, cams, [-20, 20, -20, 20, -20, 20], max_level=5)
+
+
+def test_a_truncated_exodus_file_is_not_read_as_zeros(tmp_path):
+    from thermocarve.readers.errors import FeaReadWarning
+    from thermocarve.readers.fea import read_fea_result
+    from thermocarve.readers.netcdf_header import netcdf_layout
+
+    from .conftest import shared_data
+
+    source = shared_data("fea", "exodus_tusas", "Goldak_Gold.e")
+    layout = netcdf_layout(source)
+    # the header's declared layout accounts for the file to the byte
+    assert layout.records == 3 and layout.record_start + 3 * layout.record_size == layout.file_size == source.stat().st_size
+    data = source.read_bytes()
+    # cut in the middle of the last time step: the two complete steps are read, with a warning
+    cut = tmp_path / "cut.e"
+    cut.write_bytes(data[: layout.record_start + 2 * layout.record_size + layout.record_size // 2])
+    with pytest.warns(FeaReadWarning, match="2 of its 3 time steps are complete; the last complete one is step 1"):
+        result = read_fea_result(cut)
+    assert len(result.metadata["time_steps"]) == 2 and result.metadata["step"] == 1
+    # cut in the mesh: refused
+    cut.write_bytes(data[: layout.fixed_end // 2])
+    with pytest.raises(ValueError, match="cut short"):
+        read_fea_result(cut)
