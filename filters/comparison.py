@@ -143,6 +143,8 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
     """
     reg = register_meshes(m_pts[observed], f_pts, f_tris, initial=initial, lock_axial=lock_axial)
     T = reg.transform
+    # the smallest region is given in the scan's unit (mm² by default); areas are the FEA's
+    min_area_fea = min_region_area * reg.scale**2
     m_fea = apply_transform(m_pts, T)
     edge = float(np.median(np.linalg.norm(m_fea[m_tris[:, 0]] - m_fea[m_tris[:, 1]], axis=1)))
     if max_distance is None:
@@ -160,9 +162,9 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
     diff, norm, valid = difference_fields(measured_on_fea, predicted)
     stats = field_statistics(measured_on_fea, predicted)
     regions, region_id, offset = abnormal_regions(
-        f_pts, f_tris, diff, tolerance=tolerance, min_area=min_region_area, remove_offset=remove_offset, axis_point=reg.axis_point, axis=reg.axis
+        f_pts, f_tris, diff, tolerance=tolerance, min_area=min_area_fea, remove_offset=remove_offset, axis_point=reg.axis_point, axis=reg.axis
     )
-    spots = hot_spots(f_pts, f_tris, measured_on_fea, quantile=hot_quantile, min_area=min_region_area, axis_point=reg.axis_point, axis=reg.axis)
+    spots = hot_spots(f_pts, f_tris, measured_on_fea, quantile=hot_quantile, min_area=min_area_fea, axis_point=reg.axis_point, axis=reg.axis)
     if reg.round_part:
         sym = symmetry_deviation(f_pts, measured_on_fea, mode="axial", axis_point=reg.axis_point, axis=reg.axis, bin_size=max(2.0 * edge, 1e-9))
     else:
@@ -181,6 +183,7 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
         "offset_removed": offset,
         "tolerance": tolerance,
         "min_region_area": min_region_area,
+        "min_region_area_fea_units": float(min_area_fea),
         "max_distance": float(max_distance),
         "regions": regions,
         "hot_spots": spots,

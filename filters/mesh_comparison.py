@@ -134,7 +134,7 @@ def compare_meshes(
         **res["summary"],
         "thermal": {"source": thermal_source, "material": mat.to_dict(), "ambient": ambient},
     }
-    summary = {k: summary[k] for k in ("registration", "statistics", "offset_removed", "tolerance", "min_region_area", "max_distance", "regions",
+    summary = {k: summary[k] for k in ("registration", "statistics", "offset_removed", "tolerance", "min_region_area", "min_region_area_fea_units", "max_distance", "regions",
                                        "hot_spots", "symmetry", "thermal", "measured_on_fea")}
     summary["verdict"] = verdict(summary, f_pts, predicted, T)
     if reg.rms > 5 * res["edge"]:

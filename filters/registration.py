@@ -179,7 +179,8 @@ def register_meshes(
     if len(src) > max_points:
         src = src[rng.choice(len(src), max_points, replace=False)]
     if scale is None:
-        scale = detect_unit_scale(src, tgt) if initial is None else 1.0
+        # also with a start: a placement recorded in the scan's unit says nothing of the FEA's
+        scale = detect_unit_scale(src, tgt)
     target_poly = _polydata(tgt, target_triangles)
     locator = vtkStaticCellLocator()
     locator.SetDataSet(target_poly)
@@ -196,7 +197,7 @@ def register_meshes(
     S[:3, :3] *= scale
     starts = []
     if initial is not None:
-        starts.append(np.asarray(initial, dtype=float))
+        starts.append(S @ np.asarray(initial, dtype=float))
     else:
         sc, _, svecs = _principal_axes(src * scale)
         flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]

@@ -45,6 +45,18 @@ def report_cameras(points, axis, axis_point, angle_deg=0.0):
     ]
 
 
+def _fea_unit(scan_unit, scale):
+    """The FEA's length unit (the report's) from the scan's and the detected unit scale."""
+    if scale == 1.0:
+        return scan_unit
+    to_mm = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+    if scan_unit in to_mm:
+        for name, mm in to_mm.items():
+            if abs(to_mm[scan_unit] / scale - mm) < 1e-9 * mm:
+                return name
+    return f"FEA units (1 {scan_unit} = {scale:g})"
+
+
 def run_compare(measured, fea_path, out_dir, **options):
     """Compare ``measured`` (a fused ``.vtp`` or a scan folder) with an FEA file and write
     ``report.html`` and ``summary.json`` into ``out_dir``. Returns the summary.
@@ -118,7 +130,7 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
     if progress:
         progress(3, 4)
 
-    s["units"] = {"length": length_unit, "temperature": "degC"}
+    s["units"] = {"length": _fea_unit(length_unit, s["registration"]["unit_scale"]), "temperature": "degC"}
     s["inputs"] = {"measured": str(measured), "fea": str(fea_path)}
     s["settings"] = {"material": material, "tolerance": tolerance, "min_region_area": min_region_area, "level": level,
                      "initial_transform": None if initial_transform is None else np.asarray(initial_transform).tolist()}

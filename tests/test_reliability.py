@@ -210,3 +210,29 @@ def test_a_truncated_exodus_file_is_not_read_as_zeros(tmp_path):
     cut.write_bytes(data[: layout.fixed_end // 2])
     with pytest.raises(ValueError, match="cut short"):
         read_fea_result(cut)
+
+
+def test_an_fea_in_metres_against_a_scan_in_millimetres(cup, tmp_path):
+    # the scan records its part placement (in mm): the unit is still detected, the
+    # defect found (its centre in metres), the smallest region taken in mm² as declared
+    reader = vtkXMLUnstructuredGridReader()
+    reader.SetFileName(str(cup / "fea_nominal.vtu"))
+    reader.Update()
+    grid = reader.GetOutput()
+    pts = vtk_to_numpy(grid.GetPoints().GetData()).astype(float) / 1000.0
+    from thermocarve.vtkglue.arrays import make_points
+
+    grid.SetPoints(make_points(pts))
+    path = tmp_path / "fea_in_m.vtu"
+    writer = vtkXMLUnstructuredGridWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(grid)
+    writer.Write()
+    proc = run("compare", cup, path, "-o", tmp_path / "report")
+    assert proc.returncode == 0, proc.stderr
+    summary = _strict((tmp_path / "report" / "summary.json").read_text())
+    truth = json.loads((cup / "truth.json").read_text())
+    assert summary["registration"]["unit_scale"] == 1e-3 and summary["units"]["length"] == "m"
+    assert summary["min_region_area_fea_units"] == pytest.approx(20e-6)
+    hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
+    assert any(np.linalg.norm(np.array(r["centroid"]) - np.array(truth["defect"]["center"]) / 1000.0) < 0.006 for r in hotter)
