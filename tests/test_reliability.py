@@ -236,3 +236,46 @@ def test_an_fea_in_metres_against_a_scan_in_millimetres(cup, tmp_path):
     assert summary["min_region_area_fea_units"] == pytest.approx(20e-6)
     hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
     assert any(np.linalg.norm(np.array(r["centroid"]) - np.array(truth["defect"]["center"]) / 1000.0) < 0.006 for r in hotter)
+
+
+def _killed_at_random(command, seconds, rng):
+    """Start ``command``, SIGKILL it after a random fraction of ``seconds`` (if it is still running)."""
+    proc = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        proc.wait(timeout=float(rng.uniform(0.2, 1.0)) * seconds)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+
+
+def test_killed_compare_and_simulate_leave_a_whole_folder(cup, tmp_path):
+    import time
+
+    rng = np.random.default_rng(11)
+    base = [sys.executable, "-m", "thermocarve"]
+    # a report folder: the previous one or the whole new one, never a mix
+    report = tmp_path / "report"
+    t = time.monotonic()
+    assert run("compare", cup, cup / "fea_nominal.vtu", "-o", report).returncode == 0
+    whole = time.monotonic() - t
+    expected = sorted(p.relative_to(report).as_posix() for p in report.rglob("*"))
+    for _ in range(4):
+        _killed_at_random([*base, "compare", str(cup), str(cup / "fea_nominal.vtu"), "-o", str(report)], whole, rng)
+        assert sorted(p.relative_to(report).as_posix() for p in report.rglob("*")) == expected
+        _strict((report / "summary.json").read_text())
+    # a simulated scan: replaced whole, never old and new frames mixed (the runs alternate
+    # between 12 and 8 views: a mix would show files of both)
+    from thermocarve.scan import load_scan
+
+    scan = tmp_path / "sim"
+    t = time.monotonic()
+    assert run("simulate", scan, "--object", "sphere", "--views", "12", "--size", "160x120").returncode == 0
+    whole = time.monotonic() - t
+    for k in range(4):
+        views = 8 if k % 2 == 0 else 12
+        _killed_at_random([*base, "simulate", str(scan), "--object", "sphere", "--views", str(views), "--size", "160x120"], whole, rng)
+        loaded = load_scan(scan)
+        n = len(loaded.views)
+        assert n in (8, 12)
+        assert len(list((scan / "frames").iterdir())) == len(list((scan / "masks").iterdir())) == n
+        assert json.loads((scan / "truth.json").read_text())["rig"]["rings"][0]["n_views"] == n
