@@ -23,40 +23,19 @@ import cv2
 import numpy as np
 
 from ..errors import DeviceError, InputError
+from ..images import background_temperature
 from ..jsonio import dumps
+from ..outputs import write_bytes_atomic
 from ..scan import Scan, View, save_scan
 from .turntable import Turntable
 
-__all__ = ["capture", "read_journal", "JOURNAL"]
+__all__ = ["capture", "read_journal", "encode_frame", "write_capture_scan", "JOURNAL"]
 
 JOURNAL = "capture.jsonl"
 
 
-def _fsync_dir(folder):
-    try:
-        fd = os.open(folder, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _write_atomic(path, data):
-    """``data`` (bytes) under ``path``: written to a temporary name in the same folder,
-    flushed to disk, renamed."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
-
-
-def _tiff_bytes(frame):
+def encode_frame(frame):
+    """A frame (H, W) °C as the bytes of a float32 TIFF."""
     ok, buf = cv2.imencode(".tiff", np.ascontiguousarray(frame, dtype=np.float32))
     if not ok:
         msg = "OpenCV could not encode the frame as TIFF"
@@ -78,15 +57,6 @@ def read_journal(path):
         except json.JSONDecodeError:
             continue  # the last line, cut short
     return out
-
-
-def _ambient(frame, margin=0.05):
-    """The background's temperature: the median of the frame's outer band (the part is
-    framed in the middle)."""
-    h, w = frame.shape
-    m = max(1, int(round(margin * min(h, w))))
-    band = np.concatenate([frame[:m].ravel(), frame[-m:].ravel(), frame[:, :m].ravel(), frame[:, -m:].ravel()])
-    return float(np.median(band))
 
 
 def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=None, settle=0.0, resume=False, name=None, progress=None,
@@ -168,13 +138,13 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
                     if vid in done:
                         continue
                     grab = cam.grab()
-                    data = _tiff_bytes(grab.temperature)
+                    data = encode_frame(grab.temperature)
                     rel = f"frames/{vid}.tiff"
-                    _write_atomic(out / rel, data)
+                    write_bytes_atomic(out / rel, data)
                     first = _earliest([e["time_utc"] for e in done.values()] + [grab.time_utc])
                     entry = {"view": vid, "index": k, "ring": ring, "camera_index": c, "angle_deg": angle, "reported_deg": float(reported),
                              "time_utc": grab.time_utc, "time_s": _seconds_between(first, grab.time_utc), "camera": cam.name, "file": rel,
-                             "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": _ambient(grab.temperature),
+                             "sha256": hashlib.sha256(data).hexdigest(), "start_utc": start_utc, "ambient_c": background_temperature(grab.temperature),
                              "shape": list(grab.temperature.shape)}
                     journal.write(dumps(entry) + "\n")
                     journal.flush()
@@ -192,7 +162,7 @@ def capture(out_dir, *, rig, turntable, camera, ring=0, views=None, step_deg=Non
         turntable.close()
         for cam in cameras:
             cam.close()
-    return _write_scan(out, rigs, ring, done, name)
+    return write_capture_scan(out, rigs, ring, done, name)
 
 
 def _earliest(stamps):
@@ -204,7 +174,7 @@ def _seconds_between(a, b):
     return (datetime.fromisoformat(b) - datetime.fromisoformat(a)).total_seconds()
 
 
-def _write_scan(out, rig, ring, done, name, times=None):
+def write_capture_scan(out, rig, ring, done, name, times=None):
     """``scan.json`` of the journal's entries (``rig``: one rig, or one per camera);
     ``times`` (seconds from the first view, by view id) where the frames' own clock is not
     UTC (a simulated stream)."""

@@ -14,8 +14,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..images import background_temperature
 from ..jsonio import dumps
-from .capture import JOURNAL, _ambient, _tiff_bytes, _write_atomic, _write_scan
+from ..outputs import write_bytes_atomic
+from .capture import JOURNAL, encode_frame, write_capture_scan
 
 __all__ = ["VirtualClock", "angles_at", "pick_views", "capture_continuous"]
 
@@ -105,16 +107,16 @@ def capture_continuous(out_dir, *, rig, turntable, camera, views=18, speed_deg_s
     with open(out / JOURNAL, "w", encoding="utf-8") as journal:
         for k, i in enumerate(chosen):
             view_id = f"r{ring}-{k:03d}" if keep == "all" else f"r{ring}-{k:02d}"
-            data = _tiff_bytes(frames[i].temperature)
+            data = encode_frame(frames[i].temperature)
             rel = f"frames/{view_id}.tiff"
-            _write_atomic(out / rel, data)
+            write_bytes_atomic(out / rel, data)
             entry = {"view": view_id, "index": k, "ring": ring, "angle_deg": wanted[k] if keep == "views" else float(est[i]),
                      "reported_deg": float(est[i]), "time_utc": frames[i].time_utc, "time_s": float(times[i] - t0), "camera": camera.name,
                      "file": rel, "sha256": hashlib.sha256(data).hexdigest(), "frame": int(i), "continuous": True,
-                     "ambient_c": _ambient(frames[i].temperature), "shape": list(frames[i].temperature.shape),
+                     "ambient_c": background_temperature(frames[i].temperature), "shape": list(frames[i].temperature.shape),
                      "true_deg": frames[i].metadata.get("angle_deg")}
             journal.write(dumps(entry) + "\n")
             journal.flush()
             os.fsync(journal.fileno())
             done[view_id] = entry
-    return _write_scan(out, rig, ring, done, name, times={e["view"]: e["time_s"] for e in done.values()})
+    return write_capture_scan(out, rig, ring, done, name, times={e["view"]: e["time_s"] for e in done.values()})

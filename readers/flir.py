@@ -24,7 +24,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .errors import ReadError
+from .errors import ReadError, read_file_bytes
 
 __all__ = ["FlirFrame", "read_flir", "parse_fff", "extract_fff_from_jpeg", "raw_to_temperature", "RADIOMETRIC_KEYS"]
 
@@ -284,11 +284,7 @@ def raw_to_temperature(raw, params, **overrides):
 def read_flir(path):
     """A FLIR R-JPEG or FFF file as a :class:`FlirFrame`."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        msg = f"{path}: cannot read: {exc}"
-        raise ReadError(msg) from exc
+    data = read_file_bytes(path)
     if data[:2] == b"\xff\xd8":
         fff = extract_fff_from_jpeg(data, path)
     else:

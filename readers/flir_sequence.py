@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ReadError
+from .errors import ReadError, read_file_bytes
 from .flir import parse_fff, raw_to_temperature
 
 __all__ = ["read_seq", "ThermalSequence"]
@@ -63,11 +63,7 @@ def read_seq(path, **overrides):
     ``overrides`` as for :func:`~.flir.raw_to_temperature` (emissivity, reflected, ...).
     A file cut short in its last frame keeps the complete frames, with a warning."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        msg = f"{path}: cannot read: {exc}"
-        raise ReadError(msg) from exc
+    data = read_file_bytes(path)
     if not data.startswith(MAGIC):
         msg = f"{path}: not a FLIR sequence (no FFF record at its start)"
         raise ReadError(msg)

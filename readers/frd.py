@@ -21,7 +21,7 @@ from vtkmodules.util.numpy_support import numpy_to_vtk
 from vtkmodules.vtkCommonDataModel import vtkUnstructuredGrid
 
 from ..vtkglue.arrays import cell_array, make_points
-from .errors import ReadError
+from .errors import ReadError, read_file_bytes
 from .vtk_support import step_index
 
 __all__ = ["FrdResult", "parse_frd", "read_frd"]
@@ -108,11 +108,7 @@ def _count(text, path, what, limit=MAX_COUNT):
 def parse_frd(path):
     """Parse a ``.frd`` file (ASCII or binary) into an :class:`FrdResult`."""
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        msg = f"{path}: cannot read: {exc}"
-        raise ReadError(msg) from exc
+    data = read_file_bytes(path)
     if not data.lstrip()[:2] == b"1C":
         msg = f"{path}: not a CalculiX .frd file (no '1C' header)"
         raise ReadError(msg)

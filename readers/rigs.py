@@ -25,7 +25,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ..camera import TurntableRig, decompose_projection, is_rotation
-from ..images import image_size
+from ..images import background_temperature, image_size
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame
 from .errors import ReadError
 from .thermal_frames import THERMAL_EXTENSIONS, read_thermal
@@ -374,8 +374,7 @@ def import_thermocarve_rig(rig_file, images_dir, out_dir, *, name=None, views=No
         from_journal &= entry is not None
         stamps.append(entry["time_s"] if entry is not None else frame.metadata.get("capture_time"))
         h, w = t.shape
-        m = max(1, int(round(0.05 * min(h, w))))
-        ambients.append(float(np.median(np.concatenate([t[:m].ravel(), t[-m:].ravel(), t[:, :m].ravel(), t[:, -m:].ravel()]))))
+        ambients.append(background_temperature(t))
         scan_views.append(View(view_id, f"frames/{view_id}.tiff", "ir", cam.R, cam.t, 0.0, ring, None))
     if from_journal:
         times, source = [float(x) for x in stamps], "capture journal"

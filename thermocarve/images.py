@@ -10,7 +10,7 @@ from PIL import Image, UnidentifiedImageError
 
 from .errors import ReadError
 
-__all__ = ["read_image", "image_size", "as_gray"]
+__all__ = ["read_image", "image_size", "as_gray", "background_temperature"]
 
 _FLAGS = {"unchanged": cv2.IMREAD_UNCHANGED, "gray": cv2.IMREAD_GRAYSCALE}
 
@@ -52,3 +52,13 @@ def as_gray(image):
     if image.ndim == 3:
         return cv2.cvtColor(image[:, :, :3], cv2.COLOR_BGR2GRAY)
     return image
+
+
+def background_temperature(frame, margin=0.05):
+    """The background's temperature in a radiometric frame (H, W) °C: the median of its
+    outer band (``margin`` of the smaller side), where a part framed in the middle is not."""
+    frame = np.asarray(frame)
+    h, w = frame.shape
+    m = max(1, int(round(margin * min(h, w))))
+    band = np.concatenate([frame[:m].ravel(), frame[-m:].ravel(), frame[:, :m].ravel(), frame[:, -m:].ravel()])
+    return float(np.median(band))

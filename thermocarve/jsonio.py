@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import json
 import math
-import os
-from pathlib import Path
 
 import numpy as np
+
+from .outputs import write_bytes_atomic
 
 __all__ = ["strict", "dumps", "write_json"]
 
@@ -41,11 +41,4 @@ def dumps(value, **options):
 def write_json(path, value, *, indent=1):
     """Write ``value`` as standard JSON to ``path``: a temporary name in the same folder,
     flushed to disk, then renamed."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "w", encoding="utf-8") as fh:
-        fh.write(dumps(value, indent=indent))
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path
+    return write_bytes_atomic(path, dumps(value, indent=indent).encode("utf-8"))

@@ -8,13 +8,14 @@
 """
 from __future__ import annotations
 
+import os
 import shutil
 from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["check_outputs", "folder_written_whole"]
+__all__ = ["check_outputs", "folder_written_whole", "write_bytes_atomic"]
 
 
 def _resolved(path):
@@ -68,3 +69,24 @@ def folder_written_whole(folder):
         folder.rename(old)
     staging.rename(folder)
     shutil.rmtree(old, ignore_errors=True)
+
+
+def write_bytes_atomic(path, data):
+    """``data`` (bytes) under ``path``: written to a temporary name in the same folder,
+    flushed to disk, renamed (and the folder's entry flushed)."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    try:
+        fd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return path
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    return path
