@@ -15,6 +15,8 @@ from scipy.stats import spearmanr
 
 from ..errors import ComparisonError
 from ..geometry import interpolate_in_triangles
+from ..heat import ShellHeat
+from .cooling import COOLING_MIN_SPAN_S, CoolingFit, Observations, fit_cooling, fused_residual
 from .diagnosis import abnormal_regions, hot_spots, part_angle, symmetry_deviation
 from .fusion import FusionOptions, FusionView, fuse_temperatures
 from .registration import closest_point_distances, register_meshes
@@ -115,7 +117,7 @@ def vertex_normals(points, triangles):
 
 
 def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *, tolerance=3.0, min_region_area=20.0, initial=None,
-                   lock_axial=False, max_distance=None, remove_offset=True, hot_quantile=0.97, views=None, fusion_options=None):
+                   lock_axial=False, max_distance=None, remove_offset=True, hot_quantile=0.97, views=None, fusion_options=None, cooling=None):
     """The comparison on arrays: register the measured mesh to the FEA surface, bring the
     measured temperature onto the FEA's points, difference, diagnose.
 
@@ -129,6 +131,14 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
         2.5 x the measured mesh's median edge length.
     views : the scan's thermal views (:class:`~thermocarve.vtkglue.views.ViewData`): the
         frames are then fused directly onto the registered FEA surface.
+    cooling : with ``views``, the comparison in time (:mod:`.cooling`): a dict with
+        ``mode`` (``"auto"``: fitted when the views span a noticeable time and the cooling
+        explains them better than one instant; ``"off"``; or a time constant in s, the
+        delay still fitted), ``material`` (rho, c, conductivity), ``emissivity``,
+        ``ambient`` (°C; the frames' background when ``None``), ``thickness`` (FEA
+        units, per FEA point or one value; default 1 mm) and ``delay_s`` (given, or
+        ``None`` to fit). ``predicted`` is then the field at the press opening, and the
+        result's ``PredictedTemperature`` the field at the first shot.
 
     Returns
     -------
@@ -153,9 +163,17 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
     mapped, dist = map_field(f_pts, m_fea, m_tris, masked, max_distance=max_distance)
     method = "mapped from the fused mesh"
     fusion = None
+    cooling_fit = None
     if views:
-        measured_on_fea, fusion = fuse_onto_reference(f_pts, f_tris, T, views, **(fusion_options or {}))
+        obs = Observations() if cooling is not None and cooling.get("mode", "auto") != "off" else None
+        measured_on_fea, fusion = fuse_onto_reference(f_pts, f_tris, T, views, observations=obs, **(fusion_options or {}))
         method = "fused onto the registered FEA surface"
+        if obs is not None:
+            cooling_fit, reference, residual = _in_time(cooling, obs, f_pts, f_tris, predicted, reg.scale)
+            if residual is not None:
+                measured_on_fea = np.where(np.isfinite(measured_on_fea), reference + residual, np.nan)
+                predicted = reference
+                method += ", each view against the prediction at its own time"
     else:
         measured_on_fea = mapped
     predicted_on_measured, _ = map_field(m_fea, f_pts, f_tris, predicted, max_distance=max_distance)
@@ -189,9 +207,32 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
         "hot_spots": spots,
         "symmetry": symmetry,
         "measured_on_fea": method,
+        "cooling": None if cooling_fit is None else cooling_fit.to_dict(),
     }
-    return {"transform": T, "registration": reg, "fea": fea, "measured": {"points": m_fea, "PredictedTemperature": predicted_on_measured},
+    return {"predicted": predicted, "transform": T, "registration": reg, "fea": fea, "measured": {"points": m_fea, "PredictedTemperature": predicted_on_measured},
             "edge": edge, "summary": summary}
+
+
+AUTO_COOLING_GAIN = 0.8  # "auto" follows the cooling when it brings the residual below this fraction of one instant's
+
+
+def _in_time(cooling, obs, f_pts, f_tris, predicted, scale):
+    """The cooling fit of :func:`compare_fields`: ``(CoolingFit, predicted at the first
+    shot or None, fused residual or None)``."""
+    mode = cooling.get("mode", "auto")
+    if obs.span() < COOLING_MIN_SPAN_S:
+        return CoolingFit("off", f"off: the views span {obs.span():.3g} s, one instant"), None, None
+    material = cooling["material"]
+    thickness = cooling.get("thickness")
+    thickness = 1.0 * scale if thickness is None else thickness
+    heat = ShellHeat(f_pts, f_tris, thickness, rho=material.rho, c=material.c, conductivity=material.conductivity,
+                     emissivity=cooling.get("emissivity", 0.95), length_scale=cooling.get("length_unit_m", 1e-3) / scale)
+    tau = None if mode == "auto" else float(mode)
+    fit, per_view, reference = fit_cooling(heat, predicted, obs, ambient=cooling["ambient"], emissivity=heat.emissivity, tau_s=tau,
+                                           delay_s=cooling.get("delay_s"), only_if_better=AUTO_COOLING_GAIN if mode == "auto" else None)
+    if fit.model == "off":
+        return fit, None, None
+    return fit, reference, fused_residual(obs, per_view, len(f_pts))
 
 
 # when a comparison supports a verdict (docs/reliability.md)

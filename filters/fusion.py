@@ -116,7 +116,7 @@ def _median_edge(points, triangles):
     return float(np.median(e))
 
 
-def fuse_temperatures(points, triangles, normals, views, options=None, *, progress=None, **overrides):
+def fuse_temperatures(points, triangles, normals, views, options=None, *, progress=None, observations=None, **overrides):
     """Fuse thermal frames onto a triangle mesh's vertices (thesis eq. 13).
 
     Parameters
@@ -127,6 +127,9 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
     options : :class:`FusionOptions` (default ``FusionOptions()``); any of its fields may
         also be given as a keyword (``min_cosine=0.25``), overriding ``options``.
     progress : callable ``progress(done, total)``.
+    observations : optional :class:`~.cooling.Observations`: every view's accepted samples
+        (vertex indices, temperatures, weights, time) are added to it, for the comparison
+        in time.
 
     Returns
     -------
@@ -205,6 +208,8 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
             finite = np.isfinite(temps)
             idx, temps = idx[finite], temps[finite]
             w = cosine[idx]
+            if observations is not None:
+                observations.add(float(view.time), idx, temps, w)
             wsum[idx] += w
             wt[idx] += w * temps
             wt2[idx] += w * temps * temps

@@ -19,6 +19,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from ..errors import ComparisonError
 from ..vtkglue.arrays import add_array, get_array, outer_surface, polydata, polydata_arrays
 from .comparison import compare_fields, fuse_onto_reference, verdict
+from .cooling import frames_ambient
 from .strain_heat import material_from_options, predicted_temperature_of
 
 __all__ = ["ComparisonResult", "compare_meshes", "fuse_onto_reference"]
@@ -52,6 +53,9 @@ def compare_meshes(
     hot_quantile=0.97,
     views=None,
     fusion_options=None,
+    cooling="auto",
+    emissivity=0.95,
+    delay_s=None,
 ):
     """Compare a fused measured mesh with an FEA result (VTK datasets around
     :func:`~.comparison.compare_fields`).
@@ -73,6 +77,9 @@ def compare_meshes(
         views): the frames are then fused directly onto the registered FEA surface
         (``MeasuredTemperature``), which sidesteps the visual hull's blind spots
         (concavities); without them the fused mesh's temperatures are mapped across.
+    cooling : with ``views``, the comparison in time (see :func:`~.comparison.compare_fields`):
+        ``"auto"`` (default), ``"off"`` or a time constant in s; ``emissivity`` and
+        ``delay_s`` (press opening to the first shot, fitted when ``None``) go with it.
     """
     if not (np.isfinite(tolerance) and tolerance > 0):
         msg = f"the tolerance must be a positive number of °C, got {tolerance}"
@@ -97,16 +104,22 @@ def compare_meshes(
         msg = "the FEA result has no surface cells"
         raise ComparisonError(msg)
     mat = material_from_options(material)
-    if ambient is None:
+    ambient_source = "given"
+    if ambient is None and views and any(v.modality == "thermal" for v in views):
+        ambient, ambient_source = frames_ambient([v for v in views if v.modality == "thermal"]), "the frames' background"
+    elif ambient is None:
         amb = measured.GetFieldData().GetArray("Ambient")
-        ambient = float(vtk_to_numpy(amb)[0]) if amb is not None else 22.0
+        ambient, ambient_source = (float(vtk_to_numpy(amb)[0]), "the scan") if amb is not None else (22.0, "default")
     predicted, thermal_source = predicted_temperature_of(surface, material=mat, ambient=ambient)
     placement = _placement(measured)
     initial = initial_transform if initial_transform is not None else (None if placement is None else np.linalg.inv(placement))
     lock = initial_transform is None and placement is not None
     res = compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, tolerance=tolerance, min_region_area=min_region_area,
                          initial=initial, lock_axial=lock, max_distance=max_distance, remove_offset=remove_offset, hot_quantile=hot_quantile,
-                         views=views, fusion_options=fusion_options)
+                         views=views, fusion_options=fusion_options,
+                         cooling=None if cooling == "off" or not views else {"mode": cooling, "material": mat, "emissivity": emissivity, "ambient": ambient,
+                                                                              "thickness": get_array(surface.GetPointData(), "Thickness"), "delay_s": delay_s})
+    predicted = res["predicted"]
     T, reg = res["transform"], res["registration"]
     out = polydata(f_pts, f_tris)
     opd, pd = out.GetPointData(), surface.GetPointData()
@@ -132,10 +145,10 @@ def compare_meshes(
         "registration": {**reg.to_dict(), "initial": "given" if initial_transform is not None else ("scan placement" if placement is not None else "automatic"),
                          "axial_position": "from the placement" if lock and reg.round_part else "from ICP"},
         **res["summary"],
-        "thermal": {"source": thermal_source, "material": mat.to_dict(), "ambient": ambient},
+        "thermal": {"source": thermal_source, "material": mat.to_dict(), "ambient": ambient, "ambient_source": ambient_source},
     }
     summary = {k: summary[k] for k in ("registration", "statistics", "offset_removed", "tolerance", "min_region_area", "min_region_area_fea_units", "max_distance", "regions",
-                                       "hot_spots", "symmetry", "thermal", "measured_on_fea")}
+                                       "hot_spots", "symmetry", "thermal", "measured_on_fea", "cooling")}
     summary["verdict"] = verdict(summary, f_pts, predicted, T)
     if reg.rms > 5 * res["edge"]:
         warnings.warn(f"registration residual {reg.rms:.3g} is large compared with the mesh's edge length {res['edge']:.3g}", UserWarning, stacklevel=2)

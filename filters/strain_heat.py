@@ -25,7 +25,7 @@ def material_from_options(material="DC04", *, rho=None, c=None, K=None, n=None, 
     if all(v is None for v in values.values()):
         return base
     merged = {k: (getattr(base, k) if v is None else float(v)) for k, v in values.items()}
-    return Material(name=f"{base.name} (modified)", source="user-defined constants", **merged)
+    return Material(name=f"{base.name} (modified)", source="user-defined constants", conductivity=base.conductivity, **merged)
 
 
 def predicted_temperature(strain, *, material="DC04", ambient=22.0):

@@ -207,6 +207,30 @@ def write_plots(fea, out_dir, *, axis, axis_point):
     return paths
 
 
+def write_cooling_plot(cooling, out_dir):
+    """Observed and predicted temperature (medians of each view's samples) against the
+    capture time: the cooling the comparison followed. ``None`` when it was off."""
+    from matplotlib.figure import Figure
+
+    if not cooling or cooling.get("model") != "heat" or not cooling.get("views"):
+        return None
+    views = cooling["views"]
+    t = np.array([v["time_s"] for v in views]) - min(v["time_s"] for v in views) + cooling["delay_s"]
+    fig = Figure(figsize=(6, 4))
+    ax = fig.subplots()
+    ax.plot(t, [v["observed_median"] for v in views], "o", color="tab:red", label="observed (median of the view)")
+    ax.plot(t, [v["predicted_median"] for v in views], "-", color="k", label="FEA run forward in time, same points")
+    ax.axhline(cooling["ambient_c"], color="tab:blue", lw=1, ls=":", label="ambient")
+    ax.set_xlabel("time since the press opened (s)")
+    ax.set_ylabel("temperature (°C)")
+    ax.set_title(f"cooling: τ = {cooling['tau_s']:.0f} s, first shot at {cooling['delay_s']:.0f} s")
+    ax.legend()
+    fig.tight_layout()
+    path = Path(out_dir) / "cooling.png"
+    fig.savefig(path, dpi=90)
+    return path
+
+
 def _img(path):
     data = base64.b64encode(Path(path).read_bytes()).decode("ascii")
     return Markup(f'<img src="data:image/png;base64,{data}" alt="{escape(Path(path).stem)}">')

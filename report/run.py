@@ -22,7 +22,7 @@ from ..readers.fea import read_fea
 from ..readers.vtk_files import read_vtk_dataset
 from ..scan import load_scan
 from ..vtkglue.views import multiblock_views, scan_multiblock
-from .page import render_fields, write_plots, write_report
+from .page import render_fields, write_cooling_plot, write_plots, write_report
 
 __all__ = ["run_compare", "report_cameras"]
 
@@ -64,7 +64,8 @@ def run_compare(measured, fea_path, out_dir, **options):
     The report folder is written aside and put in place whole when it is complete (an
     interrupted run leaves the previous report as it was); it may not be, or hold, an
     input. Options: ``material``, ``tolerance``, ``min_region_area``, ``level``,
-    ``initial_transform``, ``progress``.
+    ``initial_transform``, ``progress``, ``cooling`` (``"auto"``, ``"off"`` or a time
+    constant in s) and ``delay_s`` (press opening to the first shot; fitted when ``None``).
     """
     check_outputs(inputs={"the measured": measured, "the FEA": fea_path}, folders={"the report folder": out_dir})
     with folder_written_whole(out_dir) as staging:
@@ -72,14 +73,17 @@ def run_compare(measured, fea_path, out_dir, **options):
     return summary
 
 
-def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None):
+def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None,
+                  cooling="auto", delay_s=None):
     t0 = time.perf_counter()
     measured = Path(measured)
     views = None
     timings = {}
     length_unit = "mm"
+    emissivity = 0.95
     if measured.is_dir() or measured.name == "scan.json":
         scan = load_scan(measured)
+        emissivity = float(scan.environment.get("emissivity", emissivity))
         length_unit = scan.units.get("length", "mm")
         t = time.perf_counter()
         multiblock = scan_multiblock(scan)  # the frames decoded once, for the reconstruction and the fusion onto the FEA
@@ -101,7 +105,8 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
         progress(1, 4)
     fea = read_fea(fea_path)
     t = time.perf_counter()
-    result = compare_meshes(mesh, fea, material=material, tolerance=tolerance, min_region_area=min_region_area, initial_transform=initial_transform, views=views)
+    result = compare_meshes(mesh, fea, material=material, tolerance=tolerance, min_region_area=min_region_area, initial_transform=initial_transform, views=views,
+                            cooling=cooling, emissivity=emissivity, delay_s=delay_s)
     timings["compare"] = time.perf_counter() - t
     if progress:
         progress(2, 4)
@@ -126,13 +131,16 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
     t = time.perf_counter()
     renders = render_fields(result.fea, list(ranges), figures, ranges=ranges, titles=titles, camera_positions=cams, regions=s["regions"])
     plots = write_plots(result.fea, figures, axis=np.array(reg["axis"]), axis_point=np.array(reg["axis_point"]))
+    cooling_plot = write_cooling_plot(s.get("cooling"), figures)
+    if cooling_plot is not None:
+        plots["cooling"] = cooling_plot
     timings["report"] = time.perf_counter() - t
     if progress:
         progress(3, 4)
 
     s["units"] = {"length": _fea_unit(length_unit, s["registration"]["unit_scale"]), "temperature": "degC"}
     s["inputs"] = {"measured": str(measured), "fea": str(fea_path)}
-    s["settings"] = {"material": material, "tolerance": tolerance, "min_region_area": min_region_area, "level": level,
+    s["settings"] = {"material": material, "tolerance": tolerance, "min_region_area": min_region_area, "level": level, "cooling": cooling, "delay_s": delay_s,
                      "initial_transform": None if initial_transform is None else np.asarray(initial_transform).tolist()}
     s["versions"] = {"thermocarve": __version__, "vtk": vtkmodules.__version__ if hasattr(vtkmodules, "__version__") else "", "numpy": np.__version__,
                      "scipy": scipy.__version__, "opencv": cv2.__version__, "python": platform.python_version()}

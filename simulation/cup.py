@@ -144,15 +144,26 @@ class DeepDrawnCup(RevolvedProfile):
             **self.base_dict(),
         }
 
+    def shell_arclengths(self, spacing=2.0):
+        """The mid profile resampled at about ``spacing`` mm along its arc length (its
+        corners kept): the arc lengths of the shell mesh's rings (the first is the centre)."""
+        total = self.mid_arclength[-1]
+        return np.unique(np.concatenate([np.linspace(0.0, total, int(np.ceil(total / spacing)) + 1), self.mid_arclength]))
+
+    def shell_coordinates(self, points):
+        """Arc length along the mid profile and angle about the axis (radians, [0, 2π)) of
+        part-frame points (N, 3)."""
+        points = np.asarray(points, dtype=float).reshape(-1, 3)
+        rz = np.column_stack([np.hypot(points[:, 0], points[:, 1]), points[:, 2]])
+        return self._closest_arclength(rz), np.mod(np.arctan2(points[:, 1], points[:, 0]), 2 * np.pi)
+
     def fea_mesh(self, *, n_around=120, spacing=2.0):
         """The defect-free cup's mid-surface as an FEA-like shell mesh.
 
         Returns ``points (N, 3)``, ``quads (M, 4)``, ``strain (N,)``, ``temperature (N,)``
         where temperature is ambient + eq. (5).
         """
-        # resample the mid profile at about `spacing` mm along its arc length
-        total = self.mid_arclength[-1]
-        s_new = np.unique(np.concatenate([np.linspace(0.0, total, int(np.ceil(total / spacing)) + 1), self.mid_arclength]))
+        s_new = self.shell_arclengths(spacing)
         mid = np.column_stack([np.interp(s_new, self.mid_arclength, self.mid_profile[:, 0]), np.interp(s_new, self.mid_arclength, self.mid_profile[:, 1])])
         n_prof = len(mid)
         theta = np.linspace(0.0, 2 * np.pi, n_around, endpoint=False)

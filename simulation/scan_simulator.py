@@ -4,7 +4,8 @@ A part in its own frame is placed on a turntable (``part_to_world``), a camera o
 known intrinsics takes one or more rings of views, and each view becomes a
 radiometric float32 frame in °C (the surface temperature where a pixel's ray hits
 the part, ambient elsewhere), with optional Gaussian sensor noise, optical blur and
-Newton cooling between shots; the exact silhouettes become the views' masks.
+cooling between the press opening and each shot (:mod:`.cooling`: the sheet's heat
+equation or Newton's law); the exact silhouettes become the views' masks.
 ``truth.json`` beside ``scan.json`` records everything needed to check a result.
 """
 from __future__ import annotations
@@ -16,18 +17,22 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
 from ..camera import Ring, TurntableRig, axis_angle_matrix, look_at
 from ..errors import SimulationError
 from ..jsonio import dumps
 from ..outputs import folder_written_whole
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
+from ..vtkglue.arrays import add_array, polydata
+from .cooling import COOLING_MODELS, SimulatedCooling
 from .cup import DeepDrawnCup, write_fea_vtu
 from .shapes import CappedCylinder, Defect, Sphere, Torus
 
 __all__ = ["RingSpec", "SimulationSettings", "make_object", "default_rig", "simulate_scan", "write_fea_vtu", "parse_defect", "parse_size", "parse_rings"]
 
 OBJECTS = ("cup", "sphere", "cylinder", "torus")
+EMISSIVITY = 0.95  # the simulated part's (and the scan's environment.emissivity)
 
 
 @dataclass
@@ -49,6 +54,8 @@ class SimulationSettings:
     blur: float = 0.0
     cooling_tau: float | None = None
     shot_interval: float = 20.0
+    transfer_delay: float = 0.0
+    cooling_model: str = "auto"
     seed: int = 0
     ambient: float = 22.0
     step_deg: float | None = None
@@ -68,6 +75,10 @@ class SimulationSettings:
             bad("shot_interval", "must be a non-negative number of seconds")
         if self.cooling_tau is not None and not (np.isfinite(self.cooling_tau) and self.cooling_tau > 0):
             bad("cooling_tau", "must be a positive number of seconds (or None: no cooling)")
+        if not (np.isfinite(self.transfer_delay) and self.transfer_delay >= 0):
+            bad("transfer_delay", "must be a non-negative number of seconds")
+        if self.cooling_model not in COOLING_MODELS:
+            bad("cooling_model", f"must be one of {COOLING_MODELS}")
         if self.focal is not None and not (np.isfinite(self.focal) and self.focal > 0):
             bad("focal", "must be a positive number of pixels")
         if not np.isfinite(self.ambient):
@@ -265,23 +276,31 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
     rng = np.random.default_rng(settings.seed)
     views = []
     cams = rig.cameras()
+    times = np.arange(len(cams)) * settings.shot_interval
+    cooling = None
+    if settings.cooling_tau:
+        cooling = SimulatedCooling(obj, times, tau_s=settings.cooling_tau, delay_s=settings.transfer_delay, model=settings.cooling_model,
+                                   ambient=settings.ambient, emissivity=EMISSIVITY)
+
     def surface_of(view):
-        """The pixels that see the part and their temperatures (before cooling and noise)."""
+        """The pixels that see the part, where (part frame) and their temperatures at the
+        end of forming (before cooling and noise)."""
         hit, points = _render(obj, view[2], part_to_world)
-        return hit, obj.temperature(points[hit.ravel()]) if hit.any() else np.zeros(0)
+        where = points[hit.ravel()]
+        return hit, where, obj.temperature(where) if hit.any() else np.zeros(0)
 
     # the views ray cast side by side (numpy releases the GIL in its array loops); noise,
     # blur and files follow in view order, so the result does not depend on the threads
     workers = min(len(cams), os.cpu_count() or 1, 4) if getattr(obj, "thread_safe", False) else 1
     with ThreadPoolExecutor(max_workers=workers) as pool:
         surfaces = pool.map(surface_of, cams)
-        for index, ((ring_index, i, cam), (hit, temps)) in enumerate(zip(cams, surfaces)):
+        for index, ((ring_index, i, cam), (hit, where, temps)) in enumerate(zip(cams, surfaces)):
             view_id = f"r{ring_index}-{i:02d}"
-            time = index * settings.shot_interval
+            time = float(times[index])
             frame = np.full(hit.shape, settings.ambient, dtype=np.float64)
             if hit.any():
-                if settings.cooling_tau:
-                    temps = settings.ambient + (temps - settings.ambient) * np.exp(-time / settings.cooling_tau)
+                if cooling is not None:
+                    temps = cooling.apply(index, where, temps)
                 frame[hit] = temps
             if settings.blur and settings.blur > 0:
                 frame = cv2.GaussianBlur(frame, (0, 0), settings.blur)
@@ -301,7 +320,7 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
         views=views,
         root=out,
         bounds=bounds,
-        environment={"ambient": settings.ambient, "reflected": settings.ambient, "emissivity": 0.95},
+        environment={"ambient": settings.ambient, "reflected": settings.ambient, "emissivity": EMISSIVITY},
         rig={
             "turntable_axis": {"point": rig.axis_point.tolist(), "direction": rig.axis_direction.tolist()},
             "step_deg": rig.rings[0].step_deg,
@@ -318,11 +337,17 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
         "defect": None if obj.defect is None else {**obj.defect.to_dict(), "frame": "part"},
         "noise_sigma": float(settings.noise or 0.0),
         "blur_sigma_px": float(settings.blur or 0.0),
-        "cooling": {"tau_s": settings.cooling_tau, "shot_interval_s": settings.shot_interval, "model": "newton"},
+        "cooling": {**(cooling.to_dict() if cooling is not None else {"model": None, "tau_s": None, "delay_s": settings.transfer_delay}),
+                    "shot_interval_s": settings.shot_interval},
         "ambient": settings.ambient,
         "seed": settings.seed,
         "rig": rig.to_dict(),
     }
+    if cooling is not None and cooling.model == "heat":
+        # the truth in time: the sheet's field at the press opening and at the first shot
+        write_truth_field(out / "truth-field.vtp", cooling)
+        truth["cooling"]["truth_field"] = "truth-field.vtp"
+        truth["cooling"]["reference_time_s"] = float(cooling.delay_s)
     if write_fea and isinstance(obj, DeepDrawnCup):
         fea = out / "fea_nominal.vtu"
         write_fea_vtu(obj, fea)
@@ -330,3 +355,19 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
     with open(out / "truth.json", "w", encoding="utf-8") as fh:
         fh.write(dumps(truth, indent=1))
     return path
+
+
+def write_truth_field(path, cooling):
+    """The heat model's sheet (part frame, mm) with ``TemperatureAtPressOpening`` and
+    ``TemperatureAtFirstShot`` (°C) and, in field data, the delay."""
+    poly = polydata(cooling.shell_points, cooling.shell_triangles)
+    add_array(poly.GetPointData(), "TemperatureAtPressOpening", cooling.initial)
+    add_array(poly.GetPointData(), "TemperatureAtFirstShot", cooling.field_at(cooling.delay_s))
+    add_array(poly.GetFieldData(), "TransferDelay", [cooling.delay_s])
+    writer = vtkXMLPolyDataWriter()
+    writer.SetFileName(str(path))
+    writer.SetInputData(poly)
+    writer.SetDataModeToBinary()
+    if writer.Write() != 1:
+        msg = f"{path}: could not write the truth field"
+        raise OSError(msg)

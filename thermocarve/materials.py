@@ -11,7 +11,10 @@ first comparison; a forming simulation's own material card should replace them
 * K, n: Hollomon fits typical of uniaxial tensile tests of each grade as reported in
   the sheet-forming literature (e.g. DC04: K ≈ 530 MPa, n ≈ 0.23; DP600:
   K ≈ 1000 MPa, n ≈ 0.17; AA5754-O: K ≈ 400 MPa, n ≈ 0.27; AISI 304:
-  K ≈ 1400 MPa, n ≈ 0.45).
+  K ≈ 1400 MPa, n ≈ 0.45);
+* thermal conductivity (the heat flow along the sheet after forming, :mod:`thermocarve.heat`):
+  data-sheet values near room temperature (mild steel about 52, DP600 about 40, AA5754
+  about 130, AISI 304 about 16 W/(m K)).
 """
 from __future__ import annotations
 
@@ -37,9 +40,10 @@ class Material:
     n: float
     eta: float = 0.9
     source: str = "user-defined"
+    conductivity: float = 50.0  # W/(m K), for the heat flow in the sheet after forming
 
     def __post_init__(self):
-        for key in ("rho", "c", "K"):
+        for key in ("rho", "c", "K", "conductivity"):
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 msg = f"material {self.name!r}: {key} must be a positive number, got {value!r}"
@@ -56,10 +60,10 @@ class Material:
 
 
 MATERIALS = {
-    "DC04": Material("DC04", 7870.0, 470.0, 530e6, 0.23, source="mild deep-drawing steel EN 10130 DC04; representative Hollomon fit"),
-    "DP600": Material("DP600", 7800.0, 480.0, 1000e6, 0.17, source="dual-phase steel DP600; representative Hollomon fit"),
-    "AA5754": Material("AA5754", 2660.0, 900.0, 400e6, 0.27, source="aluminium alloy AA5754-O; representative Hollomon fit"),
-    "AISI304": Material("AISI304", 7900.0, 500.0, 1400e6, 0.45, source="austenitic stainless AISI 304; representative Hollomon fit"),
+    "DC04": Material("DC04", 7870.0, 470.0, 530e6, 0.23, source="mild deep-drawing steel EN 10130 DC04; representative Hollomon fit", conductivity=52.0),
+    "DP600": Material("DP600", 7800.0, 480.0, 1000e6, 0.17, source="dual-phase steel DP600; representative Hollomon fit", conductivity=40.0),
+    "AA5754": Material("AA5754", 2660.0, 900.0, 400e6, 0.27, source="aluminium alloy AA5754-O; representative Hollomon fit", conductivity=130.0),
+    "AISI304": Material("AISI304", 7900.0, 500.0, 1400e6, 0.45, source="austenitic stainless AISI 304; representative Hollomon fit", conductivity=16.0),
 }
 
 

@@ -1,6 +1,7 @@
 """Subcommands of the comparison: ``compare`` and ``compare-2d``."""
 from __future__ import annotations
 
+import argparse
 import sys
 from pathlib import Path
 
@@ -9,15 +10,55 @@ from ..report.run import run_compare
 from .progress import Progress
 
 
+def cooling_option(text):
+    """``--cooling``: ``auto``, ``off`` or a time constant in s."""
+    text = str(text).strip().lower()
+    if text in ("auto", "off"):
+        return text
+    try:
+        tau = float(text)
+    except ValueError:
+        tau = float("nan")
+    if not (tau > 0 and tau < float("inf")):
+        msg = f"--cooling must be auto, off or a positive time constant in s, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return tau
+
+
+def delay_option(text):
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (0 <= value < float("inf")):
+        msg = f"--transfer-delay must be a non-negative number of seconds, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def print_cooling(summary):
+    c = summary.get("cooling")
+    if not c:
+        return
+    if c["model"] == "off":
+        print(f"cooling: {c['source']}")
+        return
+    tau = f"τ = {c['tau_s']:.0f} ± {c['tau_s_std']:.0f} s" if c["source"] == "fitted" else f"τ = {c['tau_s']:.0f} s (given)"
+    print(f"cooling: {tau} (h = {c['h']:.1f} W/m²K), press opening {c['delay_s']:.0f} ± {c['delay_s_std']:.0f} s before the first shot, "
+          f"ambient {c['ambient_c']:.2f} °C; residual {c['residual_rms']:.2f} °C RMS (one instant: {c['static_residual_rms']:.2f}); "
+          f"differences at the first shot")
+
+
 def cmd_compare(args):
     initial = transform_from_file(args.initial_transform) if args.initial_transform else None
     summary = run_compare(args.measured, args.fea, args.output, material=args.material, tolerance=args.tolerance, min_region_area=args.min_area,
-                          level=args.level, initial_transform=initial, progress=Progress("comparing"))
+                          level=args.level, initial_transform=initial, progress=Progress("comparing"), cooling=args.cooling, delay_s=args.transfer_delay)
     out = Path(args.output)
     print(f"report:  {out / 'report.html'}")
     print(f"summary: {out / 'summary.json'}")
     print(f"registration residual {summary['registration']['rms']:.3f} {summary['units']['length']} RMS; "
           f"{summary['statistics'].get('valid_points', 0)} points compared, difference RMS {summary['statistics'].get('difference_rms', float('nan')):.2f} °C")
+    print_cooling(summary)
     print_regions(summary)
     return verdict_exit(summary)
 
@@ -79,6 +120,12 @@ def register(sub):
     p.add_argument("--min-area", type=float, default=20.0, help="smallest abnormal region reported, in the FEA unit squared (default 20)")
     p.add_argument("--level", type=int, default=8, help="octree level when MEASURED is a scan folder (default 8)")
     p.add_argument("--initial-transform", default=None, metavar="JSON", help="a 4x4 measured->FEA start for the registration")
+    p.add_argument("--cooling", type=cooling_option, default="auto", metavar="auto|off|TAU_S",
+                   help="each view against the FEA's prediction at its own time (the sheet's heat equation): auto (default) fits the cooling time "
+                        "constant and the transfer delay when the views span a noticeable part of the cooling; off: every view as one instant; "
+                        "TAU_S: this time constant")
+    p.add_argument("--transfer-delay", type=delay_option, default=None, metavar="S",
+                   help="seconds from the press opening to the first shot, when recorded (default: fitted)")
     p.set_defaults(func=cmd_compare)
 
     p = sub.add_parser("compare-2d", help="one top-view frame against the FEA projected into that camera (shallow parts)",

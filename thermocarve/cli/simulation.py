@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..report.run import run_compare
 from ..simulation.scan_simulator import SimulationSettings, parse_defect, parse_rings, parse_size, simulate_scan
-from .comparison import print_regions, verdict_exit
+from .comparison import print_cooling, print_regions, verdict_exit
 from .progress import Progress
 
 
@@ -19,6 +19,8 @@ def _settings_from_args(args):
         blur=args.blur,
         cooling_tau=args.cooling,
         shot_interval=args.shot_interval,
+        transfer_delay=args.transfer_delay,
+        cooling_model=args.cooling_model,
         seed=args.seed,
         ambient=args.ambient,
     )
@@ -36,7 +38,10 @@ def cmd_simulate(args):
     return 0
 
 
-DEMO_DEFECT = (40.0, 45.0, 12.0, 6.0)
+DEMO_DEFECT = (40.0, 30.0, 30.0, 18.0)
+# the timing of a real scan: the part cools (1 mm steel in still air) while a turntable
+# steps every 4 s, the first shot 15 s after the press opened
+DEMO_COOLING = {"cooling_tau": 185.0, "shot_interval": 4.0, "transfer_delay": 15.0}
 
 
 def cmd_demo(args):
@@ -44,9 +49,10 @@ def cmd_demo(args):
     t0 = time.perf_counter()
     scan_dir = out / "scan"
     angle, height, radius, delta = DEMO_DEFECT
-    print(f"ThermoCarve demo: a deep-drawn cup (Ø120 mm, DC04) with a hot spot of {delta:g} °C injected at {angle:g}° around its axis, "
-          f"{height:g} mm up the wall (radius {radius:g} mm), 18 infrared views, 0.1 °C noise")
-    settings = SimulationSettings(noise=0.1)
+    print(f"ThermoCarve demo: a deep-drawn cup (Ø120 mm, DC04) with a hot spot of {delta:g} °C at the press opening, {angle:g}° around its axis, "
+          f"{height:g} mm up the wall (radius {radius:g} mm); 18 infrared views, one every {DEMO_COOLING['shot_interval']:g} s from "
+          f"{DEMO_COOLING['transfer_delay']:g} s after the press opened, while the part cools (τ {DEMO_COOLING['cooling_tau']:g} s); 0.1 °C noise")
+    settings = SimulationSettings(noise=0.1, **DEMO_COOLING)
     path = simulate_scan(scan_dir, kind="cup", defect=DEMO_DEFECT, settings=settings, name="demo-cup", progress=Progress("simulating"))
     t_sim = time.perf_counter() - t0
     fea = scan_dir / "fea_nominal.vtu"
@@ -57,6 +63,7 @@ def cmd_demo(args):
     print(f"fused mesh:  {out / 'report' / 'measured-fused.vtp'}")
     print(f"report:      {out / 'report' / 'report.html'}")
     print(f"summary:     {out / 'report' / 'summary.json'}")
+    print_cooling(summary)
     print_regions(summary)
     code = verdict_exit(summary)
     t_rec = summary["timings"].get("reconstruct", 0.0)
@@ -72,7 +79,12 @@ def _add_simulation_options(p):
     p.add_argument("--distance", type=float, default=340.0, help="camera distance from the look-at point, mm (default 340)")
     p.add_argument("--noise", type=float, default=0.1, help="Gaussian sensor noise sigma in °C (default 0.1; 0 for none)")
     p.add_argument("--blur", type=float, default=0.0, help="optical blur sigma in pixels (default 0: none)")
-    p.add_argument("--cooling", type=float, default=None, metavar="TAU_S", help="Newton cooling time constant in s (default: off)")
+    p.add_argument("--cooling", type=float, default=None, metavar="TAU_S",
+                   help="the part cools after the press opens: the time constant in s of a uniform plate of the part's sheet (185: 1 mm steel in still air; default: no cooling)")
+    p.add_argument("--transfer-delay", type=float, default=0.0, metavar="S", help="seconds from the press opening to the first shot (default 0)")
+    p.add_argument("--cooling-model", choices=("auto", "heat", "newton"), default="auto",
+                   help="heat: the sheet's heat equation (conduction, convection, radiation; the cup and mesh objects); "
+                        "newton: an exponential per point; auto (default): heat where the object is a sheet")
     p.add_argument("--shot-interval", type=float, default=20.0, help="seconds between shots (default 20)")
     p.add_argument("--ambient", type=float, default=22.0, help="ambient temperature °C (default 22)")
     p.add_argument("--defect", default=None, metavar="ANGLE_DEG:HEIGHT_MM:RADIUS_MM:DELTA_C", help="inject a hot spot")

@@ -1,0 +1,270 @@
+"""Comparison in time (core, numpy; no VTK): each observation against the prediction
+at its own capture time.
+
+The FEA's field at the press opening (eq. 5, or its own temperatures) is run forward
+with the sheet's heat equation (:class:`~thermocarve.heat.ShellHeat`: conduction along
+the sheet, convection, radiation). The unknowns a user rarely knows, the cooling time
+constant ``τ`` (or the film coefficient) and the delay from the press opening to the
+first shot, are fitted to the observations themselves: every surface point is seen by
+several views at different times. The fit is trimmed (the largest residuals, where a
+defect is, do not pull it) and runs in two stages: a coarse grid on a separable model
+(pure diffusion times a uniform exponential decay, exact for a uniform sheet with
+linear losses) and a refinement with the full heat solution. The ambient comes from
+the frames' background.
+
+The fused difference is then the weighted mean over the views of measured minus
+predicted at each view's own time: the cooling is gone from it.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import cv2
+import numpy as np
+
+from ..errors import ComparisonError
+from ..heat import ShellHeat, film_coefficient, plate_time_constant, radiation_coefficient
+from ..images import background_temperature
+
+__all__ = ["Observations", "CoolingFit", "fit_cooling", "fused_residual", "frames_ambient", "COOLING_MIN_SPAN_S"]
+
+COOLING_MIN_SPAN_S = 10.0  # views spanning less than this are taken as one instant
+TAU_RANGE_S = (15.0, 20000.0)
+DELAY_RANGE_S = (0.0, 300.0)
+TRIM = 0.25  # the fraction of the largest residuals left out of the fit
+
+
+@dataclass
+class Observations:
+    """What the views saw on the FEA surface: per view, the node indices, the sampled
+    temperatures, the fusion weights, and the view's capture time (s)."""
+
+    nodes: list = field(default_factory=list)
+    values: list = field(default_factory=list)
+    weights: list = field(default_factory=list)
+    times: list = field(default_factory=list)
+
+    def add(self, time, nodes, values, weights):
+        self.nodes.append(np.asarray(nodes, dtype=np.int64))
+        self.values.append(np.asarray(values, dtype=np.float64))
+        self.weights.append(np.asarray(weights, dtype=np.float64))
+        self.times.append(float(time))
+
+    def span(self):
+        return (max(self.times) - min(self.times)) if self.times else 0.0
+
+    def flat(self):
+        """All samples at once: view index, node, value, weight (1-D arrays)."""
+        view = np.concatenate([np.full(len(n), i) for i, n in enumerate(self.nodes)]) if self.nodes else np.zeros(0, int)
+        return view, np.concatenate(self.nodes), np.concatenate(self.values), np.concatenate(self.weights)
+
+
+@dataclass
+class CoolingFit:
+    """The cooling found (or given): see :mod:`thermocarve.heat` for ``tau_s`` and ``h``."""
+
+    model: str  # "heat" or "off"
+    source: str  # "fitted", "given", "off" (and why)
+    tau_s: float = float("nan")
+    tau_s_std: float = float("nan")
+    h: float = float("nan")
+    h_convection: float = float("nan")
+    delay_s: float = float("nan")
+    delay_s_std: float = float("nan")
+    ambient_c: float = float("nan")
+    reference_time_s: float = 0.0  # since the press opening: the first shot
+    residual_rms: float = float("nan")
+    static_residual_rms: float = float("nan")
+    emissivity: float = 0.95
+    views: list = field(default_factory=list)
+
+    def to_dict(self):
+        return asdict(self)
+
+
+def frames_ambient(views):
+    """The ambient (°C) from the thermal frames' background: the median of each frame's
+    pixels well outside its silhouette (or of its outer band without one), the median
+    over the views."""
+    values = []
+    for v in views:
+        frame = np.asarray(v.frame, dtype=np.float64)
+        if frame.ndim != 2:
+            continue
+        if v.mask is not None and np.asarray(v.mask).any():
+            far = cv2.dilate(np.asarray(v.mask, dtype=np.uint8), np.ones((15, 15), np.uint8)) == 0
+            values.append(float(np.median(frame[far])) if far.sum() > 100 else background_temperature(frame))
+        else:
+            values.append(background_temperature(frame))
+    if not values:
+        msg = "no thermal frame to take the ambient from"
+        raise ComparisonError(msg)
+    return float(np.median(values))
+
+
+def _trimmed_ms(r, trim=TRIM):
+    """Mean of the squares of the residuals (along the last axis), the largest ``trim``
+    fraction left out."""
+    r2 = r * r
+    keep = max(1, int(r2.shape[-1] * (1.0 - trim)))
+    out = np.mean(np.partition(r2, keep - 1, axis=-1)[..., :keep], axis=-1)
+    return float(out) if np.ndim(out) == 0 else out
+
+
+class _Series:
+    """A heat solution on the observed nodes on a regular time grid, interpolated at any time."""
+
+    def __init__(self, values, step):
+        self.values, self.step = values, step
+
+    def at(self, t, cols):
+        """Values at times ``t`` (per sample) for node columns ``cols``."""
+        x = np.clip(np.asarray(t) / self.step, 0.0, len(self.values) - 1.000001)
+        i = np.floor(x).astype(np.int64)
+        w = x - i
+        return (1 - w) * self.values[i, cols] + w * self.values[i + 1, cols]
+
+
+def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissivity, tau_s=None, delay_s=None, progress=None, only_if_better=None):
+    """Fit the cooling of a sheet to the observations.
+
+    Parameters
+    ----------
+    heat : the FEA surface's :class:`ShellHeat`.
+    initial : (N,) °C, the prediction at the press opening.
+    obs : the :class:`Observations` (FEA node indices).
+    ambient, emissivity : of the scan.
+    tau_s, delay_s : given values (not fitted) or ``None``.
+    only_if_better : a fraction (e.g. 0.8): when the cooling does not bring the trimmed
+        residual below this fraction of one instant's, the fit stops early and returns a
+        ``model="off"`` result (and ``None`` for the predictions).
+
+    Returns
+    -------
+    (:class:`CoolingFit`, predicted values per view (list of arrays matching ``obs``),
+    the full field at the reference time (N,)).
+    """
+    initial = np.asarray(initial, dtype=np.float64)
+    view, nodes, y, w = obs.flat()
+    if len(y) < 50:
+        msg = f"only {len(y)} observations on the FEA surface: too few to fit the cooling"
+        raise ComparisonError(msg)
+    t_rel = np.asarray(obs.times) - min(obs.times)
+    span = float(t_rel.max())
+    thickness = heat.mean_thickness()
+    used, cols = np.unique(nodes, return_inverse=True)
+    t_s = t_rel[view]
+    rng = np.random.default_rng(0)
+    sub = rng.choice(len(y), size=min(len(y), 12000), replace=False)
+    static_rms = float(np.sqrt(_trimmed_ms((y - initial[nodes]) - np.median(y - initial[nodes]))))
+
+    def tau_of_h(h_conv):
+        return plate_time_constant(h_conv, rho=heat.rho, c=heat.c, thickness_m=thickness, emissivity=emissivity, ambient_c=ambient)
+
+    def h_of_tau(tau):
+        return film_coefficient(tau, rho=heat.rho, c=heat.c, thickness_m=thickness, emissivity=emissivity, ambient_c=ambient)
+
+    tau_min = max(TAU_RANGE_S[0], tau_of_h(1e3) * 1.001)
+    tau_max = min(TAU_RANGE_S[1], tau_of_h(0.0) * 0.999)  # radiation alone bounds how slowly a sheet cools
+    if tau_s is not None and not (tau_min <= tau_s <= tau_max):
+        msg = f"the cooling time constant {tau_s} s is outside what this sheet allows ({tau_min:.3g} .. {tau_max:.3g} s)"
+        raise ComparisonError(msg)
+    d_lo, d_hi = (delay_s, delay_s) if delay_s is not None else DELAY_RANGE_S
+    step = 2.0
+    # stage 1: the separable model, theta(t) = exp(-t/tau) D(t) theta0, on a grid of (tau, delay)
+    diffusion = heat.with_emissivity(0.0)
+    grid_t = np.arange(0.0, d_hi + span + 2 * step, step)
+    D = _Series(diffusion.solve(initial, grid_t, h=0.0, ambient=ambient, dt=step, nodes=used) - ambient, step)
+    taus = np.array([tau_s]) if tau_s is not None else np.geomspace(tau_min, tau_max, 40)
+    delays = np.arange(d_lo, d_hi + 1e-9, 5.0) if delay_s is None else np.array([delay_s])
+    best = (np.inf, None, None)
+    ys, cs, ts = y[sub], cols[sub], t_s[sub]
+    for d in delays:
+        base = D.at(d + ts, cs)
+        decay = np.exp(-(d + ts)[None, :] / taus[:, None])
+        costs = np.atleast_1d(_trimmed_ms(ys[None, :] - ambient - decay * base[None, :]))
+        k = int(np.argmin(costs))
+        if costs[k] < best[0]:
+            best = (costs[k], taus[k], d)
+    cost0, tau0, d0 = best
+    if only_if_better is not None and not np.sqrt(cost0) < only_if_better * static_rms:
+        off = CoolingFit("off", "off: the views show no cooling (one instant explains them as well)", residual_rms=float(np.sqrt(cost0)),
+                         static_residual_rms=static_rms, ambient_c=float(ambient), emissivity=float(emissivity))
+        return off, None, None
+
+    # stage 2: the full heat solution (radiation as it is), golden section on log tau,
+    # the delay re-fitted on a fine grid for each tau
+    def full(tau):
+        hc = h_of_tau(tau)
+        hi = (d0 + 30.0 if delay_s is None else delay_s) + span + 2 * step
+        series = _Series(heat.solve(initial, np.arange(0.0, hi + step, step), h=hc, ambient=ambient, dt=step, nodes=used), step)
+        ds = np.array([delay_s]) if delay_s is not None else np.arange(max(d_lo, d0 - 20.0), min(d_hi, d0 + 20.0) + 1e-9, 1.0)
+        costs = [_trimmed_ms(ys - series.at(d + ts, cs)) for d in ds]
+        k = int(np.argmin(costs))
+        return costs[k], ds[k], series
+
+    if tau_s is not None:
+        cost, d_fit, series = full(tau_s)
+        tau_fit = tau_s
+    else:
+        lo, hi = np.log(max(tau_min, tau0 / 1.4)), np.log(min(tau_max, tau0 * 1.4))
+        g = (np.sqrt(5) - 1) / 2
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        fa, fb = full(np.exp(a)), full(np.exp(b))
+        for _ in range(7):
+            if fa[0] < fb[0]:
+                hi, b, fb = b, a, fa
+                a = hi - g * (hi - lo)
+                fa = full(np.exp(a))
+            else:
+                lo, a, fa = a, b, fb
+                b = lo + g * (hi - lo)
+                fb = full(np.exp(b))
+            if progress is not None:
+                progress()
+        (cost, d_fit, series), tau_fit = (fa, np.exp(a)) if fa[0] < fb[0] else (fb, np.exp(b))
+    predicted = series.at(d_fit + t_s, cols)
+    r = y - predicted
+    # uncertainty: Gauss-Newton on the inliers, the uniform decay's sensitivities
+    inl = np.abs(r - np.median(r)) <= np.quantile(np.abs(r - np.median(r)), 1.0 - TRIM)
+    excess = predicted[inl] - ambient
+    tt = d_fit + t_s[inl]
+    J = np.column_stack([tt / tau_fit**2 * excess, -excess / tau_fit])
+    sigma2 = float(np.var(r[inl]))
+    # samples of one view share its errors (pose, registration): count views, not pixels
+    n_eff = max(len(obs.times), 2)
+    try:
+        cov = np.linalg.inv(J.T @ J) * sigma2 * len(r[inl]) / n_eff
+    except np.linalg.LinAlgError:
+        cov = np.full((2, 2), np.nan)
+    per_view = []
+    out_pred = []
+    for i, n in enumerate(obs.nodes):
+        p = series.at(np.full(len(n), d_fit + t_rel[i]), np.searchsorted(used, n))
+        out_pred.append(p)
+        if len(n):
+            per_view.append({"time_s": float(obs.times[i]), "observed_median": float(np.median(obs.values[i])), "predicted_median": float(np.median(p)),
+                             "residual_median": float(np.median(obs.values[i] - p)), "samples": len(n)})
+    reference = heat.solve(initial, [d_fit], h=h_of_tau(tau_fit), ambient=ambient, dt=step)[0]
+    hc = h_of_tau(tau_fit)
+    fit = CoolingFit(
+        model="heat", source="given" if tau_s is not None else "fitted", tau_s=float(tau_fit),
+        tau_s_std=float(np.sqrt(cov[0, 0])) if tau_s is None and np.isfinite(cov[0, 0]) else 0.0,
+        h=float(hc + radiation_coefficient(emissivity, ambient)), h_convection=float(hc), delay_s=float(d_fit),
+        delay_s_std=float(np.sqrt(cov[1, 1])) if delay_s is None and np.isfinite(cov[1, 1]) else 0.0,
+        ambient_c=float(ambient), reference_time_s=float(d_fit), residual_rms=float(np.sqrt(cost)), static_residual_rms=static_rms,
+        emissivity=float(emissivity), views=per_view,
+    )
+    return fit, out_pred, reference
+
+
+def fused_residual(obs: Observations, predicted, n):
+    """The weighted mean over the views of measured minus predicted at each view's time,
+    per node (N,), NaN where no view saw it."""
+    num = np.zeros(n)
+    den = np.zeros(n)
+    for nodes, values, weights, p in zip(obs.nodes, obs.values, obs.weights, predicted):
+        np.add.at(num, nodes, weights * (values - p))
+        np.add.at(den, nodes, weights)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(den > 0, num / den, np.nan)

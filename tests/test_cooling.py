@@ -1,0 +1,118 @@
+"""The part cooling during the scan: the simulator's heat model against an ODE solved
+independently, and the comparison in time on the simulated cup (the cooling fitted from
+the views, the difference field free of it)."""
+import json
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from thermocarve.errors import SimulationError
+from thermocarve.images import read_image
+from thermocarve.report.run import run_compare
+from thermocarve.simulation.mesh_object import TriangleMeshObject
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+
+SIGMA = 5.670374419e-8
+
+
+def box(side=60.0, n=6):
+    """A closed cube (part frame, mm) of 12 n² triangles, its bottom on z = 0."""
+    pts, tris = [], []
+    g = np.linspace(-side / 2, side / 2, n + 1)
+    for axis in range(3):
+        for sign in (-1.0, 1.0):
+            base = len(pts)
+            for i in range(n + 1):
+                for j in range(n + 1):
+                    p = [0.0, 0.0, 0.0]
+                    p[axis] = sign * side / 2
+                    p[(axis + 1) % 3], p[(axis + 2) % 3] = g[i], g[j]
+                    pts.append(p)
+            for i in range(n):
+                for j in range(n):
+                    a, b, c, d = base + i * (n + 1) + j, base + (i + 1) * (n + 1) + j, base + (i + 1) * (n + 1) + j + 1, base + i * (n + 1) + j + 1
+                    tris += [[a, b, c], [a, c, d]] if sign > 0 else [[a, c, b], [a, d, c]]
+    pts = np.array(pts) + [0.0, 0.0, side / 2]
+    return pts, np.array(tris)
+
+
+def test_a_uniform_sheet_cools_as_the_plate_ode(tmp_path):
+    # a closed box of 1 mm steel sheet, uniformly 72 °C at the press opening, stays uniform:
+    # each frame's centre pixel must follow the plate's ODE (convection + radiation)
+    pts, tris = box()
+    obj = TriangleMeshObject(pts, tris, np.full(len(pts), 72.0), ambient=22.0)
+    settings = SimulationSettings(size=(64, 48), rings=[RingSpec(0.0, 340.0, 4)], noise=0.0, cooling_tau=185.0, shot_interval=30.0,
+                                  transfer_delay=20.0, cooling_model="heat")
+    simulate_scan(tmp_path / "s", kind=obj, settings=settings, write_fea=False)
+    truth = json.loads((tmp_path / "s" / "truth.json").read_text())
+    assert truth["cooling"]["model"] == "heat" and truth["cooling"]["delay_s"] == 20.0
+    # the film coefficient that gives τ = 185 s near the ambient, radiation included (ε 0.95)
+    rc, Ta = 7870.0 * 470.0 * 1e-3, 295.15
+    h = rc / (2 * 185.0) - 4 * 0.95 * SIGMA * Ta**3
+    assert truth["cooling"]["h_convection"] == pytest.approx(h, rel=1e-6)
+    times = 20.0 + 30.0 * np.arange(4)
+    ode = solve_ivp(lambda _t, T: -2 * (h * (T - Ta) + 0.95 * SIGMA * (T**4 - Ta**4)) / rc, (0, times[-1]), [345.15], t_eval=times, rtol=1e-10, atol=1e-10)
+    for k, expected in enumerate(ode.y[0] - 273.15):
+        frame = read_image(tmp_path / "s" / "frames" / f"r0-{k:02d}.tiff")
+        assert frame[24, 32] == pytest.approx(expected, abs=0.02)
+
+
+def test_the_heat_model_needs_a_sheet(tmp_path):
+    settings = SimulationSettings(size=(64, 48), rings=[RingSpec(0.0, 340.0, 2)], cooling_tau=100.0, cooling_model="heat")
+    with pytest.raises(SimulationError, match="sheet"):
+        simulate_scan(tmp_path / "s", kind="sphere", settings=settings)
+    with pytest.raises(SimulationError, match="transfer_delay"):
+        SimulationSettings(transfer_delay=-1.0)
+
+
+@pytest.fixture(scope="module")
+def thesis_pace(tmp_path_factory):
+    """The cup at the thesis' pace: 18 views 20 s apart, 30 s after the press opened, 1 mm
+    steel cooling with τ = 185 s, 22 °C, σ 0.1 °C; no defect."""
+    root = tmp_path_factory.mktemp("pace")
+    settings = SimulationSettings(noise=0.1, cooling_tau=185.0, shot_interval=20.0, transfer_delay=30.0, seed=3)
+    simulate_scan(root / "scan", kind="cup", settings=settings)
+    summary = run_compare(root / "scan", root / "scan" / "fea_nominal.vtu", root / "report")
+    return root, summary
+
+
+def test_the_cooling_is_fitted_from_the_views(thesis_pace):
+    _, summary = thesis_pace
+    c = summary["cooling"]
+    assert c["model"] == "heat" and c["source"] == "fitted"
+    assert c["tau_s"] == pytest.approx(185.0, rel=0.10)
+    assert c["delay_s"] == pytest.approx(30.0, abs=6.0)
+    assert c["ambient_c"] == pytest.approx(22.0, abs=0.3)
+    # free of the cooling: no region, a small difference (16 °C RMS when every view is taken as one instant)
+    assert summary["regions"] == []
+    assert summary["statistics"]["difference_rms"] < 0.5
+    assert summary["verdict"]["given"]
+    html = (thesis_pace[0] / "report" / "report.html").read_text()
+    assert "Cooling during the scan" in html and (thesis_pace[0] / "report" / "figures" / "cooling.png").stat().st_size > 5000
+
+
+def test_cooling_off_shows_the_false_regions_it_removes(thesis_pace, tmp_path):
+    root, _ = thesis_pace
+    summary = run_compare(root / "scan", root / "scan" / "fea_nominal.vtu", tmp_path / "off", cooling="off")
+    assert summary["cooling"] is None
+    assert summary["statistics"]["difference_rms"] > 3.0 and summary["regions"]
+
+
+def test_a_given_time_constant_fits_the_delay_only(thesis_pace, tmp_path):
+    root, _ = thesis_pace
+    summary = run_compare(root / "scan", root / "scan" / "fea_nominal.vtu", tmp_path / "given", cooling=185.0)
+    c = summary["cooling"]
+    assert c["source"] == "given" and c["tau_s"] == 185.0 and c["delay_s"] == pytest.approx(30.0, abs=3.0)
+    assert summary["regions"] == []
+
+
+def test_a_scan_taken_at_one_instant_is_compared_as_one(tmp_path):
+    # frames that do not cool (the views 20 s apart all see the end-of-forming field): auto
+    # must not invent a cooling, and the defect is found as without it
+    simulate_scan(tmp_path / "scan", kind="cup", defect=(40.0, 30.0, 12.0, 6.0), settings=SimulationSettings(size=(240, 180), noise=0.1, seed=1))
+    summary = run_compare(tmp_path / "scan", tmp_path / "scan" / "fea_nominal.vtu", tmp_path / "report")
+    assert summary["cooling"]["model"] == "off"
+    truth = json.loads((tmp_path / "scan" / "truth.json").read_text())
+    hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
+    assert len(hotter) == 1 and np.linalg.norm(np.array(hotter[0]["centroid"]) - truth["defect"]["center"]) < 6.0
