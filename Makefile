@@ -21,15 +21,17 @@ $(VENV)/.installed: pyproject.toml requirements/pypi.txt
 
 setup: $(VENV)/.installed
 
-# Debian's ParaView 5.11, its Python, xvfb (renders run under a virtual X server) and
-# chromium (the report test opens the HTML): installed when missing (needs root).
-SYSTEM_PACKAGES := paraview python3-paraview xvfb xauth chromium
+# Debian's ParaView 5.11, its Python, xvfb (renders run under a virtual X server),
+# chromium (the report test opens the HTML) and CalculiX (the heat solver is checked
+# against it): installed when missing (needs root).
+SYSTEM_PACKAGES := paraview python3-paraview xvfb xauth chromium calculix-ccx
 paraview-system:
 	@missing=""; \
 	command -v pvpython >/dev/null || missing="$$missing paraview"; \
 	[ -d /usr/lib/python3/dist-packages/paraview ] || missing="$$missing python3-paraview"; \
 	command -v xvfb-run >/dev/null || missing="$$missing xvfb xauth"; \
 	command -v chromium >/dev/null || missing="$$missing chromium"; \
+	command -v ccx >/dev/null || missing="$$missing calculix-ccx"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing Debian packages:$$missing ..."; \

@@ -2,7 +2,8 @@
 and the time of each of its stages (simulation, the reconstruction's read, silhouettes,
 carving, surface and fusion, the comparison, the report), best of ``--repeat`` runs.
 
-Target (the house issue): the demo end to end <= 6 s on this 2-core machine. Prints a
+Target (the house issue): the demo end to end <= 6 s on this 2-core machine (before
+the demo followed the part's cooling, which costs the heat solves of the fit). Prints a
 table and writes benchmarks/results/demo.json.
 
     python benchmarks/bench_demo.py [--repeat 3]
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from thermocarve.cli.simulation import DEMO_DEFECT
+from thermocarve.cli.simulation import DEMO_COOLING, DEMO_DEFECT
 from thermocarve.report.run import run_compare
 from thermocarve.simulation.scan_simulator import SimulationSettings, simulate_scan
 
@@ -32,7 +33,7 @@ def stages_once(tmp):
     """One demo in this process, stage by stage (seconds)."""
     t0 = time.perf_counter()
     scan = Path(tmp) / "scan"
-    simulate_scan(scan, kind="cup", defect=DEMO_DEFECT, settings=SimulationSettings(noise=0.1), name="demo-cup")
+    simulate_scan(scan, kind="cup", defect=DEMO_DEFECT, settings=SimulationSettings(noise=0.1, **DEMO_COOLING), name="demo-cup")
     t_sim = time.perf_counter() - t0
     summary = run_compare(scan, scan / "fea_nominal.vtu", Path(tmp) / "report")
     t = summary["timings"]

@@ -176,6 +176,16 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
                 method += ", each view against the prediction at its own time"
     else:
         measured_on_fea = mapped
+        if cooling is not None and cooling.get("from_mesh"):
+            # a fused mesh brought to its reference time: the FEA run forward to the same
+            # time (the time constant the fusion found, the delay fitted to the field)
+            obs = Observations()
+            seen = np.nonzero(np.isfinite(mapped))[0]
+            obs.add(0.0, seen, mapped[seen], np.ones(len(seen)))
+            cooling_fit, reference, _ = _in_time(cooling, obs, f_pts, f_tris, predicted, reg.scale, single=True)
+            if reference is not None:
+                predicted = reference
+                method += ", against the FEA run forward to the mesh's reference time"
     predicted_on_measured, _ = map_field(m_fea, f_pts, f_tris, predicted, max_distance=max_distance)
     diff, norm, valid = difference_fields(measured_on_fea, predicted)
     stats = field_statistics(measured_on_fea, predicted)
@@ -216,11 +226,12 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
 AUTO_COOLING_GAIN = 0.8  # "auto" follows the cooling when it brings the residual below this fraction of one instant's
 
 
-def _in_time(cooling, obs, f_pts, f_tris, predicted, scale):
+def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
     """The cooling fit of :func:`compare_fields`: ``(CoolingFit, predicted at the first
-    shot or None, fused residual or None)``."""
+    shot or None, fused residual or None)``. ``single``: one set of observations at the
+    reference time (a compensated fused mesh), the time constant given."""
     mode = cooling.get("mode", "auto")
-    if obs.span() < COOLING_MIN_SPAN_S:
+    if not single and obs.span() < COOLING_MIN_SPAN_S:
         return CoolingFit("off", f"off: the views span {obs.span():.3g} s, one instant"), None, None
     material = cooling["material"]
     thickness = cooling.get("thickness")
@@ -228,8 +239,13 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale):
     heat = ShellHeat(f_pts, f_tris, thickness, rho=material.rho, c=material.c, conductivity=material.conductivity,
                      emissivity=cooling.get("emissivity", 0.95), length_scale=cooling.get("length_unit_m", 1e-3) / scale)
     tau = None if mode == "auto" else float(mode)
-    fit, per_view, reference = fit_cooling(heat, predicted, obs, ambient=cooling["ambient"], emissivity=heat.emissivity, tau_s=tau,
-                                           delay_s=cooling.get("delay_s"), only_if_better=AUTO_COOLING_GAIN if mode == "auto" else None)
+    try:
+        fit, per_view, reference = fit_cooling(heat, predicted, obs, ambient=cooling["ambient"], emissivity=heat.emissivity, tau_s=tau,
+                                               delay_s=cooling.get("delay_s"), only_if_better=AUTO_COOLING_GAIN if mode == "auto" else None)
+    except ComparisonError as exc:
+        if not single:
+            raise
+        return CoolingFit("off", f"off: {exc}"), None, None
     if fit.model == "off":
         return fit, None, None
     return fit, reference, fused_residual(obs, per_view, len(f_pts))

@@ -268,3 +268,66 @@ def fused_residual(obs: Observations, predicted, n):
         np.add.at(den, nodes, weights)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(den > 0, num / den, np.nan)
+
+
+def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="first", only_if_better=None):
+    """Without an FEA: the observations brought to a reference time with a cooling fitted
+    from the overlaps (every vertex seen by several views at different times).
+
+    Each vertex ``v`` seen at time ``t`` is modelled as ``Ta + θ_v exp(-(t - t_ref)/τ)``
+    (Newton's law, one ``τ`` for the part); for a given ``τ`` every ``θ_v`` is a weighted
+    least-squares solution in closed form, and ``τ`` minimises the trimmed residual
+    (grid, then golden section on log τ). ``reference``: ``"first"`` (the first shot) or
+    ``"mid"`` (the middle of the scan). Heat flowing along the sheet makes narrow hot
+    features fade faster than this model: they are under-compensated.
+
+    Returns ``(compensated (n,) °C at the reference time, NaN where unseen, fit dict)``;
+    with ``only_if_better`` (a fraction) and no gain over one instant, ``(None, fit)``.
+    """
+    view, nodes, y, w = obs.flat()
+    times = np.asarray(obs.times, dtype=np.float64)
+    if reference not in ("first", "mid"):
+        msg = f"reference must be 'first' or 'mid', got {reference!r}"
+        raise ComparisonError(msg)
+    t_ref = float(times.min()) if reference == "first" else float(0.5 * (times.min() + times.max()))
+    t = times[view] - t_ref
+    excess = y - ambient
+
+    def solve(tau):
+        g = np.ones_like(t) if not np.isfinite(tau) else np.exp(-t / tau)
+        num = np.bincount(nodes, w * g * excess, minlength=n)
+        den = np.bincount(nodes, w * g * g, minlength=n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            theta = np.where(den > 0, num / den, np.nan)
+        return _trimmed_ms(excess - theta[nodes] * g), theta
+
+    static_cost, static_theta = solve(np.inf)
+    if tau_s is not None:
+        tau = float(tau_s)
+        cost, theta = solve(tau)
+    else:
+        grid = np.geomspace(TAU_RANGE_S[0], TAU_RANGE_S[1], 40)
+        costs = [solve(x)[0] for x in grid]
+        k = int(np.argmin(costs))
+        lo, hi = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, len(grid) - 1)])
+        g = (np.sqrt(5) - 1) / 2
+        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+        fa, fb = solve(np.exp(a))[0], solve(np.exp(b))[0]
+        for _ in range(30):
+            if fa < fb:
+                hi, b, fb = b, a, fa
+                a = hi - g * (hi - lo)
+                fa = solve(np.exp(a))[0]
+            else:
+                lo, a, fa = a, b, fb
+                b = lo + g * (hi - lo)
+                fb = solve(np.exp(b))[0]
+        tau = float(np.exp(0.5 * (a + b)))
+        cost, theta = solve(tau)
+    fit = {"model": "newton", "source": "given" if tau_s is not None else "fitted", "tau_s": tau, "ambient_c": float(ambient),
+           "reference": reference, "reference_time_s": t_ref, "residual_rms": float(np.sqrt(cost)), "static_residual_rms": float(np.sqrt(static_cost)),
+           "views": len(times), "span_s": float(times.max() - times.min())}
+    if only_if_better is not None and not np.sqrt(cost) < only_if_better * np.sqrt(static_cost):
+        fit.update(model="off", source="off: the views show no cooling (one instant explains them as well)")
+        return None, fit
+    return ambient + theta, fit

@@ -18,6 +18,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from ..errors import ComparisonError
 from ..vtkglue.arrays import add_array, get_array, outer_surface, polydata, polydata_arrays
+from ..vtkglue.views import get_json
 from .comparison import compare_fields, fuse_onto_reference, verdict
 from .cooling import frames_ambient
 from .strain_heat import material_from_options, predicted_temperature_of
@@ -37,6 +38,21 @@ def _placement(mesh):
     if arr is None:
         return None
     return vtk_to_numpy(arr).reshape(4, 4).astype(float)
+
+
+def _cooling_options(cooling, measured, views, material, emissivity, ambient, surface, delay_s):
+    """The ``cooling`` dict of :func:`~.comparison.compare_fields`, or ``None``."""
+    if cooling == "off":
+        return None
+    options = {"mode": cooling, "material": material, "emissivity": emissivity, "ambient": ambient,
+               "thickness": get_array(surface.GetPointData(), "Thickness"), "delay_s": delay_s}
+    if views:
+        return options
+    fused = get_json(measured.GetFieldData(), "Cooling", None)
+    if fused and fused.get("model") == "newton":
+        # the fused mesh is at its reference time: the FEA is run forward to it
+        return {**options, "mode": fused["tau_s"] if cooling == "auto" else cooling, "from_mesh": True}
+    return None
 
 
 def compare_meshes(
@@ -117,8 +133,7 @@ def compare_meshes(
     res = compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, tolerance=tolerance, min_region_area=min_region_area,
                          initial=initial, lock_axial=lock, max_distance=max_distance, remove_offset=remove_offset, hot_quantile=hot_quantile,
                          views=views, fusion_options=fusion_options,
-                         cooling=None if cooling == "off" or not views else {"mode": cooling, "material": mat, "emissivity": emissivity, "ambient": ambient,
-                                                                              "thickness": get_array(surface.GetPointData(), "Thickness"), "delay_s": delay_s})
+                         cooling=_cooling_options(cooling, measured, views, mat, emissivity, ambient, surface, delay_s))
     predicted = res["predicted"]
     T, reg = res["transform"], res["registration"]
     out = polydata(f_pts, f_tris)

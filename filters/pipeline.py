@@ -38,7 +38,7 @@ class ReconstructionPipeline:
     @classmethod
     def build(cls, source, *, level=8, tolerance=1, outside_image="auto", silhouette_method="auto", silhouette_options=None,
               smoothing_iterations=20, cleanup=False, face_budget=0, min_cosine=0.1, border_margin=2.0, silhouette_margin=1.5,
-              depth_tolerance=0.0, bounds=None):
+              depth_tolerance=0.0, bounds=None, cooling="auto", reference="first"):
         sil = SilhouetteFilter()
         sil.SetInputConnection(source.GetOutputPort())
         sil.SetMethod(silhouette_method)
@@ -67,6 +67,8 @@ class ReconstructionPipeline:
         fus.SetBorderMargin(border_margin)
         fus.SetSilhouetteMargin(silhouette_margin)
         fus.SetDepthTolerance(depth_tolerance)
+        fus.SetCooling(cooling)
+        fus.SetReference(reference)
         return cls(source, sil, carve, surf, fus, [("silhouettes", sil), ("carving", carve), ("surface", surf), ("fusion", fus)])
 
 
@@ -91,7 +93,9 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
     multiblock : the scan's views already read (:func:`~thermocarve.vtkglue.views.scan_multiblock`),
         so that a caller that needs them too decodes the frames once.
     options : passed to :meth:`ReconstructionPipeline.build` (``tolerance``,
-        ``outside_image``, ``silhouette_method``, ``min_cosine``, ...).
+        ``outside_image``, ``silhouette_method``, ``min_cosine``, ``cooling``
+        (``"auto"``, ``"off"`` or a time constant in s: the fused temperatures brought to
+        the ``reference`` time, ``"first"`` shot or ``"mid"``-scan), ...).
 
     Returns
     -------
@@ -157,6 +161,7 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
         "length_unit": scan.units.get("length", "mm"),
         "views": get_json(pipe.silhouettes.GetOutputDataObject(0).GetFieldData(), "SilhouetteStats", []),
         "carving_stats": carving_stats,
+        "cooling": get_json(mesh.GetFieldData(), "Cooling", None) if thermal else None,
     }
     result_mesh = type(mesh)()
     result_mesh.ShallowCopy(mesh)

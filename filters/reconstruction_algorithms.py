@@ -18,9 +18,10 @@ from vtkmodules.vtkFiltersCore import vtkPolyDataNormals, vtkTriangleFilter
 
 from ..errors import InputError
 from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
-from ..vtkglue.arrays import polydata, polydata_arrays
+from ..vtkglue.arrays import add_array, polydata, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, read_view, set_field, set_json
 from .carving import CarveResult, bounds_from_cameras, octree_carve
+from .cooling import COOLING_MIN_SPAN_S, Observations, compensate_newton, frames_ambient
 from .fusion import FusionOptions, FusionView, fuse_temperatures
 from .silhouettes import PIPELINE_METHODS, extract_silhouette
 from .surface import clean_mesh, extract_surface, occupancy_image
@@ -284,11 +285,35 @@ class SurfaceFilter(ThermoCarveAlgorithm):
 class FusionFilter(ThermoCarveAlgorithm):
     """Mesh (port 0, vtkPolyData with normals) + views (port 1, vtkMultiBlockDataSet)
     -> the mesh with point arrays ``Temperature``, ``TemperatureStd``, ``ViewCount``,
-    ``WeightSum``, ``MeanTime``, ``Observed`` (thesis eq. 13)."""
+    ``WeightSum``, ``MeanTime``, ``Observed`` (thesis eq. 13).
+
+    Cooling (``SetCooling``: ``"auto"``, the default, ``"off"`` or a time constant in s):
+    when the views span more than 10 s and a cooling fitted from the overlaps explains
+    them better than one instant, ``Temperature`` is brought to the reference time
+    (``SetReference``: ``"first"`` shot or ``"mid"``-scan; :func:`~.cooling.compensate_newton`),
+    the plain fusion kept as ``TemperatureUncompensated``; field data ``Cooling`` (JSON)
+    and ``ReferenceTime``."""
 
     def __init__(self):
         super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkPolyData")
         self.options = FusionOptions()
+        self.cooling = "auto"
+        self.reference = "first"
+
+    def SetCooling(self, value):
+        value = value if isinstance(value, str) else float(value)
+        if isinstance(value, str) and value not in ("auto", "off"):
+            value = float(value)
+        if isinstance(value, float) and not (np.isfinite(value) and value > 0):
+            msg = f"cooling must be 'auto', 'off' or a positive time constant in s, got {value!r}"
+            raise InputError(msg)
+        self._set("cooling", value)
+
+    def SetReference(self, value):
+        if value not in ("first", "mid"):
+            msg = f"the reference time must be 'first' or 'mid', got {value!r}"
+            raise InputError(msg)
+        self._set("reference", value)
 
     def _option(self, **change):
         options = replace(self.options, **change)
@@ -353,7 +378,16 @@ class FusionFilter(ThermoCarveAlgorithm):
         nrm = vtk_to_numpy(work.GetPointData().GetNormals()).astype(np.float64)
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
         fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
-        out = fuse_temperatures(pts, tris, nrm, fviews, self.options, progress=self.progress)
+        span = max(v.time for v in thermal) - min(v.time for v in thermal)
+        obs = Observations() if self.cooling != "off" and span >= COOLING_MIN_SPAN_S else None
+        out = fuse_temperatures(pts, tris, nrm, fviews, self.options, progress=self.progress, observations=obs)
+        cooling = {"model": "off", "source": "off" if self.cooling == "off" else f"off: the views span {span:.3g} s, one instant"}
+        if obs is not None and obs.nodes:
+            compensated, cooling = compensate_newton(obs, len(pts), ambient=frames_ambient(thermal), tau_s=None if self.cooling == "auto" else self.cooling,
+                                                     reference=self.reference, only_if_better=0.8 if self.cooling == "auto" else None)
+            if compensated is not None:
+                out["TemperatureUncompensated"] = out["Temperature"]
+                out["Temperature"] = np.where(out["Observed"], compensated, np.nan)
         output.ShallowCopy(work)
         pd = output.GetPointData()
         for name, values in out.items():
@@ -361,6 +395,9 @@ class FusionFilter(ThermoCarveAlgorithm):
             arr.SetName(name)
             pd.AddArray(arr)
         pd.SetActiveScalars("Temperature")
+        set_json(output.GetFieldData(), "Cooling", cooling)
+        if cooling["model"] != "off":
+            add_array(output.GetFieldData(), "ReferenceTime", [cooling["reference_time_s"]])
         fd = views_mb.GetFieldData() if views_mb is not None else None
         for name in ("Ambient", "PartPlacement", "LengthUnit"):
             arr = None if fd is None else fd.GetAbstractArray(name)

@@ -116,3 +116,53 @@ def test_a_scan_taken_at_one_instant_is_compared_as_one(tmp_path):
     truth = json.loads((tmp_path / "scan" / "truth.json").read_text())
     hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
     assert len(hotter) == 1 and np.linalg.norm(np.array(hotter[0]["centroid"]) - truth["defect"]["center"]) < 6.0
+
+
+def _truth_at_first_shot(scan_dir, mesh):
+    """The simulator's sheet field at the first shot at each fused vertex (and the vertex's
+    distance to the sheet), from truth.json and truth-field.vtp."""
+    from thermocarve.filters.registration import closest_point_distances
+    from thermocarve.geometry import interpolate_in_triangles
+    from thermocarve.readers.vtk_files import read_vtk_dataset
+    from thermocarve.vtkglue.arrays import get_array, polydata_arrays
+
+    truth = json.loads((scan_dir / "truth.json").read_text())
+    field = read_vtk_dataset(scan_dir / truth["cooling"]["truth_field"])
+    P = np.array(truth["part_to_world"])
+    pts, _ = polydata_arrays(mesh)
+    sp, st = polydata_arrays(field)
+    dist, closest, cells = closest_point_distances((pts - P[:3, 3]) @ P[:3, :3], sp, st)
+    return interpolate_in_triangles(closest, sp, st[cells], get_array(field.GetPointData(), "TemperatureAtFirstShot")), dist
+
+
+def test_without_an_fea_the_fusion_is_brought_to_the_first_shot(thesis_pace):
+    from thermocarve.filters.pipeline import reconstruct
+    from thermocarve.vtkglue.arrays import get_array
+
+    scan = thesis_pace[0] / "scan"
+    mesh, summary = reconstruct(scan)
+    c = summary["cooling"]
+    assert c["model"] == "newton" and c["reference_time_s"] == 0.0
+    # the per-point model cannot follow the heat flowing along the sheet: its time
+    # constant comes out a little short, and the field is recovered only roughly
+    assert 0.85 * 185.0 < c["tau_s"] < 1.05 * 185.0
+    truth, dist = _truth_at_first_shot(scan, mesh)
+    T, U = get_array(mesh.GetPointData(), "Temperature"), get_array(mesh.GetPointData(), "TemperatureUncompensated")
+    near = np.isfinite(T) & (dist < 1.5)
+    compensated, plain = np.median(np.abs(T - truth)[near]), np.median(np.abs(U - truth)[near])
+    assert compensated < 0.35 * plain and compensated < 3.0
+    off, summary_off = reconstruct(scan, cooling="off")
+    assert summary_off["cooling"]["model"] == "off" and off.GetPointData().GetArray("TemperatureUncompensated") is None
+
+
+def test_a_two_turn_scan_measures_the_cooling_from_the_same_views(tmp_path):
+    from thermocarve.filters.pipeline import reconstruct
+
+    # two turns at the same poses (two rings at 0°): every point seen twice, 180 s apart
+    settings = SimulationSettings(size=(200, 150), rings=[RingSpec(0.0, 340.0, 18), RingSpec(0.0, 340.0, 18)], noise=0.1, cooling_tau=185.0,
+                                  shot_interval=10.0, transfer_delay=20.0, seed=4)
+    simulate_scan(tmp_path / "two", kind="cup", settings=settings)
+    _, summary = reconstruct(tmp_path / "two", reference="mid")
+    c = summary["cooling"]
+    assert c["model"] == "newton" and c["reference_time_s"] == pytest.approx(175.0)
+    assert 0.85 * 185.0 < c["tau_s"] < 1.05 * 185.0

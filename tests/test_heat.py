@@ -102,3 +102,18 @@ def test_bad_inputs_are_refused():
         model.solve(np.full(len(pts), np.nan), [1.0], h=5.0, ambient=20.0)
     with pytest.raises(InputError, match=">= 0"):
         model.solve(np.full(len(pts), 30.0), [-1.0], h=5.0, ambient=20.0)
+
+
+def test_the_solver_agrees_with_calculix_on_the_same_mesh():
+    # the same sheet, the same losses, solved by CalculiX (installed by `make test`)
+    from thermocarve.calculix import ccx_available, solve_with_calculix
+
+    assert ccx_available(), "CalculiX (ccx) is missing: make paraview-system installs calculix-ccx"
+    pts, tris = plate(100, 5)
+    initial = 22.0 + 40.0 * np.exp(-0.5 * np.sum(pts[:, :2] ** 2, axis=1) / 15.0**2)
+    times = [10.0, 60.0]
+    ccx = solve_with_calculix(pts, tris, 1.0, initial, times, h=4.5, ambient=22.0, emissivity=0.95, dt=1.0, **STEEL)
+    ours = ShellHeat(pts, tris, 1.0, emissivity=0.95, **STEEL).solve(initial, times, h=4.5, ambient=22.0, dt=1.0)
+    # CalculiX's wedges carry a consistent heat capacity, ours is lumped: 1 % of the excess
+    assert np.abs(ccx - ours).max() < 0.4
+    assert ccx[0].max() < initial.max() - 5.0  # and both did cool and spread

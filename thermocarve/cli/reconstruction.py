@@ -7,6 +7,7 @@ from ..errors import InputError
 from ..filters.pipeline import reconstruct_to_file
 from ..filters.silhouettes import PIPELINE_METHODS
 from ..jsonio import dumps
+from .comparison import cooling_option
 from .progress import Progress
 
 
@@ -23,6 +24,8 @@ def cmd_reconstruct(args):
         "silhouette_margin": args.silhouette_margin,
         "cleanup": args.cleanup,
         "face_budget": args.face_budget,
+        "cooling": args.cooling,
+        "reference": args.reference,
     }
     if args.expression:
         options["silhouette_options"] = {"expression": args.expression}
@@ -30,6 +33,12 @@ def cmd_reconstruct(args):
     t = summary["timings"]
     print(f"fused mesh: {out}  ({summary['n_points']} points, volume {summary['volume']:.6g} {summary['length_unit']}^3, "
           f"{100 * summary['observed_fraction']:.1f} % of vertices observed)")
+    c = summary.get("cooling") or {}
+    if c.get("model") == "newton":
+        print(f"cooling: τ = {c['tau_s']:.0f} s ({c['source']}) from the views' overlaps, ambient {c['ambient_c']:.2f} °C; "
+              f"temperatures at the {'first shot' if c['reference'] == 'first' else 'middle of the scan'} (t = {c['reference_time_s']:.0f} s)")
+    elif c:
+        print(f"cooling: {c['source']}")
     print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
     if args.summary:
         print(f"summary: {args.summary}")
@@ -58,4 +67,8 @@ def register(sub):
     p.add_argument("--cleanup", action="store_true", help="pymeshlab clean-up of the surface (small components, holes)")
     p.add_argument("--face-budget", type=int, default=0, help="decimate the surface to this many faces (default: no decimation)")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")
+    p.add_argument("--cooling", type=cooling_option, default="auto", metavar="auto|off|TAU_S",
+                   help="bring the fused temperatures to one time: auto (default) fits the part's cooling from the views' overlaps when they show it; "
+                        "off; or this time constant in s (docs/cooling.md)")
+    p.add_argument("--reference", choices=("first", "mid"), default="first", help="the time the temperatures are brought to: the first shot (default) or mid-scan")
     p.set_defaults(func=cmd_reconstruct)
