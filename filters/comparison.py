@@ -16,6 +16,7 @@ from scipy.stats import spearmanr
 from ..errors import ComparisonError
 from ..geometry import interpolate_in_triangles
 from ..heat import ShellHeat
+from .consistency import reprojection_iou, view_consistency
 from .cooling import COOLING_MIN_SPAN_S, CoolingFit, Observations, fit_cooling, fused_residual
 from .diagnosis import abnormal_regions, hot_spots, part_angle, symmetry_deviation
 from .fusion import FusionOptions, FusionView, fuse_temperatures
@@ -164,16 +165,22 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
     method = "mapped from the fused mesh"
     fusion = None
     cooling_fit = None
+    consistency = None
     if views:
-        obs = Observations() if cooling is not None and cooling.get("mode", "auto") != "off" else None
+        obs = Observations()
         measured_on_fea, fusion = fuse_onto_reference(f_pts, f_tris, T, views, observations=obs, **(fusion_options or {}))
         method = "fused onto the registered FEA surface"
-        if obs is not None:
-            cooling_fit, reference, residual = _in_time(cooling, obs, f_pts, f_tris, predicted, reg.scale)
+        per_view = [predicted[nodes] for nodes in obs.nodes]
+        if cooling is not None and cooling.get("mode", "auto") != "off":
+            cooling_fit, reference, residual, in_time = _in_time(cooling, obs, f_pts, f_tris, predicted, reg.scale)
             if residual is not None:
                 measured_on_fea = np.where(np.isfinite(measured_on_fea), reference + residual, np.nan)
                 predicted = reference
+                per_view = in_time
                 method += ", each view against the prediction at its own time"
+        thermal = [v for v in views if v.modality == "thermal"]
+        ious = [reprojection_iou(m_pts, m_tris, v.camera, v.mask) if v.mask is not None else float("nan") for v in thermal]
+        consistency = view_consistency(obs, per_view, len(f_pts), ids=[v.id for v in thermal], ious=ious)
     else:
         measured_on_fea = mapped
         if cooling is not None and cooling.get("from_mesh"):
@@ -182,7 +189,7 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
             obs = Observations()
             seen = np.nonzero(np.isfinite(mapped))[0]
             obs.add(0.0, seen, mapped[seen], np.ones(len(seen)))
-            cooling_fit, reference, _ = _in_time(cooling, obs, f_pts, f_tris, predicted, reg.scale, single=True)
+            cooling_fit, reference, _, _ = _in_time(cooling, obs, f_pts, f_tris, predicted, reg.scale, single=True)
             if reference is not None:
                 predicted = reference
                 method += ", against the FEA run forward to the mesh's reference time"
@@ -218,6 +225,7 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
         "symmetry": symmetry,
         "measured_on_fea": method,
         "cooling": None if cooling_fit is None else cooling_fit.to_dict(),
+        "consistency": consistency,
     }
     return {"predicted": predicted, "transform": T, "registration": reg, "fea": fea, "measured": {"points": m_fea, "PredictedTemperature": predicted_on_measured},
             "edge": edge, "summary": summary}
@@ -228,11 +236,11 @@ AUTO_COOLING_GAIN = 0.8  # "auto" follows the cooling when it brings the residua
 
 def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
     """The cooling fit of :func:`compare_fields`: ``(CoolingFit, predicted at the first
-    shot or None, fused residual or None)``. ``single``: one set of observations at the
+    shot or None, fused residual or None, per-view predictions or None)``. ``single``: one set of observations at the
     reference time (a compensated fused mesh), the time constant given."""
     mode = cooling.get("mode", "auto")
     if not single and obs.span() < COOLING_MIN_SPAN_S:
-        return CoolingFit("off", f"off: the views span {obs.span():.3g} s, one instant"), None, None
+        return CoolingFit("off", f"off: the views span {obs.span():.3g} s, one instant"), None, None, None
     material = cooling["material"]
     thickness = cooling.get("thickness")
     thickness = 1.0 * scale if thickness is None else thickness
@@ -245,10 +253,10 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
     except ComparisonError as exc:
         if not single:
             raise
-        return CoolingFit("off", f"off: {exc}"), None, None
+        return CoolingFit("off", f"off: {exc}"), None, None, None
     if fit.model == "off":
-        return fit, None, None
-    return fit, reference, fused_residual(obs, per_view, len(f_pts))
+        return fit, None, None, None
+    return fit, reference, fused_residual(obs, per_view, len(f_pts)), per_view
 
 
 # when a comparison supports a verdict (docs/reliability.md)

@@ -14,7 +14,8 @@ from scipy.spatial import cKDTree
 
 from ..errors import ComparisonError
 
-__all__ = ["vertex_areas", "connected_regions", "describe_regions", "abnormal_regions", "hot_spots", "symmetry_deviation", "part_angle"]
+__all__ = ["vertex_areas", "connected_regions", "describe_regions", "abnormal_regions", "hot_spots", "symmetry_deviation", "part_angle",
+           "find_axis", "mirror_plane", "diagnose_surface"]
 
 
 def vertex_areas(points, triangles):
@@ -176,3 +177,125 @@ def symmetry_deviation(points, values, *, mode="axial", axis_point=None, axis=No
         return out
     msg = f"mode must be 'axial' or 'mirror', got {mode!r}"
     raise ComparisonError(msg)
+
+
+ROUND_PART_SPREAD = 0.05  # a part is round when its radius varies by less than this at each height
+
+
+def find_axis(points, *, slices=30):
+    """The part's symmetry axis from its shape: of the principal directions, the one
+    about which the points' distance varies least at each height (circles fitted per
+    slice), refined by a line through the slices' centres. Returns ``(axis_point (3,),
+    axis (3,), spread)``: ``spread`` is the median over the slices of the radius' std
+    over its mean (about 0 for a round part)."""
+    p = np.asarray(points, dtype=float)
+    centre = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - centre, full_matrices=False)
+
+    def score(axis):
+        axis = axis / np.linalg.norm(axis)
+        ref = np.array([1.0, 0.0, 0.0]) if abs(axis[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+        e1 = ref - axis * (ref @ axis)
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(axis, e1)
+        q = p - centre
+        h, x, y = q @ axis, q @ e1, q @ e2
+        edges = np.linspace(h.min(), h.max() + 1e-9, slices + 1)
+        idx = np.digitize(h, edges) - 1
+        centres, spreads, heights = [], [], []
+        for k in range(slices):
+            m = idx == k
+            if m.sum() < 20:
+                continue
+            A = np.column_stack([2 * x[m], 2 * y[m], np.ones(m.sum())])
+            sol, *_ = np.linalg.lstsq(A, x[m] ** 2 + y[m] ** 2, rcond=None)
+            r = np.hypot(x[m] - sol[0], y[m] - sol[1])
+            if r.mean() <= 0:
+                continue
+            height = 0.5 * (edges[k] + edges[k + 1])
+            centres.append(centre + height * axis + sol[0] * e1 + sol[1] * e2)
+            spreads.append(r.std() / r.mean())
+            heights.append(height)
+        if len(centres) < 3:
+            return np.inf, centre, axis
+        c = np.array(centres)
+        cm = c.mean(axis=0)
+        _, _, v = np.linalg.svd(c - cm)
+        direction = v[0] if np.ptp(np.array(heights)) > 0 else axis
+        direction = direction if direction @ axis >= 0 else -direction
+        # for a tilted guess the slices' centres lie along the true axis: follow them
+        return float(np.median(spreads)), cm, direction
+
+    best = min((score(v) for v in vt), key=lambda s: s[0])
+    for _ in range(2):
+        candidate = score(best[2])
+        if candidate[0] < best[0]:
+            best = candidate
+        else:
+            break
+    spread, point, axis = best
+    axis = axis / np.linalg.norm(axis)
+    # the sign: up the frame's y (a turntable's axis in a ThermoCarve scan), else its z
+    up = 1 if abs(axis[1]) >= abs(axis[2]) else 2
+    if axis[up] < 0:
+        axis = -axis
+    return point, axis, spread
+
+
+def mirror_plane(points, axis_point, axis, *, round_part):
+    """A mirror plane's unit normal: for a round part, the principal direction normal to
+    the axis; otherwise the principal direction whose mirror image of the points lies
+    closest to the points."""
+    p = np.asarray(points, dtype=float)
+    c = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+    if round_part:
+        v = [d for d in vt if abs(d @ axis) < 0.9][0]
+        n = v - axis * (v @ axis)
+        return n / np.linalg.norm(n)
+    tree = cKDTree(p)
+    costs = []
+    for n in vt:
+        mirrored = p - 2.0 * np.outer((p - c) @ n, n)
+        costs.append(float(np.median(tree.query(mirrored)[0])))
+    return vt[int(np.argmin(costs))]
+
+
+def diagnose_surface(points, triangles, temperature, *, tolerance=3.0, min_area=20.0, hot_quantile=0.97, bin_size=None):
+    """Diagnosis without an FEA (the thesis' quickest use): hot spots, the symmetry axis
+    found from the shape, the axial symmetry deviation (round parts) and the mirror
+    symmetry deviation about the plane found, and abnormal regions where a point departs
+    from the part's own symmetric expectation by more than ``tolerance`` °C.
+
+    Returns ``(arrays, summary)``: arrays ``AxialDeviation``, ``MirrorDeviation``,
+    ``RegionId`` (N,); summary ``axis`` (point, direction, spread, round), ``mirror``
+    (plane normal, RMS deviation), ``regions``, ``hot_spots``, ``symmetry``.
+    """
+    p = np.asarray(points, dtype=float)
+    tris = np.asarray(triangles, dtype=np.int64)
+    t = np.asarray(temperature, dtype=float)
+    if np.isfinite(t).sum() < 10:
+        msg = "fewer than 10 points carry a temperature: nothing to diagnose"
+        raise ComparisonError(msg)
+    axis_point, axis, spread = find_axis(p)
+    round_part = bool(spread < ROUND_PART_SPREAD)
+    edge = float(np.median(np.linalg.norm(p[tris[:, 0]] - p[tris[:, 1]], axis=1))) if len(tris) else 1.0
+    bin_size = bin_size or max(2.0 * edge, 1e-9)
+    axial = symmetry_deviation(p, t, mode="axial", axis_point=axis_point, axis=axis, bin_size=bin_size) if round_part else np.full(len(p), np.nan)
+    normal = mirror_plane(p, axis_point, axis, round_part=round_part)
+    mirror = symmetry_deviation(p, t, mode="mirror", axis_point=axis_point if round_part else p.mean(axis=0), plane_normal=normal)
+    expectation = axial if round_part else mirror
+    regions, region_id, _ = abnormal_regions(p, tris, expectation, tolerance=tolerance, min_area=min_area, remove_offset=False,
+                                             axis_point=axis_point, axis=axis)
+    spots = hot_spots(p, tris, t, quantile=hot_quantile, min_area=min_area, axis_point=axis_point, axis=axis)
+    symmetry = {}
+    for name, dev in (("axial", axial), ("mirror", mirror)):
+        if np.isfinite(dev).any():
+            k = int(np.nanargmax(np.abs(dev)))
+            symmetry[name] = {"max_deviation": float(dev[k]), "at": p[k].tolist(), "rms_deviation": float(np.sqrt(np.nanmean(dev**2))),
+                              "angle_deg": float(part_angle(p[k][None], axis_point, axis)[0])}
+    summary = {"axis": {"point": axis_point.tolist(), "direction": axis.tolist(), "radius_spread": spread, "round_part": round_part},
+               "mirror": {"plane_normal": normal.tolist(), "plane_point": (axis_point if round_part else p.mean(axis=0)).tolist()},
+               "expectation": "axial symmetry (each point against its ring)" if round_part else "mirror symmetry (each point against its mirror image)",
+               "tolerance": tolerance, "min_region_area": min_area, "regions": regions, "hot_spots": spots, "symmetry": symmetry}
+    return {"AxialDeviation": axial, "MirrorDeviation": mirror, "RegionId": region_id}, summary

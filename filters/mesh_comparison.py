@@ -163,7 +163,7 @@ def compare_meshes(
         "thermal": {"source": thermal_source, "material": mat.to_dict(), "ambient": ambient, "ambient_source": ambient_source},
     }
     summary = {k: summary[k] for k in ("registration", "statistics", "offset_removed", "tolerance", "min_region_area", "min_region_area_fea_units", "max_distance", "regions",
-                                       "hot_spots", "symmetry", "thermal", "measured_on_fea", "cooling")}
+                                       "hot_spots", "symmetry", "thermal", "measured_on_fea", "cooling", "consistency")}
     summary["verdict"] = verdict(summary, f_pts, predicted, T)
     if reg.rms > 5 * res["edge"]:
         warnings.warn(f"registration residual {reg.rms:.3g} is large compared with the mesh's edge length {res['edge']:.3g}", UserWarning, stacklevel=2)

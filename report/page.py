@@ -76,7 +76,7 @@ def render_fields(mesh, arrays, out_dir, *, ranges, titles, camera_positions, re
     win.SetSize(*size)
     for name in arrays:
         lo, hi = ranges[name]
-        diverging = name in ("TemperatureDifference", "NormalizedDifference", "SymmetryDeviation")
+        diverging = name in ("TemperatureDifference", "NormalizedDifference", "SymmetryDeviation", "AxialDeviation", "MirrorDeviation")
         lut = _lut(lo, hi, diverging)
         for ci, (position, focal, up) in enumerate(camera_positions):
             ren = vtkRenderer()
@@ -242,9 +242,9 @@ def _fmt_number(value, fmt):
     return fmt.format(value)
 
 
-_TEMPLATES = Environment(loader=FileSystemLoader(Path(__file__).with_name("templates")), autoescape=True, keep_trailing_newline=True)
-_TEMPLATES.filters["img"] = _img
-_TEMPLATES.filters["fmt_number"] = _fmt_number
+TEMPLATES = Environment(loader=FileSystemLoader(Path(__file__).with_name("templates")), autoescape=True, keep_trailing_newline=True)
+TEMPLATES.filters["img"] = _img
+TEMPLATES.filters["fmt_number"] = _fmt_number
 
 
 def write_report(out_dir, summary, renders, plots):
@@ -256,6 +256,6 @@ def write_report(out_dir, summary, renders, plots):
     fields = ("MeasuredTemperature", "PredictedTemperature", "TemperatureDifference")
     render_rows = [[renders[(name, ci)] for name in fields if (name, ci) in renders] for ci in cams]
     transform_text = json.dumps(np.round(np.asarray(summary["registration"]["transform"]), 6).tolist())
-    page = _TEMPLATES.get_template("report.html.j2").render(s=summary, render_rows=render_rows, plots=plots, transform_text=transform_text)
+    page = TEMPLATES.get_template("report.html.j2").render(s=summary, render_rows=render_rows, plots=plots, transform_text=transform_text)
     (out_dir / "report.html").write_text(page, encoding="utf-8")
     return out_dir / "report.html"

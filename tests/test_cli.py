@@ -116,3 +116,27 @@ def test_a_user_error_is_a_message_and_a_bug_is_not_hidden(tmp_path):
     camera.write_text(json.dumps({"format": "thermocarve.camera", "version": 7, "K": np.eye(3).tolist()}))
     proc = run("calibrate-turntable", image, image, "--camera", camera, "--target", "chessboard:9x6:25", "-o", tmp_path / "rig.json", check=False)
     assert proc.returncode == 2 and "field 'version' is 7" in proc.stderr
+
+
+def test_diagnose_without_the_fea_finds_the_demo_defect_against_the_cups_own_symmetry(demo, tmp_path):
+    out, _, _ = demo
+    proc = run("diagnose", out / "scan", "-o", tmp_path / "diag")
+    summary = json.loads((tmp_path / "diag" / "summary.json").read_text())
+    truth = json.loads((out / "scan" / "truth.json").read_text())
+    P = np.array(truth["part_to_world"])
+    # the axis found from the shape is the part's (its z placed on the turntable)
+    axis = np.array(summary["axis"]["direction"])
+    assert summary["axis"]["round_part"] and axis @ P[:3, 2] > np.cos(np.deg2rad(1.0))
+    offset = np.array(summary["axis"]["point"]) - P[:3, 3]
+    assert np.linalg.norm(offset - (offset @ axis) * axis) < 1.0
+    # one region, hotter, at the defect's angle and height about that axis
+    assert len(summary["regions"]) == 1 and summary["regions"][0]["class"] == "hotter"
+    centre = P[:3, :3] @ np.array(truth["defect"]["center"]) + P[:3, 3]
+    from thermocarve.filters.diagnosis import part_angle
+
+    found = np.array(summary["regions"][0]["centroid"])
+    point = np.array(summary["axis"]["point"])
+    d_angle = (part_angle(found[None], point, axis)[0] - part_angle(centre[None], point, axis)[0] + 180.0) % 360.0 - 180.0
+    assert abs(d_angle) < 10.0
+    assert abs((found - centre) @ axis) < 20.0
+    assert "R1: hotter" in proc.stdout and (tmp_path / "diag" / "report.html").stat().st_size > 10000

@@ -166,3 +166,36 @@ def test_a_two_turn_scan_measures_the_cooling_from_the_same_views(tmp_path):
     c = summary["cooling"]
     assert c["model"] == "newton" and c["reference_time_s"] == pytest.approx(175.0)
     assert 0.85 * 185.0 < c["tau_s"] < 1.05 * 185.0
+
+
+def test_a_view_with_a_reflection_or_a_wrong_pose_is_flagged_and_no_clean_one(thesis_pace, tmp_path):
+    import shutil
+
+    import cv2
+
+    from thermocarve.camera import axis_angle_matrix
+    from thermocarve.scan import write_frame
+
+    scan = tmp_path / "scan"
+    shutil.copytree(thesis_pace[0] / "scan", scan)
+    # a reflection: +3 °C on the left half of the part in view r0-05
+    frame = read_image(scan / "frames" / "r0-05.tiff").astype(np.float64)
+    mask = cv2.imread(str(scan / "masks" / "r0-05.png"), cv2.IMREAD_GRAYSCALE) > 0
+    cols = np.nonzero(mask.any(axis=0))[0]
+    left = mask.copy()
+    left[:, (cols.min() + cols.max()) // 2:] = False
+    frame[left] += 3.0
+    write_frame(scan / "frames" / "r0-05.tiff", frame.astype(np.float32), "thermal")
+    # a pose off by 2° (the camera tilted about its own x axis) in view r0-11
+    data = json.loads((scan / "scan.json").read_text())
+    view = next(v for v in data["views"] if v["id"] == "r0-11")
+    view["R"] = (axis_angle_matrix([1.0, 0.0, 0.0], np.deg2rad(2.0)) @ np.array(view["R"])).tolist()
+    (scan / "scan.json").write_text(json.dumps(data))
+    summary = run_compare(scan, scan / "fea_nominal.vtu", tmp_path / "report")
+    consistency = summary["consistency"]
+    assert sorted(consistency["flagged"]) == ["r0-05", "r0-11"]
+    reasons = {v["id"]: " ".join(v["reasons"]) for v in consistency["views"]}
+    assert "reflection" in reasons["r0-05"] and "pose" in reasons["r0-11"]
+    # and the clean scan flags nothing
+    assert thesis_pace[1]["consistency"]["flagged"] == []
+    assert "View consistency" in (tmp_path / "report" / "report.html").read_text()

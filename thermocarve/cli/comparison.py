@@ -5,6 +5,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ..report.diagnose import run_diagnose
 from ..report.frame import run_compare_2d, transform_from_file
 from ..report.run import run_compare
 from .progress import Progress
@@ -88,6 +89,21 @@ def print_regions(summary):
               f"area {r['area']:.0f} {unit}², at ({c[0]:.1f}, {c[1]:.1f}, {c[2]:.1f}) {unit}, angle {r.get('angle_deg', float('nan')):.0f}°")
 
 
+def cmd_diagnose(args):
+    summary = run_diagnose(args.measured, args.output, tolerance=args.tolerance, min_region_area=args.min_area, level=args.level,
+                           cooling=args.cooling, progress=Progress("diagnosing"))
+    out = Path(args.output)
+    print(f"report:  {out / 'report.html'}")
+    print(f"summary: {out / 'summary.json'}")
+    ax = summary["axis"]
+    print(f"axis found: direction ({', '.join(f'{x:.3f}' for x in ax['direction'])}), radius spread {ax['radius_spread']:.4f} "
+          f"({'round part' if ax['round_part'] else 'not round: mirror symmetry'}); {summary['expectation']}")
+    for name, sym in summary["symmetry"].items():
+        print(f"{name} symmetry: RMS deviation {sym['rms_deviation']:.2f} °C, largest {sym['max_deviation']:+.1f} °C at angle {sym['angle_deg']:.0f}°")
+    print_regions(summary)
+    return verdict_exit(summary)
+
+
 def cmd_compare_2d(args):
     transform = None
     if args.transform:
@@ -127,6 +143,17 @@ def register(sub):
     p.add_argument("--transfer-delay", type=delay_option, default=None, metavar="S",
                    help="seconds from the press opening to the first shot, when recorded (default: fitted)")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("diagnose", help="diagnosis without an FEA: hot spots and the part against its own symmetry",
+                       description="Diagnose a fused mesh (.vtp) or a scan folder (reconstructed first, its cooling compensated): hot spots, "
+                                   "the symmetry axis and mirror plane found from the shape, regions that depart from the symmetric expectation.")
+    p.add_argument("measured", metavar="MEASURED", help="a fused .vtp or a scan folder")
+    p.add_argument("-o", "--output", required=True, metavar="REPORT_DIR")
+    p.add_argument("--tolerance", type=float, default=3.0, help="°C beyond which a point departs from its symmetric counterparts (default 3)")
+    p.add_argument("--min-area", type=float, default=50.0, help="smallest region reported, in the scan's unit squared (default 50)")
+    p.add_argument("--level", type=int, default=8, help="octree level when MEASURED is a scan folder (default 8)")
+    p.add_argument("--cooling", type=cooling_option, default="auto", metavar="auto|off|TAU_S", help="cooling compensation of a scan folder (default auto)")
+    p.set_defaults(func=cmd_diagnose)
 
     p = sub.add_parser("compare-2d", help="one top-view frame against the FEA projected into that camera (shallow parts)",
                        description="2-D mode: a frame against the FEA rendered from the same camera; writes difference-2d.png and summary-2d.json.")
