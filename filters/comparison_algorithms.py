@@ -7,20 +7,23 @@ from __future__ import annotations
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonDataModel import vtkDataObject
+from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
 from vtkmodules.vtkFiltersCore import vtkCellDataToPointData
 
 from ..errors import ComparisonError
-from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
-from ..vtkglue.arrays import add_array, make_points, polydata_arrays
+from ..heat import ShellHeat, film_coefficient
+from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data, publish_time_steps
+from ..vtkglue.arrays import add_array, get_array, make_points, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, set_json
 from .comparison import apply_transform
-from .diagnosis import abnormal_regions, hot_spots, symmetry_deviation
+from .diagnosis import abnormal_regions, diagnose_surface, hot_spots, symmetry_deviation
 from .frame_comparison import compare_frame
 from .mesh_comparison import _placement, compare_meshes, fuse_onto_reference, outer_surface
 from .registration import register_meshes
 from .strain_heat import material_from_options, predicted_temperature, predicted_temperature_of
 
-__all__ = ["ThermalFromStrainFilter", "RegistrationFilter", "DifferenceFilter", "ReferenceFusionFilter", "DiagnosisFilter", "FrameComparisonFilter"]
+__all__ = ["ThermalFromStrainFilter", "RegistrationFilter", "DifferenceFilter", "ReferenceFusionFilter", "DiagnosisFilter", "FrameComparisonFilter",
+           "CoolingFEAFilter", "SymmetryDiagnosisFilter"]
 
 
 def _transform_field(data):
@@ -290,3 +293,138 @@ class FrameComparisonFilter(ThermoCarveAlgorithm):
             add_array(output.GetPointData(), name, np.ascontiguousarray(values).ravel())
         set_json(output.GetFieldData(), "FrameComparison", {"view": view.id, "regions": result["regions"], "hot_spots": result["hot_spots"],
                                                             "offset_removed": result["offset"], "fea_to_world": T.tolist()})
+
+
+class CoolingFEAFilter(ThermoCarveAlgorithm):
+    """The FEA run forward in time after the press opens (the sheet's heat equation,
+    :mod:`thermocarve.heat`): FEA dataset in (``PredictedTemperature``, else
+    ``EffectivePlasticStrain`` through eq. 5; ``Thickness`` per point when it has one)
+    -> its outer surface with ``PredictedTemperature`` at the requested time and
+    ``PredictedTemperatureAtPressOpening``. Publishes time steps (``0 .. EndTime`` by
+    ``TimeStep`` s after the press opened) for ParaView's time controls."""
+
+    def __init__(self):
+        super().__init__(inputType="vtkDataSet", outputType="vtkPolyData")
+        self.material = "DC04"
+        self.ambient = 22.0
+        self.tau = 185.0
+        self.emissivity = 0.95
+        self.end_time = 400.0
+        self.time_step = 20.0
+        self.thickness = 1.0
+        self.length_unit_m = 1e-3
+        self._cache = None
+        self._out_info = None
+
+    def SetMaterial(self, value):
+        self._set("material", str(value))
+
+    def SetAmbient(self, value):
+        self._set("ambient", float(value))
+
+    def SetTau(self, value):
+        self._set("tau", float(value))
+
+    def SetEmissivity(self, value):
+        self._set("emissivity", float(value))
+
+    def SetEndTime(self, value):
+        self._set("end_time", float(value))
+
+    def SetTimeStep(self, value):
+        self._set("time_step", float(value))
+
+    def SetThickness(self, value):
+        """The sheet thickness (FEA length unit) where the FEA has no ``Thickness`` array."""
+        self._set("thickness", float(value))
+
+    def SetLengthUnitMetres(self, value):
+        """Metres per FEA length unit (1e-3: mm)."""
+        self._set("length_unit_m", float(value))
+
+    def Modified(self):
+        self._cache = None
+        super().Modified()
+
+    def times(self):
+        if not (self.time_step > 0 and self.end_time >= 0):
+            return [0.0]
+        return [float(t) for t in np.arange(0.0, self.end_time + 1e-9, self.time_step)]
+
+    def RequestInformation(self, request, inInfo, outInfo):
+        publish_time_steps(outInfo.GetInformationObject(0), self.times())
+        return 1
+
+    def RequestUpdateExtent(self, request, inInfo, outInfo):
+        # the FEA's own (forming) steps are not these times: ask the input for its default
+        info = inInfo[0].GetInformationObject(0)
+        if info is not None:
+            info.Remove(vtkStreamingDemandDrivenPipeline.UPDATE_TIME_STEP())
+        return 1
+
+    def RequestData(self, request, inInfo, outInfo):
+        self._out_info = outInfo.GetInformationObject(0)
+        return super().RequestData(request, inInfo, outInfo)
+
+    def execute(self, inInfo, output):
+        surface = outer_surface(input_data(inInfo))
+        pts, tris = polydata_arrays(surface)
+        material = material_from_options(self.material)
+        times = self.times()
+        if self._cache is None:
+            initial, _ = predicted_temperature_of(surface, material=material, ambient=self.ambient)
+            thick = get_array(surface.GetPointData(), "Thickness")
+            heat = ShellHeat(pts, tris, self.thickness if thick is None else thick, rho=material.rho, c=material.c, conductivity=material.conductivity,
+                             emissivity=self.emissivity, length_scale=self.length_unit_m)
+            h = film_coefficient(self.tau, rho=material.rho, c=material.c, thickness_m=heat.mean_thickness(), emissivity=self.emissivity, ambient_c=self.ambient)
+            self._cache = (initial, heat.solve(initial, times, h=h, ambient=self.ambient, progress=self.progress), h)
+        initial, fields, h = self._cache
+        k = 0
+        info = self._out_info
+        if info is not None and info.Has(vtkStreamingDemandDrivenPipeline.UPDATE_TIME_STEP()):
+            t = info.Get(vtkStreamingDemandDrivenPipeline.UPDATE_TIME_STEP())
+            k = int(np.argmin(np.abs(np.asarray(times) - t)))
+        output.ShallowCopy(surface)
+        add_array(output.GetPointData(), "PredictedTemperatureAtPressOpening", initial)
+        add_array(output.GetPointData(), "PredictedTemperature", fields[k])
+        output.GetPointData().SetActiveScalars("PredictedTemperature")
+        output.GetInformation().Set(vtkDataObject.DATA_TIME_STEP(), times[k])
+        set_json(output.GetFieldData(), "Cooling", {"model": "heat", "tau_s": self.tau, "h_convection": h, "ambient_c": self.ambient,
+                                                    "emissivity": self.emissivity, "time_since_press_s": times[k]})
+
+
+class SymmetryDiagnosisFilter(ThermoCarveAlgorithm):
+    """Diagnosis without an FEA (:func:`~.diagnosis.diagnose_surface`): a fused mesh
+    (``Temperature``, ``Observed``) -> the mesh with ``AxialDeviation``,
+    ``MirrorDeviation`` and ``RegionId``; the axis, plane, regions and hot spots in the
+    field data ``Diagnosis`` (JSON)."""
+
+    def __init__(self):
+        super().__init__(inputType="vtkDataSet", outputType="vtkPolyData")
+        self.temperature_array = "Temperature"
+        self.tolerance = 3.0
+        self.min_region_area = 50.0
+
+    def SetTemperatureArray(self, value):
+        self._set("temperature_array", str(value))
+
+    def SetTolerance(self, value):
+        self._set("tolerance", float(value))
+
+    def SetMinRegionArea(self, value):
+        self._set("min_region_area", float(value))
+
+    def execute(self, inInfo, output):
+        surface = outer_surface(input_data(inInfo))
+        pts, tris = polydata_arrays(surface)
+        temps = get_array(surface.GetPointData(), self.temperature_array)
+        if temps is None:
+            msg = f"the input has no point array {self.temperature_array!r}"
+            raise ComparisonError(msg)
+        observed = get_array(surface.GetPointData(), "Observed")
+        seen = np.isfinite(temps) if observed is None else observed.astype(bool) & np.isfinite(temps)
+        arrays, summary = diagnose_surface(pts, tris, np.where(seen, temps, np.nan), tolerance=self.tolerance, min_area=self.min_region_area)
+        output.ShallowCopy(surface)
+        for name, values in arrays.items():
+            add_array(output.GetPointData(), name, values)
+        set_json(output.GetFieldData(), "Diagnosis", summary)

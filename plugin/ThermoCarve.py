@@ -167,6 +167,16 @@ class ThermoCarveFusion(_rec.FusionFilter):
     def SetDepthTolerance(self, value):
         super().SetDepthTolerance(value)
 
+    @smproperty.stringvector(name="Cooling", default_values="auto")
+    @smdomain.xml("<Documentation>auto: the views brought to one time with a cooling fitted from their overlaps, when they show it; "
+                  "off; or a time constant in s (docs/cooling.md).</Documentation>")
+    def SetCooling(self, value):
+        super().SetCooling(value)
+
+    @_choice("Reference", "SetReference", "first", ("first", "mid"), "The time the temperatures are brought to: the first shot or mid-scan.")
+    def SetReference(self, value):
+        super().SetReference(value)
+
 
 # --- comparison -------------------------------------------------------------------------
 @smproxy.filter(name="ThermoCarveThermalFromStrain", label="ThermoCarve Thermal From Strain")
@@ -268,6 +278,79 @@ class ThermoCarveDiagnosis(_cmp.DiagnosisFilter):
     @smproperty.doublevector(name="Axis", default_values=[0.0, 0.0, 1.0])
     def SetAxis(self, x, y, z):
         super().SetAxis(x, y, z)
+
+
+@smproxy.filter(name="ThermoCarveCoolingFEA", label="ThermoCarve Cooling FEA")
+@smhint.xml(MENU)
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+class ThermoCarveCoolingFEA(_cmp.CoolingFEAFilter):
+    """The FEA run forward after the press opens (the sheet's heat equation): PredictedTemperature at each time step."""
+
+    @_choice("Material", "SetMaterial", "DC04", ("DC04", "DP600", "AA5754", "AISI304"), "Density, specific heat and conductivity (and eq. 5).")
+    def SetMaterial(self, value):
+        super().SetMaterial(value)
+
+    @smproperty.doublevector(name="Tau", default_values=185.0)
+    @smdomain.doublerange(min=1.0, max=100000.0)
+    @smdomain.xml("<Documentation>The uniform plate's cooling time constant, s (185: 1 mm steel in still air).</Documentation>")
+    def SetTau(self, value):
+        super().SetTau(value)
+
+    @smproperty.doublevector(name="Ambient", default_values=22.0)
+    def SetAmbient(self, value):
+        super().SetAmbient(value)
+
+    @smproperty.doublevector(name="Emissivity", default_values=0.95)
+    @smdomain.doublerange(min=0.0, max=1.0)
+    def SetEmissivity(self, value):
+        super().SetEmissivity(value)
+
+    @smproperty.doublevector(name="EndTime", default_values=400.0)
+    @smdomain.doublerange(min=0.0, max=100000.0)
+    def SetEndTime(self, value):
+        super().SetEndTime(value)
+
+    @smproperty.doublevector(name="TimeStep", default_values=20.0)
+    @smdomain.doublerange(min=0.1, max=10000.0)
+    def SetTimeStep(self, value):
+        super().SetTimeStep(value)
+
+    @smproperty.doublevector(name="Thickness", default_values=1.0)
+    @smdomain.xml("<Documentation>Sheet thickness (FEA length unit) where the FEA has no Thickness array.</Documentation>")
+    def SetThickness(self, value):
+        super().SetThickness(value)
+
+    @smproperty.doublevector(name="LengthUnitMetres", default_values=0.001)
+    @smdomain.xml("<Documentation>Metres per FEA length unit (0.001: mm).</Documentation>")
+    def SetLengthUnitMetres(self, value):
+        super().SetLengthUnitMetres(value)
+
+    @smproperty.doublevector(name="TimestepValues", information_only="1", si_class="vtkSITimeStepsProperty")
+    def GetTimestepValues(self):
+        return self.times()
+
+
+@smproxy.filter(name="ThermoCarveSymmetryDiagnosis", label="ThermoCarve Diagnosis Without FEA")
+@smhint.xml(MENU)
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+class ThermoCarveSymmetryDiagnosis(_cmp.SymmetryDiagnosisFilter):
+    """The part against its own symmetry (axis and mirror plane found from the shape): AxialDeviation, MirrorDeviation, RegionId."""
+
+    @_array("TemperatureArray", "SetTemperatureArray", "Temperature", "The fused temperature.")
+    def SetTemperatureArray(self, value):
+        super().SetTemperatureArray(value)
+
+    @smproperty.doublevector(name="Tolerance", default_values=3.0)
+    @smdomain.doublerange(min=0.0, max=100.0)
+    def SetTolerance(self, value):
+        super().SetTolerance(value)
+
+    @smproperty.doublevector(name="MinRegionArea", default_values=50.0)
+    @smdomain.doublerange(min=0.0, max=1e6)
+    def SetMinRegionArea(self, value):
+        super().SetMinRegionArea(value)
 
 
 @smproxy.filter(name="ThermoCarveFrameComparison", label="ThermoCarve Frame Comparison (2-D)")

@@ -119,8 +119,11 @@ def test_every_filter_and_reader_and_bad_input(cup):
     result = _result(proc)
     created = result["created"]
     for name, count in created.items():
-        if not name.endswith("_times"):
+        if not name.endswith("_times") and "_range_" not in name:
             assert count > 0, name
+    # the FEA run forward: 0..400 s by 20 s, cooler at 200 s than at the press opening
+    assert created["ThermoCarveCoolingFEA_times"] == 21
+    assert created["ThermoCarveCoolingFEA_range_at_200"][1] < created["ThermoCarveCoolingFEA_range_at_0"][1] - 10.0
     assert created["ThermoCarveScan_times"] == 18
     assert created["ThermoCarveLSDYNAd3plot_times"] == 23
     assert created["ThermoCarveThermalFrame"] == 320 * 240
