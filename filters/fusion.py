@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..radiometry import SURFACES, correct_directional
 from .rasterise import rasterise
 
 __all__ = ["FusionView", "FusionOptions", "fuse_temperatures", "FUSION_ARRAYS"]
@@ -40,6 +41,9 @@ class FusionOptions:
     two_sided : a shell (an FEA mid-surface) seen from either side: ``ω = |n·v|``.
     occlusion_margin : also drop vertices within this many pixels of a depth step of the
         depth buffer (an occluding rim or the mesh's outline), where pixels mix surfaces.
+    surface : the directional emissivity's class (:data:`~thermocarve.radiometry.SURFACES`):
+        each observation is corrected for its viewing angle; ``"none"`` (default): not.
+    reflected : the reflected temperature (°C) for that correction.
     """
 
     min_cosine: float = 0.1
@@ -49,6 +53,8 @@ class FusionOptions:
     cull_backfaces: bool = True
     two_sided: bool = False
     occlusion_margin: float = 1.5
+    surface: str = "none"
+    reflected: float | None = None
 
     def __post_init__(self):
         if not 0 <= self.min_cosine < 1:
@@ -58,6 +64,12 @@ class FusionOptions:
             if not getattr(self, name) >= 0:
                 msg = f"{name} must be >= 0, got {getattr(self, name)}"
                 raise InputError(msg)
+        if self.surface not in SURFACES:
+            msg = f"surface must be one of {sorted(SURFACES)}, got {self.surface!r}"
+            raise InputError(msg)
+        if self.surface != "none" and not (self.reflected is not None and np.isfinite(self.reflected)):
+            msg = "the directional emissivity correction needs the reflected temperature"
+            raise InputError(msg)
         if self.depth_tolerance is not None and not self.depth_tolerance > 0:
             msg = f"depth_tolerance must be positive (or None for the default), got {self.depth_tolerance}"
             raise InputError(msg)
@@ -208,6 +220,8 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
             finite = np.isfinite(temps)
             idx, temps = idx[finite], temps[finite]
             w = cosine[idx]
+            if options.surface != "none":
+                temps = correct_directional(temps, w, options.surface, options.reflected)
             if observations is not None:
                 observations.add(float(view.time), idx, temps, w)
             wsum[idx] += w

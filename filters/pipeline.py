@@ -38,7 +38,7 @@ class ReconstructionPipeline:
     @classmethod
     def build(cls, source, *, level=8, tolerance=1, outside_image="auto", silhouette_method="auto", silhouette_options=None,
               smoothing_iterations=20, cleanup=False, face_budget=0, min_cosine=0.1, border_margin=2.0, silhouette_margin=1.5,
-              depth_tolerance=0.0, bounds=None, cooling="auto", reference="first"):
+              depth_tolerance=0.0, bounds=None, cooling="auto", reference="first", surface="none", reflected=None):
         sil = SilhouetteFilter()
         sil.SetInputConnection(source.GetOutputPort())
         sil.SetMethod(silhouette_method)
@@ -69,6 +69,7 @@ class ReconstructionPipeline:
         fus.SetDepthTolerance(depth_tolerance)
         fus.SetCooling(cooling)
         fus.SetReference(reference)
+        fus.SetSurface(surface, reflected)
         return cls(source, sil, carve, surf, fus, [("silhouettes", sil), ("carving", carve), ("surface", surf), ("fusion", fus)])
 
 
@@ -115,6 +116,9 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
     t_read = time.perf_counter() - t0
     source = vtkTrivialProducer()
     source.SetOutput(mb)
+    if "surface" not in options and scan.environment.get("surface", "none") != "none":
+        # the scan's surface class: each observation corrected for its viewing angle
+        options = {**options, "surface": scan.environment["surface"], "reflected": float(scan.environment["reflected"])}
     pipe = ReconstructionPipeline.build(source, level=level, **options)
     timings = {"read": t_read}
     stages = pipe.stages

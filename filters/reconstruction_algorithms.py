@@ -337,6 +337,11 @@ class FusionFilter(ThermoCarveAlgorithm):
     def SetCullBackfaces(self, value):
         self._option(cull_backfaces=bool(value))
 
+    def SetSurface(self, surface, reflected=None):
+        """The directional emissivity's class (``none``, ``oxidised``, ``bare-metal``) and
+        the reflected temperature (°C) its correction needs."""
+        self._option(surface=str(surface), reflected=None if reflected is None else float(reflected))
+
     def SetViewsConnection(self, port):
         self.SetInputConnection(1, port)
 

@@ -81,9 +81,12 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
     timings = {}
     length_unit = "mm"
     emissivity = 0.95
+    fusion_options = None
     if measured.is_dir() or measured.name == "scan.json":
         scan = load_scan(measured)
         emissivity = float(scan.environment.get("emissivity", emissivity))
+        if scan.environment.get("surface", "none") != "none":
+            fusion_options = {"surface": scan.environment["surface"], "reflected": float(scan.environment["reflected"])}
         length_unit = scan.units.get("length", "mm")
         t = time.perf_counter()
         multiblock = scan_multiblock(scan)  # the frames decoded once, for the reconstruction and the fusion onto the FEA
@@ -106,7 +109,7 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
     fea = read_fea(fea_path)
     t = time.perf_counter()
     result = compare_meshes(mesh, fea, material=material, tolerance=tolerance, min_region_area=min_region_area, initial_transform=initial_transform, views=views,
-                            cooling=cooling, emissivity=emissivity, delay_s=delay_s)
+                            cooling=cooling, emissivity=emissivity, delay_s=delay_s, fusion_options=fusion_options)
     timings["compare"] = time.perf_counter() - t
     if progress:
         progress(2, 4)

@@ -23,6 +23,7 @@ from ..camera import Ring, TurntableRig, axis_angle_matrix, look_at
 from ..errors import SimulationError
 from ..jsonio import dumps
 from ..outputs import folder_written_whole
+from ..radiometry import SURFACES, apply_directional
 from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
 from ..vtkglue.arrays import add_array, polydata
 from .cooling import COOLING_MODELS, SimulatedCooling
@@ -56,6 +57,7 @@ class SimulationSettings:
     shot_interval: float = 20.0
     transfer_delay: float = 0.0
     cooling_model: str = "auto"
+    surface: str = "none"
     seed: int = 0
     ambient: float = 22.0
     step_deg: float | None = None
@@ -79,6 +81,8 @@ class SimulationSettings:
             bad("transfer_delay", "must be a non-negative number of seconds")
         if self.cooling_model not in COOLING_MODELS:
             bad("cooling_model", f"must be one of {COOLING_MODELS}")
+        if self.surface not in SURFACES:
+            bad("surface", f"must be one of {sorted(SURFACES)}")
         if self.focal is not None and not (np.isfinite(self.focal) and self.focal > 0):
             bad("focal", "must be a positive number of pixels")
         if not np.isfinite(self.ambient):
@@ -230,6 +234,22 @@ def render_frame(obj, camera, part_to_world, *, ambient=22.0):
     return frame, hit
 
 
+def view_cosines(hit, points, camera, part_to_world):
+    """|cos| of the angle between each hit point's surface normal and its pixel's ray
+    (H, W), the normals from the hit points' grid (central differences); 1 where the
+    grid gives none (the outline)."""
+    H, W = hit.shape
+    P = np.where(hit.reshape(H, W, 1), points.reshape(H, W, 3), np.nan)
+    du = 0.5 * (np.roll(P, -1, axis=1) - np.roll(P, 1, axis=1))
+    dv = 0.5 * (np.roll(P, -1, axis=0) - np.roll(P, 1, axis=0))
+    n = np.cross(du, dv)
+    _, dirs = camera.pixel_rays()
+    d = (dirs @ np.linalg.inv(part_to_world)[:3, :3].T).reshape(H, W, 3)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        c = np.abs(np.einsum("ijk,ijk->ij", n, d)) / (np.linalg.norm(n, axis=2) * np.linalg.norm(d, axis=2))
+    return np.where(np.isfinite(c), np.clip(c, 0.0, 1.0), 1.0)
+
+
 def _render(obj, camera, part_to_world):
     """Ray cast one view: (hit mask (H, W), part-frame hit points (H*W, 3))."""
     origins, dirs = camera.pixel_rays()
@@ -287,20 +307,25 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
         end of forming (before cooling and noise)."""
         hit, points = _render(obj, view[2], part_to_world)
         where = points[hit.ravel()]
-        return hit, where, obj.temperature(where) if hit.any() else np.zeros(0)
+        cosine = view_cosines(hit, points, view[2], part_to_world)[hit] if settings.surface != "none" else None
+        return hit, where, obj.temperature(where) if hit.any() else np.zeros(0), cosine
 
     # the views ray cast side by side (numpy releases the GIL in its array loops); noise,
     # blur and files follow in view order, so the result does not depend on the threads
     workers = min(len(cams), os.cpu_count() or 1, 4) if getattr(obj, "thread_safe", False) else 1
     with ThreadPoolExecutor(max_workers=workers) as pool:
         surfaces = pool.map(surface_of, cams)
-        for index, ((ring_index, i, cam), (hit, where, temps)) in enumerate(zip(cams, surfaces)):
+        for index, ((ring_index, i, cam), (hit, where, temps, cosine)) in enumerate(zip(cams, surfaces)):
             view_id = f"r{ring_index}-{i:02d}"
             time = float(times[index])
             frame = np.full(hit.shape, settings.ambient, dtype=np.float64)
             if hit.any():
                 if cooling is not None:
                     temps = cooling.apply(index, where, temps)
+                if cosine is not None:
+                    # the surface's emissivity changes with the viewing angle; the camera reads
+                    # it with the normal emissivity (the scan's environment.emissivity)
+                    temps = apply_directional(temps, cosine, settings.surface, settings.ambient)
                 frame[hit] = temps
             if settings.blur and settings.blur > 0:
                 frame = cv2.GaussianBlur(frame, (0, 0), settings.blur)
@@ -320,7 +345,8 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
         views=views,
         root=out,
         bounds=bounds,
-        environment={"ambient": settings.ambient, "reflected": settings.ambient, "emissivity": EMISSIVITY},
+        environment={"ambient": settings.ambient, "reflected": settings.ambient, "emissivity": EMISSIVITY,
+                     **({"surface": settings.surface} if settings.surface != "none" else {})},
         rig={
             "turntable_axis": {"point": rig.axis_point.tolist(), "direction": rig.axis_direction.tolist()},
             "step_deg": rig.rings[0].step_deg,
@@ -337,6 +363,7 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
         "defect": None if obj.defect is None else {**obj.defect.to_dict(), "frame": "part"},
         "noise_sigma": float(settings.noise or 0.0),
         "blur_sigma_px": float(settings.blur or 0.0),
+        "surface": settings.surface,
         "cooling": {**(cooling.to_dict() if cooling is not None else {"model": None, "tau_s": None, "delay_s": settings.transfer_delay}),
                     "shot_interval_s": settings.shot_interval},
         "ambient": settings.ambient,

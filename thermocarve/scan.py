@@ -20,6 +20,7 @@ from .camera import Camera, Intrinsics, decompose_projection, is_rotation
 from .errors import ScanError
 from .images import image_size, read_image
 from .jsonio import dumps
+from .radiometry import SURFACES, reconvert
 
 __all__ = [
     "FORMAT",
@@ -102,7 +103,16 @@ class Scan:
         for visual ones."""
         if not isinstance(view, View):
             view = self.views[view]
-        return read_frame(self._path(view.image), self.modality(view))
+        frame = read_frame(self._path(view.image), self.modality(view))
+        done = self.environment.get("converted_with")
+        if self.modality(view) == "thermal" and done:
+            # the frames were converted with another emissivity or reflected temperature
+            # than the scan's: read again from the same radiance
+            eps, refl = float(self.environment["emissivity"]), float(self.environment["reflected"])
+            if (float(done["emissivity"]), float(done["reflected"])) != (eps, refl):
+                frame = reconvert(frame, from_emissivity=float(done["emissivity"]), from_reflected=float(done["reflected"]), to_emissivity=eps,
+                                  to_reflected=refl, planck=done.get("planck")).astype(np.float32)
+        return frame
 
     def mask(self, view):
         """The view's ready-made silhouette as bool (H, W), or ``None``."""
@@ -335,6 +345,19 @@ def _parse(data, root, file, *, check_files=True):
         c.number(environment[key], f"environment.{key}")
     if not 0 < environment["emissivity"] <= 1:
         c.fail("environment.emissivity", f"must be within (0, 1], got {environment['emissivity']!r}")
+    done = environment.get("converted_with")
+    if done is not None:
+        if not isinstance(done, dict) or "emissivity" not in done or "reflected" not in done:
+            c.fail("environment.converted_with", "must be an object with the emissivity and reflected temperature the frames were converted with")
+        c.number(done["emissivity"], "environment.converted_with.emissivity")
+        c.number(done["reflected"], "environment.converted_with.reflected")
+        if not 0 < done["emissivity"] <= 1:
+            c.fail("environment.converted_with.emissivity", f"must be within (0, 1], got {done['emissivity']!r}")
+        planck = done.get("planck")
+        if planck is not None and not (isinstance(planck, dict) and all(k in planck for k in ("R1", "R2", "B", "F", "O"))):
+            c.fail("environment.converted_with.planck", "must give the camera's Planck constants R1, R2, B, F and O")
+    if "surface" in environment and environment["surface"] not in SURFACES:
+        c.fail("environment.surface", f"must be one of {sorted(SURFACES)} (the directional emissivity's class), got {environment['surface']!r}")
     if "humidity" in environment and not (c.number(environment["humidity"], "environment.humidity") >= 0 and environment["humidity"] <= 1):
         c.fail("environment.humidity", f"must be a fraction within [0, 1], got {environment['humidity']!r}")
     known = {"format", "version", "name", "units", "cameras", "views", "bounds", "environment", "rig"}

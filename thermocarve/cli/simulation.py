@@ -21,6 +21,7 @@ def _settings_from_args(args):
         shot_interval=args.shot_interval,
         transfer_delay=args.transfer_delay,
         cooling_model=args.cooling_model,
+        surface=args.surface,
         seed=args.seed,
         ambient=args.ambient,
     )
@@ -81,6 +82,8 @@ def _add_simulation_options(p):
     p.add_argument("--blur", type=float, default=0.0, help="optical blur sigma in pixels (default 0: none)")
     p.add_argument("--cooling", type=float, default=None, metavar="TAU_S",
                    help="the part cools after the press opens: the time constant in s of a uniform plate of the part's sheet (185: 1 mm steel in still air; default: no cooling)")
+    p.add_argument("--surface", choices=("none", "oxidised", "bare-metal"), default="none",
+                   help="the surface's directional emissivity (Fresnel model): oxidised or oiled steel reads low at grazing angles, bare metal high")
     p.add_argument("--transfer-delay", type=float, default=0.0, metavar="S", help="seconds from the press opening to the first shot (default 0)")
     p.add_argument("--cooling-model", choices=("auto", "heat", "newton"), default="auto",
                    help="heat: the sheet's heat equation (conduction, convection, radiation; the cup and mesh objects); "
