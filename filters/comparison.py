@@ -10,6 +10,8 @@ no counterpart (``Valid`` = 0, NaN fields).
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy.stats import spearmanr
 
@@ -247,6 +249,7 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
     heat = ShellHeat(f_pts, f_tris, thickness, rho=material.rho, c=material.c, conductivity=material.conductivity,
                      emissivity=cooling.get("emissivity", 0.95), length_scale=cooling.get("length_unit_m", 1e-3) / scale)
     tau = None if mode == "auto" else float(mode)
+    t0 = time.perf_counter()
     try:
         fit, per_view, reference = fit_cooling(heat, predicted, obs, ambient=cooling["ambient"], emissivity=heat.emissivity, tau_s=tau,
                                                delay_s=cooling.get("delay_s"), only_if_better=AUTO_COOLING_GAIN if mode == "auto" else None)
@@ -254,6 +257,7 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
         if not single:
             raise
         return CoolingFit("off", f"off: {exc}"), None, None, None
+    fit.fit_s = time.perf_counter() - t0
     if fit.model == "off":
         return fit, None, None, None
     return fit, reference, fused_residual(obs, per_view, len(f_pts)), per_view

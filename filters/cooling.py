@@ -76,6 +76,7 @@ class CoolingFit:
     residual_rms: float = float("nan")
     static_residual_rms: float = float("nan")
     emissivity: float = 0.95
+    fit_s: float = 0.0  # the fit's time (heat solves included)
     views: list = field(default_factory=list)
 
     def to_dict(self):
@@ -170,7 +171,7 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         msg = f"the cooling time constant {tau_s} s is outside what this sheet allows ({tau_min:.3g} .. {tau_max:.3g} s)"
         raise ComparisonError(msg)
     d_lo, d_hi = (delay_s, delay_s) if delay_s is not None else DELAY_RANGE_S
-    step = 2.0
+    step = 4.0  # s: BDF2 with linear interpolation between steps, errors of a few mK at τ ~ 100 s
     # stage 1: the separable model, theta(t) = exp(-t/tau) D(t) theta0, on a grid of (tau, delay)
     diffusion = heat.with_emissivity(0.0)
     grid_t = np.arange(0.0, d_hi + span + 2 * step, step)
@@ -207,11 +208,11 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         cost, d_fit, series = full(tau_s)
         tau_fit = tau_s
     else:
-        lo, hi = np.log(max(tau_min, tau0 / 1.4)), np.log(min(tau_max, tau0 * 1.4))
+        lo, hi = np.log(max(tau_min, tau0 / 1.25)), np.log(min(tau_max, tau0 * 1.25))
         g = (np.sqrt(5) - 1) / 2
         a, b = hi - g * (hi - lo), lo + g * (hi - lo)
         fa, fb = full(np.exp(a)), full(np.exp(b))
-        for _ in range(7):
+        for _ in range(5):
             if fa[0] < fb[0]:
                 hi, b, fb = b, a, fa
                 a = hi - g * (hi - lo)

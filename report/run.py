@@ -57,6 +57,27 @@ def _fea_unit(scan_unit, scale):
     return f"FEA units (1 {scan_unit} = {scale:g})"
 
 
+def reference_readings(fea, readings):
+    """Contact or spot thermometer readings ``[(x, y, z, °C), ...]`` (the FEA's frame and
+    unit) against the fused ``MeasuredTemperature`` at the nearest observed FEA point."""
+    if not readings:
+        return []
+    pts = vtk_to_numpy(fea.GetPoints().GetData()).astype(float)
+    meas = vtk_to_numpy(fea.GetPointData().GetArray("MeasuredTemperature")).astype(float)
+    ok = np.isfinite(meas)
+    out = []
+    for x, y, z, t in readings:
+        p = np.array([x, y, z], dtype=float)
+        if not ok.any():
+            out.append({"at": p.tolist(), "reading": float(t), "fused": None, "difference": None, "distance": None})
+            continue
+        d = np.linalg.norm(pts[ok] - p, axis=1)
+        k = int(np.argmin(d))
+        fused = float(meas[ok][k])
+        out.append({"at": p.tolist(), "reading": float(t), "fused": fused, "difference": fused - float(t), "distance": float(d[k])})
+    return out
+
+
 def run_compare(measured, fea_path, out_dir, **options):
     """Compare ``measured`` (a fused ``.vtp`` or a scan folder) with an FEA file and write
     ``report.html`` and ``summary.json`` into ``out_dir``. Returns the summary.
@@ -64,7 +85,8 @@ def run_compare(measured, fea_path, out_dir, **options):
     The report folder is written aside and put in place whole when it is complete (an
     interrupted run leaves the previous report as it was); it may not be, or hold, an
     input. Options: ``material``, ``tolerance``, ``min_region_area``, ``level``,
-    ``initial_transform``, ``progress``, ``cooling`` (``"auto"``, ``"off"`` or a time
+    ``initial_transform``, ``progress``, ``references`` (thermometer readings
+    ``[(x, y, z, °C)]`` in the FEA's frame, compared with the fused field), ``cooling`` (``"auto"``, ``"off"`` or a time
     constant in s) and ``delay_s`` (press opening to the first shot; fitted when ``None``).
     """
     check_outputs(inputs={"the measured": measured, "the FEA": fea_path}, folders={"the report folder": out_dir})
@@ -74,7 +96,7 @@ def run_compare(measured, fea_path, out_dir, **options):
 
 
 def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None,
-                  cooling="auto", delay_s=None):
+                  cooling="auto", delay_s=None, references=None):
     t0 = time.perf_counter()
     measured = Path(measured)
     views = None
@@ -114,6 +136,7 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
     if progress:
         progress(2, 4)
     s = result.summary
+    s["references"] = reference_readings(result.fea, references or [])
     write_polydata(result.fea, out / "fea-compared.vtp")
     write_polydata(result.measured, out / "measured-in-fea-frame.vtp")
     pd = result.fea.GetPointData()

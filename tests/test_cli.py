@@ -140,3 +140,24 @@ def test_diagnose_without_the_fea_finds_the_demo_defect_against_the_cups_own_sym
     assert abs(d_angle) < 10.0
     assert abs((found - centre) @ axis) < 20.0
     assert "R1: hotter" in proc.stdout and (tmp_path / "diag" / "report.html").stat().st_size > 10000
+
+
+def test_a_thermometer_reading_is_compared_with_the_fused_field(demo, tmp_path):
+    from thermocarve.readers.vtk_files import read_vtk_dataset
+    from thermocarve.vtkglue.arrays import get_array, polydata_arrays
+
+    out, _, _ = demo
+    # the truth at the first shot on the wall opposite the defect, from the simulator's sheet
+    field = read_vtk_dataset(out / "scan" / "truth-field.vtp")
+    pts, _ = polydata_arrays(field)
+    a = np.deg2rad(220.0)
+    k = int(np.argmin(np.linalg.norm(pts - [60.5 * np.cos(a), 60.5 * np.sin(a), 30.0], axis=1)))
+    truth = get_array(field.GetPointData(), "TemperatureAtFirstShot")[k]
+    x, y, z = pts[k]
+    proc = run("compare", out / "scan", out / "scan" / "fea_nominal.vtu", "-o", tmp_path / "ref", f"--reference={x},{y},{z}:{truth:.3f}")
+    summary = json.loads((tmp_path / "ref" / "summary.json").read_text())
+    (reading,) = summary["references"]
+    assert reading["distance"] < 2.0 and abs(reading["difference"]) < 0.5
+    assert "reference at" in proc.stdout and "Reference readings" in (tmp_path / "ref" / "report.html").read_text()
+    bad = run("compare", out / "scan", out / "scan" / "fea_nominal.vtu", "-o", tmp_path / "bad", "--reference", "1,2:3", check=False)
+    assert bad.returncode == 2 and "X,Y,Z:T" in bad.stderr

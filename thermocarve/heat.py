@@ -159,7 +159,8 @@ class ShellHeat:
         lu = self._lu.get(key)
         if lu is None:
             A = sp.diags(scale * self.capacity + 2.0 * self.area * h_lin) + self.K
-            lu = splu(sp.csc_matrix(A))
+            # symmetric positive definite: a symmetric ordering and no pivoting
+            lu = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
             if len(self._lu) > 8:
                 self._lu.clear()
             self._lu[key] = lu

@@ -5,6 +5,8 @@ import argparse
 import sys
 from pathlib import Path
 
+import numpy as np
+
 from ..report.diagnose import run_diagnose
 from ..report.frame import run_compare_2d, transform_from_file
 from ..report.run import run_compare
@@ -24,6 +26,21 @@ def cooling_option(text):
         msg = f"--cooling must be auto, off or a positive time constant in s, got {text!r}"
         raise argparse.ArgumentTypeError(msg)
     return tau
+
+
+def reference_option(text):
+    """``--reference X,Y,Z:T``: a thermometer reading at a point of the FEA's frame."""
+    try:
+        where, value = str(text).split(":")
+        x, y, z = (float(v) for v in where.split(","))
+        t = float(value)
+    except ValueError:
+        x = float("nan")
+        t = float("nan")
+    if not (np.isfinite(x) and np.isfinite(t)):
+        msg = f"--reference must be X,Y,Z:T (a point in the FEA's frame and unit, °C), got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return (x, y, z, t)
 
 
 def delay_option(text):
@@ -53,13 +70,18 @@ def print_cooling(summary):
 def cmd_compare(args):
     initial = transform_from_file(args.initial_transform) if args.initial_transform else None
     summary = run_compare(args.measured, args.fea, args.output, material=args.material, tolerance=args.tolerance, min_region_area=args.min_area,
-                          level=args.level, initial_transform=initial, progress=Progress("comparing"), cooling=args.cooling, delay_s=args.transfer_delay)
+                          level=args.level, initial_transform=initial, progress=Progress("comparing"), cooling=args.cooling, delay_s=args.transfer_delay,
+                          references=args.reference)
     out = Path(args.output)
     print(f"report:  {out / 'report.html'}")
     print(f"summary: {out / 'summary.json'}")
     print(f"registration residual {summary['registration']['rms']:.3f} {summary['units']['length']} RMS; "
           f"{summary['statistics'].get('valid_points', 0)} points compared, difference RMS {summary['statistics'].get('difference_rms', float('nan')):.2f} °C")
     print_cooling(summary)
+    for r in summary.get("references") or []:
+        if r["fused"] is not None:
+            print(f"reference at ({', '.join(f'{v:.1f}' for v in r['at'])}): read {r['reading']:.2f} °C, fused {r['fused']:.2f} °C "
+                  f"({r['difference']:+.2f}) at {r['distance']:.1f} {summary['units']['length']}")
     print_regions(summary)
     return verdict_exit(summary)
 
@@ -140,6 +162,8 @@ def register(sub):
                    help="each view against the FEA's prediction at its own time (the sheet's heat equation): auto (default) fits the cooling time "
                         "constant and the transfer delay when the views span a noticeable part of the cooling; off: every view as one instant; "
                         "TAU_S: this time constant")
+    p.add_argument("--reference", type=reference_option, action="append", default=None, metavar="X,Y,Z:T",
+                   help="a contact or spot thermometer reading (°C) at a point of the FEA's frame, compared with the fused field (repeatable)")
     p.add_argument("--transfer-delay", type=delay_option, default=None, metavar="S",
                    help="seconds from the press opening to the first shot, when recorded (default: fitted)")
     p.set_defaults(func=cmd_compare)
