@@ -288,6 +288,10 @@ def verdict(summary, fea_points, predicted, transform):
     if not (np.isfinite(rms) and rms <= MAX_RESIDUAL_FRACTION * diag):
         reasons.append(f"the registration residual ({rms:.3g}) exceeds {100 * MAX_RESIDUAL_FRACTION:.0f} % of the part's size ({diag:.3g}): "
                        "the measured part may not be this FEA's, or not placed as recorded")
+    amb = reg.get("ambiguity")
+    if amb and reg.get("initial") == "automatic":
+        reasons.append(f"the registration is ambiguous: an orientation {amb['angle_deg']:.0f}° away (upside down or flipped) fits almost as well "
+                       f"(residual {amb['rms']:.3g} against {amb['best_rms']:.3g}); give the part's placement or an initial transform")
     if reg.get("inlier_fraction", 1.0) < MIN_INLIER_FRACTION:
         reasons.append(f"only {100 * reg['inlier_fraction']:.0f} % of the measured points lie near the FEA surface after registration")
     T = np.asarray(transform, dtype=float)

@@ -49,7 +49,32 @@ class RegistrationResult:
             "axis_point": self.axis_point.tolist(),
             "rms_all_points": getattr(self, "rms_all", self.rms),
             "inlier_fraction": getattr(self, "inlier_fraction", 1.0),
+            "ambiguity": getattr(self, "ambiguity", None),
         }
+
+
+AMBIGUOUS_RMS_RATIO = 1.25  # another orientation fitting within this factor of the best one's residual
+AMBIGUOUS_ANGLE_DEG = 30.0
+
+
+def _ambiguity(tried, best, axis):
+    """Another orientation (more than 30° from the best, not a turn about a round part's
+    axis: an upside-down or flipped fit) whose residual is within 25 % of the best's:
+    ``{"rms", "best_rms", "angle_deg"}``, else ``None``."""
+    rms0, T0 = best
+    R0 = T0[:3, :3] / np.cbrt(max(abs(np.linalg.det(T0[:3, :3])), 1e-300))
+    found = None
+    for rms, T in tried:
+        R = T[:3, :3] / np.cbrt(max(abs(np.linalg.det(T[:3, :3])), 1e-300))
+        rel = R @ R0.T
+        if axis is not None:
+            # a turn about the round part's axis is no other orientation: compare where the axis goes
+            angle = float(np.degrees(np.arccos(np.clip((rel @ axis) @ axis, -1.0, 1.0))))
+        else:
+            angle = float(np.degrees(np.arccos(np.clip((np.trace(rel) - 1.0) / 2.0, -1.0, 1.0))))
+        if angle > AMBIGUOUS_ANGLE_DEG and rms <= AMBIGUOUS_RMS_RATIO * max(rms0, 1e-12) and (found is None or rms < found["rms"]):
+            found = {"rms": rms, "best_rms": rms0, "angle_deg": angle}
+    return found
 
 
 def detect_unit_scale(source_points, target_points):
@@ -196,16 +221,19 @@ def register_meshes(
     S = np.eye(4)
     S[:3, :3] *= scale
     starts = []
+    group = []  # which flip each start comes from: every flip is refined (an upside-down fit must be seen to be ruled out)
     if initial is not None:
         starts.append(S @ np.asarray(initial, dtype=float))
+        group.append(0)
     else:
         sc, _, svecs = _principal_axes(src * scale)
         flips = [np.diag(d) for d in ([1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1])]
         if round_part:  # in-plane flips of a round part are turns about its axis
             flips = [flips[0], flips[3]] if axis_index == 0 else [flips[0], flips[2]]
         turns = [np.deg2rad(360.0 * k / round_steps) for k in range(round_steps)] if round_part else [0.0]
-        for F in flips:
+        for g, F in enumerate(flips):
             for a in turns:
+                group.append(g)
                 R = axis_angle_matrix(axis, a) @ tvecs @ F @ svecs.T
                 T = np.eye(4)
                 T[:3, :3] = R
@@ -218,18 +246,23 @@ def register_meshes(
         for T0 in starts:
             d, _, _ = closest_point_distances(probe @ T0[:3, :3].T + T0[:3, 3], None, None, locator=locator)
             scores.append(float(np.mean(d**2)))
-        order = np.argsort(scores)[:keep_starts]
+        groups = sorted(set(group))
+        per_group = max(1, keep_starts // len(groups))
+        order = [i for g in groups for i in sorted((i for i in range(len(starts)) if group[i] == g), key=lambda i: scores[i])[:per_group]]
         candidates = [starts[i] for i in order]
     else:
         candidates = starts
     best = None
+    tried = []
     for T0 in candidates:
         T = _icp(src, target_poly, T0, iterations)
         moved = src @ T[:3, :3].T + T[:3, 3]
         d, _, _ = closest_point_distances(moved[:: max(1, len(moved) // 1000)], None, None, locator=locator)
         rms = float(np.sqrt(np.mean(d**2)))
+        tried.append((rms, T))
         if best is None or rms < best[0]:
             best = (rms, T)
+    ambiguity = _ambiguity(tried, best, axis if round_part else None)
     # trimmed refinement: points far from the target (a visual hull's fill of concavities,
     # parts the FEA does not model) are dropped and ICP runs again on the rest
     T = best[1]
@@ -263,6 +296,7 @@ def register_meshes(
             stacklevel=2,
         )
     result = RegistrationResult(T, rms, float(scale), len(starts), round_part, axis, tc)
+    result.ambiguity = ambiguity
     result.rms_all = rms_all
     result.inlier_fraction = float(inliers.mean())
     return result

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import sys
 import warnings
+from pathlib import Path
 
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk
@@ -13,6 +14,52 @@ from .errors import ReadError
 from .vtk_support import merge_blocks, quiet_update, step_index
 
 __all__ = ["read_lsdyna"]
+
+
+RECORD_BYTES = 2048  # a d3plot file is written in records of 512 words (4 or 8 bytes a word)
+
+
+def family_files(path):
+    """The files of a d3plot family: ``d3plot``, ``d3plot01``, ``d3plot02``, ... in order."""
+    path = Path(path)
+    return [path] + sorted((p for p in path.parent.glob(path.name + "[0-9][0-9]*") if p.name[len(path.name):].isdigit()),
+                           key=lambda p: int(p.name[len(path.name):]))
+
+
+def _ends_with_marker(path):
+    """Whether the file's last non-zero word is LS-DYNA's end-of-file marker -999999
+    (4- or 8-byte words, either byte order): every file of a family ends so, then zeros
+    to the end of its record."""
+    with open(path, "rb") as fh:
+        size = fh.seek(0, 2)
+        fh.seek(max(0, size - 4 * RECORD_BYTES))
+        tail = fh.read()
+    for dtype in ("<f4", ">f4", "<f8", ">f8"):
+        n = len(tail) // np.dtype(dtype).itemsize
+        words = np.frombuffer(tail[len(tail) - n * np.dtype(dtype).itemsize:], dtype=dtype)
+        nonzero = np.flatnonzero(words)
+        if nonzero.size and words[nonzero[-1]] == -999999.0:
+            return True
+    return False
+
+
+def check_family(path):
+    """A d3plot family cut short. A file that is not a whole number of 512-word records,
+    or does not end with the end-of-file marker, is cut short: the first file (the
+    geometry) of several, or a middle one, is a :class:`ReadError`; the last one gives
+    ``True`` (the states read are the complete ones before the cut). A family of one
+    file cut short is a :class:`ReadError` (its geometry cannot be trusted)."""
+    files = family_files(path)
+    for k, f in enumerate(files):
+        size = f.stat().st_size
+        if size % RECORD_BYTES == 0 and _ends_with_marker(f):
+            continue
+        if k == len(files) - 1 and k > 0:
+            return True
+        msg = (f"{f}: cut short ({size} bytes, {'not a whole number of 512-word records' if size % RECORD_BYTES else 'no end-of-file marker'})"
+               + (f", and {len(files) - 1 - k} file(s) of the family follow it" if k < len(files) - 1 else ""))
+        raise ReadError(msg)
+    return False
 
 
 def read_lsdyna(path, step):
@@ -30,6 +77,7 @@ def read_lsdyna(path, step):
         return _read_lsdyna_vtk(path, step)
 
 
+    cut = check_family(path)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -42,6 +90,10 @@ def read_lsdyna(path, step):
         msg = f"{path}: the d3plot holds no nodes"
         raise ReadError(msg)
     times = [float(t) for t in arrays.get(ArrayType.global_timesteps, [])]
+    if cut:
+        last = f"step {len(times) - 1} (t = {times[-1]:.6g})" if times else "none"
+        warnings.warn(f"{family_files(path)[-1]}: the d3plot family is cut short in its last file; its last complete state is {last}",
+                      UserWarning, stacklevel=2)
     index = step_index(step, times, path)
     coords = np.asarray(arrays[ArrayType.node_coordinates], dtype=np.float64)
     if ArrayType.node_displacement in arrays and len(arrays[ArrayType.node_displacement]):
@@ -76,6 +128,9 @@ def read_lsdyna(path, step):
         if thick_key is not None and thick_key in arrays and len(arrays[thick_key]):
             thick = np.asarray(arrays[thick_key][index], dtype=np.float64).reshape(n)
         thick_parts.append(thick)
+    if not cells:
+        msg = f"{path}: the d3plot holds no elements" + (" (its file is cut short)" if cut else "")
+        raise ReadError(msg)
     grid = vtkUnstructuredGrid()
     grid.SetPoints(make_points(coords))
     if cells:
@@ -99,6 +154,7 @@ def _read_lsdyna_vtk(path, step):
     h5py cannot load; that reader fails on some families that lasso reads)."""
     from vtkmodules.vtkIOLSDyna import vtkLSDynaReader
 
+    cut = check_family(path)
     reader = vtkLSDynaReader()
     if not reader.CanReadFile(str(path)):
         msg = f"{path}: not an LS-DYNA d3plot (or its family is incomplete)"
@@ -112,6 +168,12 @@ def _read_lsdyna_vtk(path, step):
             name = reader.GetCellArrayName(ctype, i)
             reader.SetCellArrayStatus(ctype, i, 1 if name in ("EffPlastStrn", "Thickness") else 0)
     times = [float(reader.GetTimeValue(i)) for i in range(reader.GetNumberOfTimeSteps())]
+    if cut:
+        # VTK counts the states from the files' sizes: the last one may be the partial one
+        times = times[:-1] if times else times
+        last = f"step {len(times) - 1} (t = {times[-1]:.6g})" if times else "none"
+        warnings.warn(f"{family_files(path)[-1]}: the d3plot family is cut short in its last file; its last complete state is {last}",
+                      UserWarning, stacklevel=2)
     index = step_index(step, times, path)
     reader.SetTimeStep(index)
     out = merge_blocks(quiet_update(reader, path))

@@ -464,6 +464,15 @@ def test_cli_calibrate_and_turntable(tmp_path):
     assert np.degrees(np.arccos(min(1.0, abs(direction @ a)))) < 0.1
     assert np.linalg.norm(np.asarray(rig.axis_point) - [100.0, 0.0, 50.0]) < 0.5
     assert np.allclose(rig.rings[0].t, [-100.0, -60.0, 470.0], atol=1.0)
+    # a wrong step (twice the true one) fits badly: refused, no rig written, unless forced
+    wrong = tmp_path / "wrong.json"
+    args = [sys.executable, "-m", "thermocarve", "calibrate-turntable", *tt, "--camera", str(cam_json), "--target", "chessboard:9x6:25",
+            "--step-deg", "40", "--views", "9", "-o", str(wrong)]
+    proc = subprocess.run(args, capture_output=True, text=True, check=False)
+    assert proc.returncode == 2 and "RMS" in proc.stderr and "--force" in proc.stderr and not wrong.exists()
+    assert subprocess.run([*args, "--force"], capture_output=True, text=True, check=False).returncode == 0 and wrong.exists()
+    proc = subprocess.run([*args[:-4], "--step-deg", "0", "-o", str(wrong)], capture_output=True, text=True, check=False)
+    assert proc.returncode == 2 and "non-zero" in proc.stderr
 
 
 @pytest.mark.parametrize("fmt", ["pgm8", "tiff-float"])

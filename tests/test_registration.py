@@ -90,3 +90,49 @@ def test_carved_cup_aligns_with_its_fea(tmp_path):
     probe = m_pts[wall][:200]
     err = np.linalg.norm((probe @ T[:3, :3].T + T[:3, 3]) - (probe @ expected[:3, :3].T + expected[:3, 3]), axis=1)
     assert err.max() < 1.0
+
+
+def _closed_cylinder(radius=40.0, height=60.0, n=72, m=20):
+    """A closed cylinder surface along z (points, triangles): the same upside down."""
+    a = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    z = np.linspace(0, height, m)
+    pts = [[radius * np.cos(t), radius * np.sin(t), h] for h in z for t in a] + [[0.0, 0.0, 0.0], [0.0, 0.0, height]]
+    tris = []
+    for j in range(m - 1):
+        for i in range(n):
+            p, q = j * n + i, j * n + (i + 1) % n
+            tris += [[p, q, q + n], [p, q + n, p + n]]
+    bottom, top = len(pts) - 2, len(pts) - 1
+    for i in range(n):
+        tris += [[bottom, (i + 1) % n, i], [top, (m - 1) * n + i, (m - 1) * n + (i + 1) % n]]
+    return np.array(pts), np.array(tris)
+
+
+def test_an_upside_down_fit_as_good_as_the_right_one_is_called_ambiguous(tmp_path):
+    from thermocarve.simulation.cup import DeepDrawnCup
+
+    pts, tris = _closed_cylinder()
+    moved = pts @ axis_angle_matrix([1.0, 0.0, 0.0], np.deg2rad(20.0)).T + [5.0, 0.0, 0.0]
+    with pytest.warns(RegistrationWarning):
+        result = register_meshes(moved, pts, tris)
+    amb = result.to_dict()["ambiguity"]
+    assert amb is not None and amb["angle_deg"] > 150.0  # upside down fits as well
+    # a cup is not the same upside down: no ambiguity
+    cpts, quads, fan, _, _ = DeepDrawnCup().fea_mesh()
+    ctris = np.vstack([fan, quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    with pytest.warns(RegistrationWarning):
+        cup = register_meshes(cpts + [1.0, 2.0, 3.0], cpts, ctris)
+    assert cup.to_dict()["ambiguity"] is None
+
+
+def test_an_ambiguous_automatic_registration_gives_no_verdict():
+    from thermocarve.filters.comparison import verdict
+
+    pts, _ = _closed_cylinder()
+    summary = {"statistics": {"valid_fraction": 0.9, "valid_points": 1000},
+               "registration": {"rms": 0.1, "inlier_fraction": 1.0, "unit_scale": 1.0, "initial": "automatic",
+                                "ambiguity": {"rms": 0.11, "best_rms": 0.1, "angle_deg": 180.0}}}
+    result = verdict(summary, pts, np.full(len(pts), 40.0), np.eye(4))
+    assert not result["given"] and "ambiguous" in result["reasons"][0]
+    summary["registration"]["initial"] = "scan placement"
+    assert verdict(summary, pts, np.full(len(pts), 40.0), np.eye(4))["given"]

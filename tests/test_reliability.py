@@ -212,6 +212,42 @@ def test_a_truncated_exodus_file_is_not_read_as_zeros(tmp_path):
         read_fea_result(cut)
 
 
+def test_a_d3plot_family_cut_short_names_its_last_complete_state(tmp_path):
+    import shutil
+    import warnings
+
+    from thermocarve.readers.fea import read_fea_result
+
+    from .conftest import shared_data
+
+    source = shared_data("fea", "lsdyna_d3plot_lasso", "d3plot_node_temperature")
+    family = tmp_path / "family"
+    shutil.copytree(source, family)
+    for f in family.iterdir():
+        f.chmod(0o644)
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")  # the sample's temperatures are in kelvin, which the reader says
+        whole = read_fea_result(family / "d3plot")
+    assert len(whole.metadata["time_steps"]) == 23
+    # the last file cut in the middle (as a copy interrupted): the complete states and a warning
+    last = family / "d3plot01"
+    data = last.read_bytes()
+    last.write_bytes(data[: len(data) // 2 + 13])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        cut = read_fea_result(family / "d3plot")
+    steps = cut.metadata["time_steps"]
+    # independent count: 34968-byte states after the header's file, 23 of them whole
+    assert len(steps) == (len(data) // 2 + 13) // 34968 < 23
+    assert any(f"last complete state is step {len(steps) - 1}" in str(w.message) for w in caught)
+    # the geometry file cut (even at a record boundary): refused, naming the file
+    geometry = family / "d3plot"
+    geometry.write_bytes(geometry.read_bytes()[:2048 * 4])
+    with pytest.raises(ValueError, match="d3plot: cut short"), warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        read_fea_result(family / "d3plot")
+
+
 def test_an_fea_in_metres_against_a_scan_in_millimetres(cup, tmp_path):
     # the scan records its part placement (in mm): the unit is still detected, the
     # defect found (its centre in metres), the smallest region taken in mm² as declared

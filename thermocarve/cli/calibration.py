@@ -78,6 +78,9 @@ def cmd_calibrate(args):
     return 0
 
 
+MAX_TURNTABLE_RMS_PX = 2.0  # a good joint fit is 0.1-0.5 px; a wrong step or index gives tens
+
+
 def cmd_calibrate_turntable(args):
     spec = target_from_args(args)
     intrinsics, _ = load_camera_file(args.camera)
@@ -89,10 +92,17 @@ def cmd_calibrate_turntable(args):
     if len(indices) != len(images):
         msg = f"--indices gives {len(indices)} turntable positions for {len(images)} images"
         raise InputError(msg)
+    if not (np.isfinite(args.step_deg) and args.step_deg != 0 and abs(args.step_deg) <= 360):
+        msg = f"--step-deg must be a non-zero angle within ±360°, got {args.step_deg}"
+        raise InputError(msg)
     angles = [args.step_deg * i for i in indices]
     old = TurntableRig.load(args.output) if args.append and Path(args.output).exists() else None
     res = calibrate_turntable(images, angles, spec, intrinsics.K, intrinsics.distortion, names=[str(p) for p in args.images],
                               axis=shared_axis(old, args.ring))
+    if not res["rms"] <= MAX_TURNTABLE_RMS_PX and not args.force:
+        msg = (f"the turntable fit's RMS is {res['rms']:.3g} px, where a good fit is a few tenths: the step (--step-deg {args.step_deg:g}), "
+               f"the --indices or the camera may be wrong; no rig written (--force writes it anyway)")
+        raise CalibrationError(msg)
     rig = rig_with_ring(res, intrinsics, ring_name=args.ring, n_views=args.views, step_deg=args.step_deg, rig=old)
     save_rig(args.output, rig, res, args.ring)
     how = "the rig's axis kept" if res["axis_fixed"] else "axis fitted"
@@ -134,5 +144,6 @@ def register(sub):
     p.add_argument("--indices", default=None, help="turntable position of each image, in steps (default 0,1,2,...)")
     p.add_argument("--ring", default="ring0", help="ring name (several rings share one rig file with --append)")
     p.add_argument("--append", action="store_true", help="add or replace this ring in an existing rig file")
+    p.add_argument("--force", action="store_true", help=f"write the rig even when the fit's RMS exceeds {MAX_TURNTABLE_RMS_PX:g} px")
     p.add_argument("-o", "--output", default="rig.json")
     p.set_defaults(func=cmd_calibrate_turntable)
