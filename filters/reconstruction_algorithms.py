@@ -251,6 +251,9 @@ class SurfaceFilter(ThermoCarveAlgorithm):
         self._set("cleanup", bool(value))
 
     def SetFaceBudget(self, value):
+        if int(value) < 0:
+            msg = f"the face budget must be >= 0 (0: no decimation), got {value}"
+            raise InputError(msg)
         self._set("face_budget", int(value))
 
     def execute(self, inInfo, output):

@@ -3,7 +3,7 @@
 file's time steps and the step asked for."""
 from __future__ import annotations
 
-from vtkmodules.vtkCommonCore import vtkCommand
+from vtkmodules.vtkCommonCore import vtkCommand, vtkOutputWindow, vtkStringOutputWindow
 from vtkmodules.vtkCommonDataModel import vtkDataSet
 from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline as S
 from vtkmodules.vtkFiltersCore import vtkAppendFilter
@@ -27,12 +27,20 @@ def quiet_update(reader, path):
     tags = [reader.AddObserver(vtkCommand.ErrorEvent, on_error), reader.AddObserver(vtkCommand.WarningEvent, on_warning)]
     executive = reader.GetExecutive()
     tags_exec = executive.AddObserver(vtkCommand.ErrorEvent, on_error)
+    # the readers' own parsers (vtkXMLDataParser) report straight to the output window:
+    # their messages are collected here and become the ReadError
+    previous = vtkOutputWindow.GetInstance()
+    window = vtkStringOutputWindow()
+    vtkOutputWindow.SetInstance(window)
     try:
         reader.Update()
     finally:
+        vtkOutputWindow.SetInstance(previous)
         for t in tags:
             reader.RemoveObserver(t)
         executive.RemoveObserver(tags_exec)
+    if "ERROR" in window.GetOutput():
+        errors.append(window.GetOutput())
     if errors:
         msg = f"{path}: the VTK reader could not read this file (truncated or corrupted?)"
         raise ReadError(msg)

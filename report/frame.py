@@ -24,7 +24,11 @@ __all__ = ["run_compare_2d", "transform_from_file"]
 def transform_from_file(path, *, inverse=False):
     """A 4x4 from a JSON file: a bare matrix, ``{"transform": M}``, or a ``compare``
     ``summary.json`` (its ``registration.transform``); ``inverse`` inverts it."""
-    data = json.loads(Path(path).read_text())
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        msg = f"{path}: not valid JSON: {exc}"
+        raise InputError(msg) from exc
     if isinstance(data, dict):
         data = (data.get("registration") or data).get("transform", data)
     try:
@@ -34,6 +38,11 @@ def transform_from_file(path, *, inverse=False):
         raise InputError(msg) from exc
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
         msg = f"{path}: the transform must be a finite 4x4 matrix"
+        raise InputError(msg)
+    # a rigid motion, optionally scaled by a unit (mm to m): s R with R a rotation, last row 0 0 0 1
+    scale = np.cbrt(np.linalg.det(T[:3, :3])) if np.linalg.det(T[:3, :3]) > 0 else 0.0
+    if not (scale > 0 and np.abs((T[:3, :3] / scale).T @ (T[:3, :3] / scale) - np.eye(3)).max() < 1e-3 and np.allclose(T[3], [0, 0, 0, 1])):
+        msg = f"{path}: the transform must be a rigid motion (a rotation, optionally scaled by a unit, and a translation; last row 0 0 0 1)"
         raise InputError(msg)
     return np.linalg.inv(T) if inverse else T
 

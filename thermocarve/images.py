@@ -2,6 +2,7 @@
 errors name the file; :func:`image_size` reads only the header."""
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import cv2
@@ -35,8 +36,10 @@ def image_size(path):
     """``(width, height)`` of an image file from its header (the pixels are not decoded);
     ``None`` when the file is missing or not an image."""
     try:
-        with Image.open(path) as im:
-            return tuple(int(x) for x in im.size)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Pillow warns of a corrupt header: the size is then what it could read
+            with Image.open(path) as im:
+                return tuple(int(x) for x in im.size)
     except (OSError, UnidentifiedImageError, ValueError):
         pass
     try:

@@ -243,6 +243,14 @@ def _parse(data, root, file, *, check_files=True):
     version = data.get("version")
     if version != VERSION:
         c.fail("version", f"unknown format version {version!r}; this ThermoCarve reads version {VERSION}")
+    for key, kind in (("units", dict), ("environment", dict), ("rig", dict), ("part_placement", dict), ("name", str)):
+        if data.get(key) is not None and not isinstance(data[key], kind):
+            c.fail(key, f"must be {'an object' if kind is dict else 'a string'}, got {type(data[key]).__name__}")
+    placement = data.get("part_placement")
+    if placement is not None:
+        M = c.matrix(placement.get("to_world"), (4, 4), "part_placement.to_world")
+        if not (is_rotation(M[:3, :3], tol=1e-3) and np.allclose(M[3], [0.0, 0.0, 0.0, 1.0])):
+            c.fail("part_placement.to_world", "must be a rigid motion (a rotation and a translation, last row 0 0 0 1)")
     units = data.get("units") or {"length": "mm", "temperature": "degC", "time": "s"}
     if units.get("temperature", "degC") != "degC":
         c.fail("units.temperature", f"must be 'degC', got {units.get('temperature')!r}")
@@ -291,7 +299,10 @@ def _parse(data, root, file, *, check_files=True):
         seen.add(view_id)
         if "P" in v:
             P = c.matrix(v["P"], (3, 4), f"{where}.P")
-            K, R, t = decompose_projection(P)
+            try:
+                K, R, t = decompose_projection(P)
+            except ValueError as exc:
+                c.fail(f"{where}.P", str(exc))
             cam_name = v.get("camera") or f"P-{view_id}"
             if cam_name not in cameras:
                 size = v.get("size")
@@ -396,7 +407,7 @@ def load_scan(path, *, check_files=True):
     try:
         with open(file, encoding="utf-8") as fh:
             data = json.load(fh)
-    except json.JSONDecodeError as exc:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         msg = f"{file}: not valid JSON: {exc}"
         raise ScanError(msg) from exc
     return _parse(data, file.parent, file, check_files=check_files)

@@ -29,7 +29,14 @@ def _parse_options(pairs):
 
 
 def cmd_info(args):
-    info = describe(args.file, **_parse_options(args.option))
+    options = _parse_options(args.option)
+    try:
+        info = describe(args.file, **options)
+    except TypeError as exc:
+        if not options:
+            raise
+        msg = f"{args.file}: an option its reader does not take ({', '.join(options)}): {exc}"
+        raise InputError(msg) from exc
     if args.json:
         print(dumps(info, indent=1))
         return 0
