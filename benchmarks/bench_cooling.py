@@ -113,6 +113,33 @@ def case(tmp, name, defect, settings, **compare):
             "compare_s": elapsed, "cooling_model": c.get("model")}
 
 
+def case_without_fea(tmp, name, settings):
+    """The fusion brought to the first shot without an FEA, against the simulator's sheet
+    field at the first shot (fused vertices within 1.5 mm of the sheet)."""
+    from thermocarve.filters.pipeline import reconstruct
+    from thermocarve.filters.registration import closest_point_distances
+    from thermocarve.geometry import interpolate_in_triangles
+    from thermocarve.vtkglue.arrays import get_array, polydata_arrays
+
+    scan = Path(tmp) / name
+    simulate_scan(scan, kind="cup", settings=settings)
+    t = time.perf_counter()
+    mesh, summary = reconstruct(scan)
+    elapsed = time.perf_counter() - t
+    truth = json.loads((scan / "truth.json").read_text())
+    field = read_vtk_dataset(scan / "truth-field.vtp")
+    P = np.array(truth["part_to_world"])
+    pts, _ = polydata_arrays(mesh)
+    sp, st = polydata_arrays(field)
+    dist, closest, cells = closest_point_distances((pts - P[:3, 3]) @ P[:3, :3], sp, st)
+    ref = interpolate_in_triangles(closest, sp, st[cells], get_array(field.GetPointData(), "TemperatureAtFirstShot"))
+    T, U = get_array(mesh.GetPointData(), "Temperature"), get_array(mesh.GetPointData(), "TemperatureUncompensated")
+    near = np.isfinite(T) & (dist < 1.5)
+    c = summary["cooling"]
+    return {"tau_s": c.get("tau_s"), "median_abs_error_c": float(np.median(np.abs(T - ref)[near])),
+            "median_abs_error_uncompensated_c": float(np.median(np.abs(U - ref)[near])) if U is not None else None, "reconstruct_s": elapsed}
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default=str(HERE / "results" / "cooling.json"))
@@ -127,6 +154,8 @@ def main():
         cases["thesis pace, +5 °C r 10 mm at 200° (the issue's)"] = case(tmp, "narrow", (200.0, 30.0, 10.0, 5.0), SimulationSettings(**pace))
         cases["thesis pace, +18 °C r 30 mm at 40°"] = case(tmp, "wide", (40.0, 30.0, 30.0, 18.0), SimulationSettings(**pace))
         cases["4 s a shot, 15 s transfer, +18 °C r 30 mm at 40° (the demo)"] = case(tmp, "fast", (40.0, 30.0, 30.0, 18.0), SimulationSettings(**fast))
+        no_fea = {"thesis pace, no defect": case_without_fea(tmp, "nofea-pace", SimulationSettings(**pace)),
+                  "4 s a shot, 15 s transfer, no defect": case_without_fea(tmp, "nofea-fast", SimulationSettings(**fast))}
     print(f"{'solver check':62} {'value':>10}")
     print("-" * 73)
     for k, v in solver.items():
@@ -140,9 +169,14 @@ def main():
             v = row[c]
             cells.append(f"{v:10.3f}" if isinstance(v, float) else f"{v!s:>10}")
         print(f"{name[:62]:62} " + " ".join(cells))
+    print()
+    print(f"{'without an FEA (fusion at the first shot vs the truth)':62} {'tau_s':>10} {'median|e|':>10} {'uncomp.':>10} {'recon s':>10}")
+    for name, row in no_fea.items():
+        print(f"{name:62} {row['tau_s']:10.1f} {row['median_abs_error_c']:10.3f} {row['median_abs_error_uncompensated_c']:10.3f} {row['reconstruct_s']:10.2f}")
     out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "cpu_count": os.cpu_count()},
-           "ccx": shutil.which("ccx"), "solver": solver, "cases": cases,
-           "targets": {"tau_error_percent": "within 10", "ambient_error_c": "within 0.3", "rms_outside_defect_c": "<= 0.5", "regions (no defect)": 0}}
+           "ccx": shutil.which("ccx"), "solver": solver, "cases": cases, "without_fea": no_fea,
+           "targets": {"tau_error_percent": "within 10", "ambient_error_c": "within 0.3", "rms_outside_defect_c": "<= 0.5", "regions (no defect)": 0,
+                       "without_fea median_abs_error_c": "<= 0.3"}}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
     print(f"written: {args.out}")

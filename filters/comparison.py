@@ -248,7 +248,7 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
     thickness = 1.0 * scale if thickness is None else thickness
     heat = ShellHeat(f_pts, f_tris, thickness, rho=material.rho, c=material.c, conductivity=material.conductivity,
                      emissivity=cooling.get("emissivity", 0.95), length_scale=cooling.get("length_unit_m", 1e-3) / scale)
-    tau = None if mode == "auto" else float(mode)
+    tau = None if mode in ("auto", "fit") else float(mode)
     t0 = time.perf_counter()
     try:
         fit, per_view, reference = fit_cooling(heat, predicted, obs, ambient=cooling["ambient"], emissivity=heat.emissivity, tau_s=tau,
@@ -258,6 +258,10 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
             raise
         return CoolingFit("off", f"off: {exc}"), None, None, None
     fit.fit_s = time.perf_counter() - t0
+    if single and fit.model != "off":
+        # one time only: the time constant and the delay trade off against each other
+        fit.source = "fitted to the fused mesh at its reference time (the time constant and the delay are not separately known)"
+        fit.tau_s_std = fit.delay_s_std = float("nan")
     if fit.model == "off":
         return fit, None, None, None
     return fit, reference, fused_residual(obs, per_view, len(f_pts)), per_view

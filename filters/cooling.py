@@ -250,9 +250,9 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
     hc = h_of_tau(tau_fit)
     fit = CoolingFit(
         model="heat", source="given" if tau_s is not None else "fitted", tau_s=float(tau_fit),
-        tau_s_std=float(np.sqrt(cov[0, 0])) if tau_s is None and np.isfinite(cov[0, 0]) else 0.0,
+        tau_s_std=float(np.sqrt(cov[0, 0])) if tau_s is None and np.isfinite(cov[0, 0]) and cov[0, 0] >= 0 else (0.0 if tau_s is not None else float("nan")),
         h=float(hc + radiation_coefficient(emissivity, ambient)), h_convection=float(hc), delay_s=float(d_fit),
-        delay_s_std=float(np.sqrt(cov[1, 1])) if delay_s is None and np.isfinite(cov[1, 1]) else 0.0,
+        delay_s_std=float(np.sqrt(cov[1, 1])) if delay_s is None and np.isfinite(cov[1, 1]) and cov[1, 1] >= 0 else (0.0 if delay_s is not None else float("nan")),
         ambient_c=float(ambient), reference_time_s=float(d_fit), residual_rms=float(np.sqrt(cost)), static_residual_rms=static_rms,
         emissivity=float(emissivity), views=per_view,
     )

@@ -219,6 +219,12 @@ def find_axis(points, *, slices=30):
         if len(centres) < 3:
             return np.inf, centre, axis
         c = np.array(centres)
+        # the line through the centres of the slices that are clean circles (the wall; not
+        # the slices that cut a flange or a bottom at a slant)
+        sp = np.array(spreads)
+        clean = sp <= 2.0 * np.median(sp)
+        if clean.sum() >= 3:
+            c = c[clean]
         cm = c.mean(axis=0)
         _, _, v = np.linalg.svd(c - cm)
         direction = v[0] if np.ptp(np.array(heights)) > 0 else axis

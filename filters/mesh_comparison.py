@@ -51,7 +51,9 @@ def _cooling_options(cooling, measured, views, material, emissivity, ambient, su
     fused = get_json(measured.GetFieldData(), "Cooling", None)
     if fused and fused.get("model") == "newton":
         # the fused mesh is at its reference time: the FEA is run forward to it
-        return {**options, "mode": fused["tau_s"] if cooling == "auto" else cooling, "from_mesh": True}
+        # (the time constant and the delay fitted to the field: the fusion's per-point
+        # time constant is biased by the heat that flowed along the sheet)
+        return {**options, "mode": "fit" if cooling == "auto" else cooling, "from_mesh": True}
     return None
 
 

@@ -60,9 +60,9 @@ def test_compare_of_the_demo_scan_again(demo, tmp_path):
     truth = json.loads((out / "scan" / "truth.json").read_text())
     # from the fused mesh alone (no frames to fuse onto the FEA) the visual hull's blind
     # spots (the cup's inside, closed over at the flange) map wrong temperatures across, so
-    # other regions may appear, and the cooling is only undone per point (the heat that
-    # flowed along the sheet is not): the defect must be among them
-    assert summary["cooling"]["source"] == "given"  # the fused mesh's own time constant
+    # other regions may appear, and the fusion's cooling is only undone per point (the heat
+    # that flowed along the sheet is not): the defect must be among them
+    assert summary["cooling"]["model"] == "heat" and "fused mesh" in summary["cooling"]["source"]  # the FEA run forward to the mesh's time
     hotter = [r for r in summary["regions"] if r["class"] == "hotter"]
     assert any(np.linalg.norm(np.array(r["centroid"]) - np.array(truth["defect"]["center"])) < 10.0 for r in hotter)
     assert "points compared" in proc.stdout

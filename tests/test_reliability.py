@@ -315,3 +315,23 @@ def test_killed_compare_and_simulate_leave_a_whole_folder(cup, tmp_path):
         assert n in (8, 12)
         assert len(list((scan / "frames").iterdir())) == len(list((scan / "masks").iterdir())) == n
         assert json.loads((scan / "truth.json").read_text())["rig"]["rings"][0]["n_views"] == n
+
+
+def test_a_killed_demo_leaves_whole_folders(tmp_path):
+    import time
+
+    from thermocarve.scan import load_scan
+
+    rng = np.random.default_rng(5)
+    out = tmp_path / "demo"
+    t = time.monotonic()
+    assert run("demo", out).returncode == 0
+    whole = time.monotonic() - t
+    listing = {name: sorted(p.relative_to(out / name).as_posix() for p in (out / name).rglob("*")) for name in ("scan", "report")}
+    for _ in range(3):
+        _killed_at_random([sys.executable, "-m", "thermocarve", "demo", str(out)], whole, rng)
+        # each folder is the previous run's or the new run's, whole (the demo is deterministic: the same files)
+        for name in ("scan", "report"):
+            assert sorted(p.relative_to(out / name).as_posix() for p in (out / name).rglob("*")) == listing[name]
+        assert len(load_scan(out / "scan").views) == 18
+        _strict((out / "report" / "summary.json").read_text())

@@ -61,8 +61,11 @@ def print_cooling(summary):
     if c["model"] == "off":
         print(f"cooling: {c['source']}")
         return
-    tau = f"τ = {c['tau_s']:.0f} ± {c['tau_s_std']:.0f} s" if c["source"] == "fitted" else f"τ = {c['tau_s']:.0f} s (given)"
-    print(f"cooling: {tau} (h = {c['h']:.1f} W/m²K), press opening {c['delay_s']:.0f} ± {c['delay_s_std']:.0f} s before the first shot, "
+    def pm(value, std):
+        return f"{value:.0f} ± {std:.0f}" if std is not None and np.isfinite(std) and std > 0 else f"{value:.0f}"
+
+    tau = f"τ = {pm(c['tau_s'], c['tau_s_std'])} s" + (" (given)" if c["source"] == "given" else "")
+    print(f"cooling: {tau} (h = {c['h']:.1f} W/m²K), press opening {pm(c['delay_s'], c['delay_s_std'])} s before the first shot, "
           f"ambient {c['ambient_c']:.2f} °C; residual {c['residual_rms']:.2f} °C RMS (one instant: {c['static_residual_rms']:.2f}); "
           f"differences at the first shot")
 
