@@ -19,7 +19,7 @@ from ..errors import ComparisonError
 from ..geometry import interpolate_in_triangles
 from ..heat import ShellHeat
 from .consistency import reprojection_iou, view_consistency
-from .cooling import COOLING_MIN_SPAN_S, CoolingFit, Observations, fit_cooling, fused_residual
+from .cooling import COOLING_MIN_SPAN_S, CoolingFit, Observations, fit_cooling, fit_series, fused_residual
 from .diagnosis import abnormal_regions, hot_spots, part_angle, symmetry_deviation
 from .fusion import FusionOptions, FusionView, fuse_temperatures
 from .registration import closest_point_distances, register_meshes
@@ -241,6 +241,13 @@ def _in_time(cooling, obs, f_pts, f_tris, predicted, scale, single=False):
     shot or None, fused residual or None, per-view predictions or None)``. ``single``: one set of observations at the
     reference time (a compensated fused mesh), the time constant given."""
     mode = cooling.get("mode", "auto")
+    series = cooling.get("series")
+    if series is not None and not single:
+        # a thermal FEA with its own time steps: those, interpolated; only the delay fitted
+        t0 = time.perf_counter()
+        fit, per_view, reference = fit_series(series[0], series[1], obs, ambient=cooling["ambient"], delay_s=cooling.get("delay_s"))
+        fit.fit_s = time.perf_counter() - t0
+        return fit, reference, fused_residual(obs, per_view, len(f_pts)), per_view
     if not single and obs.span() < COOLING_MIN_SPAN_S:
         return CoolingFit("off", f"off: the views span {obs.span():.3g} s, one instant"), None, None, None
     material = cooling["material"]

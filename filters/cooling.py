@@ -332,3 +332,54 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
         fit.update(model="off", source="off: the views show no cooling (one instant explains them as well)")
         return None, fit
     return ambient + theta, fit
+
+
+def fit_series(series_times, series_values, obs: Observations, *, ambient, delay_s=None):
+    """A thermal FEA's own time steps instead of the heat solver: the prediction at each
+    view's time is interpolated between the FEA's steps (their time 0 the press opening),
+    and only the delay from the press opening to the first shot is fitted (trimmed).
+
+    Returns ``(CoolingFit, predicted values per view, the field at the first shot)``.
+    """
+    T = np.asarray(series_times, dtype=np.float64)
+    V = np.asarray(series_values, dtype=np.float64)
+    order = np.argsort(T)
+    T, V = T[order], V[order]
+    view, nodes, y, _ = obs.flat()
+    t_rel = np.asarray(obs.times) - min(obs.times)
+    span = float(t_rel.max())
+    if T[-1] - T[0] < span:
+        msg = f"the FEA's time steps span {T[-1] - T[0]:.3g} s, less than the scan's {span:.3g} s"
+        raise ComparisonError(msg)
+
+    def at(t, cols):
+        t = np.clip(t, T[0], T[-1])
+        k = np.clip(np.searchsorted(T, t, side="right") - 1, 0, len(T) - 2)
+        w = (t - T[k]) / np.maximum(T[k + 1] - T[k], 1e-12)
+        return (1 - w) * V[k, cols] + w * V[k + 1, cols]
+
+    t_s = t_rel[view]
+    hi = T[-1] - span
+    if delay_s is not None:
+        d_fit = float(delay_s)
+    else:
+        grid = np.arange(max(T[0], 0.0), hi + 1e-9, max((hi - T[0]) / 300.0, 0.1))
+        costs = [_trimmed_ms(y - at(d + t_s, nodes)) for d in grid]
+        k = int(np.argmin(costs))
+        fine = np.linspace(grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)], 41)
+        costs = [_trimmed_ms(y - at(d + t_s, nodes)) for d in fine]
+        d_fit = float(fine[int(np.argmin(costs))])
+    predicted = at(d_fit + t_s, nodes)
+    cost = _trimmed_ms(y - predicted)
+    per_view, out = [], []
+    for i, n in enumerate(obs.nodes):
+        p = at(np.full(len(n), d_fit + t_rel[i]), n)
+        out.append(p)
+        if len(n):
+            per_view.append({"time_s": float(obs.times[i]), "observed_median": float(np.median(obs.values[i])), "predicted_median": float(np.median(p)),
+                             "residual_median": float(np.median(obs.values[i] - p)), "samples": len(n)})
+    reference = at(np.full(V.shape[1], d_fit), np.arange(V.shape[1]))
+    fit = CoolingFit(model="fea-steps", source=f"the FEA's own {len(T)} time steps, interpolated", delay_s=d_fit,
+                     delay_s_std=0.0 if delay_s is not None else float("nan"), ambient_c=float(ambient), reference_time_s=d_fit,
+                     residual_rms=float(np.sqrt(cost)), static_residual_rms=float(np.sqrt(_trimmed_ms(y - V[0, nodes]))), views=per_view)
+    return fit, out, reference

@@ -40,12 +40,12 @@ def _placement(mesh):
     return vtk_to_numpy(arr).reshape(4, 4).astype(float)
 
 
-def _cooling_options(cooling, measured, views, material, emissivity, ambient, surface, delay_s):
+def _cooling_options(cooling, measured, views, material, emissivity, ambient, surface, delay_s, fea_series=None):
     """The ``cooling`` dict of :func:`~.comparison.compare_fields`, or ``None``."""
     if cooling == "off":
         return None
     options = {"mode": cooling, "material": material, "emissivity": emissivity, "ambient": ambient,
-               "thickness": get_array(surface.GetPointData(), "Thickness"), "delay_s": delay_s}
+               "thickness": get_array(surface.GetPointData(), "Thickness"), "delay_s": delay_s, "series": fea_series}
     if views:
         return options
     fused = get_json(measured.GetFieldData(), "Cooling", None)
@@ -74,6 +74,7 @@ def compare_meshes(
     cooling="auto",
     emissivity=0.95,
     delay_s=None,
+    fea_series=None,
 ):
     """Compare a fused measured mesh with an FEA result (VTK datasets around
     :func:`~.comparison.compare_fields`).
@@ -98,6 +99,9 @@ def compare_meshes(
     cooling : with ``views``, the comparison in time (see :func:`~.comparison.compare_fields`):
         ``"auto"`` (default), ``"off"`` or a time constant in s; ``emissivity`` and
         ``delay_s`` (press opening to the first shot, fitted when ``None``) go with it.
+    fea_series : a thermal FEA's own time steps, ``(times (S,), PredictedTemperature on
+        the FEA's outer surface (S, P))``, time 0 the press opening: interpolated at each
+        view's time instead of the heat solver (with ``views``, unless ``cooling="off"``).
     """
     if not (np.isfinite(tolerance) and tolerance > 0):
         msg = f"the tolerance must be a positive number of °C, got {tolerance}"
@@ -135,7 +139,7 @@ def compare_meshes(
     res = compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, tolerance=tolerance, min_region_area=min_region_area,
                          initial=initial, lock_axial=lock, max_distance=max_distance, remove_offset=remove_offset, hot_quantile=hot_quantile,
                          views=views, fusion_options=fusion_options,
-                         cooling=_cooling_options(cooling, measured, views, mat, emissivity, ambient, surface, delay_s))
+                         cooling=_cooling_options(cooling, measured, views, mat, emissivity, ambient, surface, delay_s, fea_series))
     predicted = res["predicted"]
     T, reg = res["transform"], res["registration"]
     out = polydata(f_pts, f_tris)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import platform
 import time
+import warnings
 from pathlib import Path
 
 import cv2
@@ -18,9 +19,10 @@ from ..errors import ComparisonError
 from ..filters.mesh_comparison import compare_meshes
 from ..filters.pipeline import reconstruct, write_polydata
 from ..outputs import check_outputs, folder_written_whole
-from ..readers.fea import read_fea
+from ..readers.fea import read_fea, read_fea_result
 from ..readers.vtk_files import read_vtk_dataset
 from ..scan import load_scan
+from ..vtkglue.arrays import get_array, outer_surface
 from ..vtkglue.views import multiblock_views, scan_multiblock
 from .page import render_fields, write_cooling_plot, write_plots, write_report
 
@@ -55,6 +57,22 @@ def _fea_unit(scan_unit, scale):
             if abs(to_mm[scan_unit] / scale - mm) < 1e-9 * mm:
                 return name
     return f"FEA units (1 {scan_unit} = {scale:g})"
+
+
+def thermal_series(fea_path):
+    """A thermal FEA's own time steps: ``(times, PredictedTemperature on the outer surface
+    (S, P))`` when the file has two or more steps of temperatures, else ``None``."""
+    first = read_fea_result(fea_path)
+    times = first.metadata.get("time_steps") or []
+    if len(times) < 2 or get_array(first.data.GetPointData(), "PredictedTemperature") is None or first.metadata.get("thermal_source", "file") != "file":
+        return None
+    values = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the reader's notes were given once, for the first read
+        for k in range(len(times)):
+            surface = outer_surface(read_fea(fea_path, step=k))
+            values.append(get_array(surface.GetPointData(), "PredictedTemperature"))
+    return np.asarray(times, dtype=float), np.vstack(values)
 
 
 def reference_readings(fea, readings):
@@ -129,9 +147,10 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
     if progress:
         progress(1, 4)
     fea = read_fea(fea_path)
+    series = thermal_series(fea_path) if views and cooling != "off" else None
     t = time.perf_counter()
     result = compare_meshes(mesh, fea, material=material, tolerance=tolerance, min_region_area=min_region_area, initial_transform=initial_transform, views=views,
-                            cooling=cooling, emissivity=emissivity, delay_s=delay_s, fusion_options=fusion_options)
+                            cooling=cooling, emissivity=emissivity, delay_s=delay_s, fusion_options=fusion_options, fea_series=series)
     timings["compare"] = time.perf_counter() - t
     if progress:
         progress(2, 4)

@@ -199,3 +199,45 @@ def test_a_view_with_a_reflection_or_a_wrong_pose_is_flagged_and_no_clean_one(th
     # and the clean scan flags nothing
     assert thesis_pace[1]["consistency"]["flagged"] == []
     assert "View consistency" in (tmp_path / "report" / "report.html").read_text()
+
+
+def write_frd_series(path, points, triangles, times, fields):
+    """A CalculiX ``.frd`` (ASCII, long format) of S3 shell triangles with an ``NDTEMP``
+    result per time step, written from the format's layout."""
+    lines = ["    1C", f"    2C{len(points):>30}{'':37}1"]
+    lines += [f" -1{i + 1:>10}{x:12.5E}{y:12.5E}{z:12.5E}" for i, (x, y, z) in enumerate(points)]
+    lines += [" -3", f"    3C{len(triangles):>30}{'':37}1"]
+    for k, (a, b, c) in enumerate(triangles):
+        lines += [f" -1{k + 1:>10}{7:>5}{0:>5}{1:>5}", f" -2{a + 1:>10}{b + 1:>10}{c + 1:>10}"]
+    lines.append(" -3")
+    for k, (t, values) in enumerate(zip(times, fields)):
+        lines += [f"  100CL{101 + k:>5}{t:12.5E}{len(points):12d}{'':20}{1:5d}{k + 1:5d}{1:5d}", f" -4  {'NDTEMP':8}{1:5d}{1:5d}",
+                  f" -5  {'T':8}{1:5d}{1:5d}{0:5d}{0:5d}"]
+        lines += [f" -1{i + 1:>10}{v:12.5E}" for i, v in enumerate(values)]
+        lines.append(" -3")
+    lines.append(" 9999")
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.filterwarnings("ignore::UserWarning")
+def test_a_thermal_fea_with_its_own_time_steps_is_interpolated(thesis_pace, tmp_path):
+    from thermocarve.heat import ShellHeat, film_coefficient
+    from thermocarve.simulation.cup import DeepDrawnCup
+
+    # the forming FEA followed by its thermal analysis: the cup's shell cooling from the
+    # press opening, written every 30 s for 420 s (the same air and sheet as the scan)
+    cup = DeepDrawnCup()
+    pts, quads, fan, _, temperature = cup.fea_mesh()
+    tris = np.vstack([fan, quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])
+    h = film_coefficient(185.0, rho=cup.material.rho, c=cup.material.c, thickness_m=1e-3, emissivity=0.95, ambient_c=22.0)
+    times = np.arange(0.0, 421.0, 30.0)
+    fields = ShellHeat(pts, tris, 1.0, rho=cup.material.rho, c=cup.material.c, conductivity=cup.material.conductivity).solve(temperature, times, h=h,
+                                                                                                                        ambient=22.0)
+    frd = write_frd_series(tmp_path / "thermal.frd", pts, tris, times, fields)
+    scan = thesis_pace[0] / "scan"
+    summary = run_compare(scan, frd, tmp_path / "report")
+    c = summary["cooling"]
+    assert c["model"] == "fea-steps" and "time steps" in c["source"]
+    assert c["delay_s"] == pytest.approx(30.0, abs=3.0)
+    assert summary["regions"] == [] and summary["statistics"]["difference_rms"] < 0.5
