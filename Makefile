@@ -90,6 +90,7 @@ benchmark: $(BENCHVENV)/.installed
 	$(BENCHVENV)/bin/python benchmarks/bench_reconstruction.py
 	$(BENCHVENV)/bin/python benchmarks/bench_calibration.py
 	$(BENCHVENV)/bin/python benchmarks/bench_demo.py
+	$(BENCHVENV)/bin/python benchmarks/bench_cooling.py
 
 clean:
 	rm -rf $(VENV) $(PVVENV) $(DEMO_OUT) build *.egg-info
