@@ -208,22 +208,20 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         cost, d_fit, series = full(tau_s)
         tau_fit = tau_s
     else:
-        lo, hi = np.log(max(tau_min, tau0 / 1.25)), np.log(min(tau_max, tau0 * 1.25))
-        g = (np.sqrt(5) - 1) / 2
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        fa, fb = full(np.exp(a)), full(np.exp(b))
-        for _ in range(5):
-            if fa[0] < fb[0]:
-                hi, b, fb = b, a, fa
-                a = hi - g * (hi - lo)
-                fa = full(np.exp(a))
-            else:
-                lo, a, fa = a, b, fb
-                b = lo + g * (hi - lo)
-                fb = full(np.exp(b))
-            if progress is not None:
-                progress()
-        (cost, d_fit, series), tau_fit = (fa, np.exp(a)) if fa[0] < fb[0] else (fb, np.exp(b))
+        # three solves about the coarse optimum and a parabola through their costs in log τ
+        # (the cost is smooth there), then the solve at its vertex; the best of the four
+        a = np.log(1.12)
+        xs = [-a, 0.0, a]
+        tried = [(full(float(np.clip(tau0 * np.exp(x), tau_min, tau_max))), float(np.clip(tau0 * np.exp(x), tau_min, tau_max))) for x in xs]
+        c = [t[0][0] for t in tried]
+        curvature = c[0] - 2 * c[1] + c[2]
+        if curvature > 0:
+            x_star = float(np.clip(a * (c[0] - c[2]) / (2 * curvature), -2 * a, 2 * a))
+            tau_star = float(np.clip(tau0 * np.exp(x_star), tau_min, tau_max))
+            tried.append((full(tau_star), tau_star))
+        if progress is not None:
+            progress()
+        (cost, d_fit, series), tau_fit = min(tried, key=lambda t: t[0][0])
     predicted = series.at(d_fit + t_s, cols)
     r = y - predicted
     # uncertainty: Gauss-Newton on the inliers, the uniform decay's sensitivities

@@ -197,8 +197,7 @@ class ShellHeat:
         if times.size == 0:
             return out
         end = float(times.max())
-        steps = int(np.ceil(end / dt - 1e-9))
-        dt = end / steps if steps else dt
+        steps = int(np.ceil(end / dt - 1e-9))  # a fixed step (its factorisation is kept for the next solve); times between steps interpolated
         h_rad = radiation_coefficient(self.emissivity, ambient)
         h_lin = h + h_rad
         C = self.capacity
