@@ -8,9 +8,18 @@ that wrap (never copy) the VTK outputs, and :func:`plot` with the report's colou
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from .vtkglue.arrays import import_pyvista
+from .filters.diagnosis import diagnose_surface
+from .filters.mesh_comparison import compare_meshes
+from .filters.pipeline import reconstruct as run
+from .readers.fea import read_fea
+from .readers.vtk_files import read_vtk_dataset
+from .scan import load_scan
+from .vtkglue.arrays import add_array, get_array, import_pyvista, polydata_arrays
+from .vtkglue.views import multiblock_views, scan_multiblock
 
 __all__ = ["reconstruct", "compare", "diagnose", "plot", "wrap"]
 
@@ -24,8 +33,6 @@ def wrap(vtk_dataset):
 
 def reconstruct(scan, **options):
     """:func:`thermocarve.filters.pipeline.reconstruct` as ``(pyvista.PolyData, summary)``."""
-    from .filters.pipeline import reconstruct as run
-
     mesh, summary = run(scan, **options)
     return wrap(mesh), summary
 
@@ -35,14 +42,6 @@ def compare(measured, fea, *, views=None, **options):
     first, its frames fused onto the FEA, the cooling followed in time) with an FEA (a
     dataset or a file): ``(FEA surface, measured mesh in the FEA frame, summary)``, the
     first two pyvista datasets. Options as :func:`~thermocarve.filters.mesh_comparison.compare_meshes`."""
-    from pathlib import Path
-
-    from .filters.mesh_comparison import compare_meshes
-    from .filters.pipeline import reconstruct as run
-    from .readers.fea import read_fea
-    from .readers.vtk_files import read_vtk_dataset
-    from .scan import load_scan
-    from .vtkglue.views import multiblock_views, scan_multiblock
 
     if isinstance(measured, (str, Path)):
         path = Path(measured)
@@ -63,11 +62,6 @@ def compare(measured, fea, *, views=None, **options):
 def diagnose(measured, **options):
     """The diagnosis without an FEA (:func:`~thermocarve.filters.diagnosis.diagnose_surface`)
     of a fused mesh or a scan folder: ``(pyvista.PolyData with the deviations, summary)``."""
-    from pathlib import Path
-
-    from .filters.diagnosis import diagnose_surface
-    from .readers.vtk_files import read_vtk_dataset
-    from .vtkglue.arrays import add_array, get_array, polydata_arrays
 
     if isinstance(measured, (str, Path)):
         path = Path(measured)
