@@ -8,7 +8,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-from vtkmodules.vtkCommonDataModel import vtkPolyData
 
 from .._version import __version__
 from ..errors import ComparisonError
@@ -16,12 +15,11 @@ from ..filters.diagnosis import diagnose_surface
 from ..filters.pipeline import reconstruct, write_polydata
 from ..jsonio import write_json
 from ..outputs import check_outputs, folder_written_whole
-from ..readers.vtk_files import read_vtk_dataset
 from ..scan import load_scan
 from ..vtkglue.arrays import add_array, get_array, polydata_arrays
 from ..vtkglue.views import get_json
 from .page import TEMPLATES, render_fields
-from .run import report_cameras
+from .run import read_measured_mesh, report_cameras
 
 __all__ = ["run_diagnose"]
 
@@ -49,10 +47,7 @@ def _diagnose_into(measured, out, *, tolerance, min_region_area, level, cooling,
         mesh, _ = reconstruct(scan, level=level, cooling=cooling)
         write_polydata(mesh, out / "measured-fused.vtp")
     else:
-        mesh = read_vtk_dataset(measured)
-        if not isinstance(mesh, vtkPolyData):
-            msg = f"{measured}: the measured mesh must be a .vtp surface (the output of 'thermocarve reconstruct')"
-            raise ComparisonError(msg)
+        mesh = read_measured_mesh(measured)
     if progress:
         progress(1, 3)
     pts, tris = polydata_arrays(mesh)

@@ -59,6 +59,15 @@ def _fea_unit(scan_unit, scale):
     return f"FEA units (1 {scan_unit} = {scale:g})"
 
 
+def read_measured_mesh(path):
+    """A fused mesh (``.vtp``, the output of ``thermocarve reconstruct``) as vtkPolyData."""
+    mesh = read_vtk_dataset(path)
+    if not isinstance(mesh, vtkPolyData):
+        msg = f"{path}: the measured mesh must be a .vtp surface (the output of 'thermocarve reconstruct')"
+        raise ComparisonError(msg)
+    return mesh
+
+
 def thermal_series(fea_path):
     """A thermal FEA's own time steps: ``(times, PredictedTemperature on the outer surface
     (S, P))`` when the file has two or more steps of temperatures, else ``None``."""
@@ -139,11 +148,7 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
         timings["reconstruct"] = stages["total"]
         timings["reconstruct_stages"] = stages
     else:
-        mesh = read_vtk_dataset(measured)
-
-        if not isinstance(mesh, vtkPolyData):
-            msg = f"{measured}: the measured mesh must be a .vtp surface (the output of 'thermocarve reconstruct')"
-            raise ComparisonError(msg)
+        mesh = read_measured_mesh(measured)
     if progress:
         progress(1, 4)
     fea = read_fea(fea_path)

@@ -17,10 +17,10 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
 from ..camera import Ring, TurntableRig, axis_angle_matrix, look_at
 from ..errors import SimulationError
+from ..filters.pipeline import write_polydata
 from ..jsonio import dumps
 from ..outputs import folder_written_whole
 from ..radiometry import SURFACES, apply_directional
@@ -391,10 +391,4 @@ def write_truth_field(path, cooling):
     add_array(poly.GetPointData(), "TemperatureAtPressOpening", cooling.initial)
     add_array(poly.GetPointData(), "TemperatureAtFirstShot", cooling.field_at(cooling.delay_s))
     add_array(poly.GetFieldData(), "TransferDelay", [cooling.delay_s])
-    writer = vtkXMLPolyDataWriter()
-    writer.SetFileName(str(path))
-    writer.SetInputData(poly)
-    writer.SetDataModeToBinary()
-    if writer.Write() != 1:
-        msg = f"{path}: could not write the truth field"
-        raise OSError(msg)
+    write_polydata(poly, path)
