@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..filters.comparison import KELVIN_SUSPECTED_C
 from ..filters.frame_comparison import compare_frame
 from ..filters.strain_heat import predicted_temperature_of
 from ..jsonio import write_json
@@ -65,10 +66,41 @@ def _colour(difference, regions):
     return img
 
 
+MIN_PIXELS_2D = 100  # the FEA must cover at least this many pixels of the frame
+MIN_IOU_2D = 0.7  # and the part's silhouette this well
+
+
+def verdict_2d(compared, silhouette, predicted):
+    """Whether a 2-D comparison supports a verdict: enough pixels compared, the FEA
+    projected onto the part's silhouette (a wrong placement or transform shows as a poor
+    overlap), finite predictions in °C. ``{"given", "reasons", "iou"}``."""
+    reasons = []
+    n = int(np.count_nonzero(compared))
+    if n < MIN_PIXELS_2D:
+        reasons.append(f"only {n} pixels were compared; at least {MIN_PIXELS_2D} are needed (is the part in this view?)")
+    iou = None
+    if silhouette is not None and np.asarray(silhouette).any():
+        sil = np.asarray(silhouette, dtype=bool)
+        iou = float(np.count_nonzero(sil & compared) / max(np.count_nonzero(sil | compared), 1))
+        if iou < MIN_IOU_2D:
+            reasons.append(f"the FEA projected into the view covers the part's silhouette with IoU {iou:.2f} (below {MIN_IOU_2D}): "
+                           "the placement or the transform may be wrong")
+    p = np.asarray(predicted, dtype=float)
+    finite = np.isfinite(p)
+    if finite.mean() < 0.5:
+        reasons.append(f"the FEA's predicted temperature is finite at only {100 * finite.mean():.0f} % of its points")
+    elif np.median(p[finite]) > KELVIN_SUSPECTED_C:
+        reasons.append(f"the FEA's predicted temperature has a median of {np.median(p[finite]):.0f}: kelvin, not °C?")
+    return {"given": not reasons, "reasons": reasons, "iou": iou}
+
+
 def run_compare_2d(scan_dir, fea_path, out_dir, *, view=None, transform=None, material="DC04", tolerance=3.0, min_pixels=20):
     """Compare one view (its id, default the first) with the FEA. ``transform`` is the
     4x4 FEA frame -> scan frame (default: the scan's recorded part placement). Returns
-    the summary written to ``summary-2d.json``."""
+    the summary written to ``summary-2d.json``, with its ``verdict`` (:func:`verdict_2d`)."""
+    if not (np.isfinite(tolerance) and tolerance > 0):
+        msg = f"the tolerance must be a positive number of °C, got {tolerance}"
+        raise InputError(msg)
     scan = load_scan(scan_dir)
     ids = [v.id for v in scan.views]
     chosen = scan.views[0] if view is None else next((v for v in scan.views if v.id == view), None)
@@ -93,5 +125,6 @@ def run_compare_2d(scan_dir, fea_path, out_dir, *, view=None, transform=None, ma
     summary = {"view": chosen.id, "regions": result["regions"], "hot_spots": result["hot_spots"], "offset_removed": result["offset"],
                "difference_range": [float(d[finite].min()), float(d[finite].max())] if finite.any() else None, "tolerance": tolerance,
                "fea_to_world": np.asarray(transform).tolist()}
+    summary["verdict"] = verdict_2d(finite, scan.mask(chosen), pred)
     write_json(out / "summary-2d.json", summary)
     return summary

@@ -85,6 +85,13 @@ def test_compare_2d_of_a_top_view(tmp_path):
     assert summary["view"] == "r0-00"
     assert (tmp_path / "out" / "difference-2d.png").stat().st_size > 1000
     assert "2-D comparison of view r0-00" in proc.stdout
+    assert summary["verdict"]["given"] and summary["verdict"]["iou"] > 0.9
+    # the FEA placed 25 mm off the part: the projection misses the silhouette, no verdict (exit 3)
+    placement = np.array(json.loads((tmp_path / "top" / "scan.json").read_text())["part_placement"]["to_world"])
+    placement[:3, 3] += [25.0, 0.0, 25.0]
+    (tmp_path / "off.json").write_text(json.dumps(placement.tolist()))
+    proc = run("compare-2d", tmp_path / "top", tmp_path / "top" / "fea_nominal.vtu", "-o", tmp_path / "off", "--transform", tmp_path / "off.json", check=False)
+    assert proc.returncode == 3 and "IoU" in proc.stderr
 
 
 def test_import_rig_of_the_middlebury_dino(tmp_path):

@@ -144,7 +144,7 @@ def cmd_compare_2d(args):
         print(f"  R{r['id'] + 1}: {r['class']} by {r['mean_difference']:+.1f} °C (peak {r['peak_difference']:+.1f}), {r['area_px']} px")
     if not summary["regions"]:
         print(f"  no abnormal region beyond ±{args.tolerance:g} °C")
-    return 0
+    return verdict_exit(summary)
 
 
 def register(sub):
