@@ -42,7 +42,6 @@ def compare(measured, fea, *, views=None, **options):
     first, its frames fused onto the FEA, the cooling followed in time) with an FEA (a
     dataset or a file): ``(FEA surface, measured mesh in the FEA frame, summary)``, the
     first two pyvista datasets. Options as :func:`~thermocarve.filters.mesh_comparison.compare_meshes`."""
-
     if isinstance(measured, (str, Path)):
         path = Path(measured)
         if path.is_dir() or path.name == "scan.json":
