@@ -3,7 +3,9 @@ others on the same surface points (thesis chapter 4, generalised).
 
 For each view: its ``bias`` and ``scatter`` (a trimmed mean and the robust spread of its
 samples minus the leave-one-out weighted mean of the other views at the same points,
-after the prediction at its own time is taken out, so that the cooling does not count),
+after the prediction at its own time is taken out, so that the cooling does not count;
+only at points where the other views agree with the prediction, so that a real defect,
+which fades between the views' times, does not count either),
 and the reconstruction's reprojection IoU on its silhouette. A view out of line with
 the others is flagged with the reason: a bias (a reflection, a wrong emissivity), a
 scatter (a moved part, a wrong pose) or a poor IoU (a wrong pose, a bad silhouette).
@@ -17,6 +19,7 @@ from .rasterise import rasterise
 __all__ = ["view_consistency", "reprojection_iou", "MIN_FLAG_BIAS_C", "MIN_FLAG_SCATTER_C"]
 
 MIN_FLAG_BIAS_C = 0.3  # a view's bias must also exceed this (°C) to be flagged
+CONSENSUS_LIMIT_C = 0.5  # points where the other views' residual exceeds this are a feature of the part, not of one view
 MIN_FLAG_SCATTER_C = 0.3
 ROBUST_Z = 5.0
 
@@ -63,11 +66,15 @@ def view_consistency(obs, predicted, n, *, ids=None, ious=None):
     for i, (nodes, r, w) in enumerate(zip(obs.nodes, residuals, obs.weights)):
         others = den[nodes] - w
         ok = others > 1e-9
+        consensus = np.full(len(nodes), np.nan)
+        consensus[ok] = (num[nodes][ok] - w[ok] * r[ok]) / others[ok]
+        # where the other views agree that the part departs from the prediction (a defect,
+        # which fades between the views' times), the point says nothing of this view
+        ok &= np.abs(np.nan_to_num(consensus, nan=np.inf)) <= CONSENSUS_LIMIT_C
         row = {"id": ids[i] if ids else str(i), "time_s": float(obs.times[i]), "samples": int(ok.sum()), "bias": float("nan"),
                "scatter": float("nan"), "iou": None if ious is None else float(ious[i])}
         if ok.sum() >= 20:
-            consensus = (num[nodes][ok] - w[ok] * r[ok]) / others[ok]
-            d = r[ok] - consensus
+            d = r[ok] - consensus[ok]
             # the bias: a mean trimmed by a tenth each side (a reflection on part of the
             # view moves it, a few stray samples do not); the scatter: robust, about the median
             lo, hi = np.quantile(d, [0.1, 0.9])

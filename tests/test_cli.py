@@ -49,6 +49,9 @@ def test_demo_finds_the_injected_defect_and_warns_of_nothing(demo):
     # the defect's centre in the part (FEA) frame, from the simulator's truth
     assert np.linalg.norm(np.array(hotter[0]["centroid"]) - np.array(truth["defect"]["center"])) < 6.0
     assert "R1: hotter" in proc.stdout
+    # the views that see the defect early and late disagree about it (it fades): a feature
+    # of the part, not of a view; no view is flagged
+    assert summary["consistency"]["flagged"] == []
     for name in ("report.html", "measured-fused.vtp", "fea-compared.vtp"):
         assert (out / "report" / name).stat().st_size > 1000
 
