@@ -68,19 +68,20 @@ def read_measured_mesh(path):
     return mesh
 
 
-def thermal_series(fea_path):
+def thermal_series(fea_path, read):
     """A thermal FEA's own time steps: ``(times, PredictedTemperature on the outer surface
-    (S, P))`` when the file has two or more steps of temperatures, else ``None``."""
-    first = read_fea_result(fea_path)
-    times = first.metadata.get("time_steps") or []
-    if len(times) < 2 or get_array(first.data.GetPointData(), "PredictedTemperature") is None or first.metadata.get("thermal_source", "file") != "file":
+    (S, P))`` when the file has two or more steps of temperatures, else ``None``. ``read``
+    is the file's :class:`~thermocarve.readers.fea.FeaResult` already read (its step is
+    not read again)."""
+    times = read.metadata.get("time_steps") or []
+    if len(times) < 2 or get_array(read.data.GetPointData(), "PredictedTemperature") is None:
         return None
     values = []
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # the reader's notes were given once, for the first read
         for k in range(len(times)):
-            surface = outer_surface(read_fea(fea_path, step=k))
-            values.append(get_array(surface.GetPointData(), "PredictedTemperature"))
+            data = read.data if k == read.metadata.get("step") else read_fea(fea_path, step=k)
+            values.append(get_array(outer_surface(data).GetPointData(), "PredictedTemperature"))
     return np.asarray(times, dtype=float), np.vstack(values)
 
 
@@ -151,8 +152,9 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
         mesh = read_measured_mesh(measured)
     if progress:
         progress(1, 4)
-    fea = read_fea(fea_path)
-    series = thermal_series(fea_path) if views and cooling != "off" else None
+    read = read_fea_result(fea_path)
+    fea = read.data
+    series = thermal_series(fea_path, read) if views and cooling != "off" else None
     t = time.perf_counter()
     result = compare_meshes(mesh, fea, material=material, tolerance=tolerance, min_region_area=min_region_area, initial_transform=initial_transform, views=views,
                             cooling=cooling, emissivity=emissivity, delay_s=delay_s, fusion_options=fusion_options, fea_series=series)
