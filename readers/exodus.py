@@ -5,7 +5,7 @@ import warnings
 from pathlib import Path
 
 from .errors import FeaReadWarning, ReadError
-from .netcdf_header import netcdf_layout
+from .netcdf_header import hdf5_declared_size, netcdf_layout
 from .vtk_support import merge_blocks, quiet_update, step_index, time_steps
 
 __all__ = ["read_exodus"]
@@ -14,7 +14,9 @@ __all__ = ["read_exodus"]
 def read_exodus(path, step):
     """An Exodus II file as ``(grid, times, index)``. A netCDF classic file is checked
     against the sizes its header declares: a file cut short in its mesh is refused, one
-    cut short in its time steps keeps the complete steps, with a warning naming the last."""
+    cut short in its time steps keeps the complete steps, with a warning naming the last.
+    An HDF5-based (netCDF-4) file shorter than its superblock's end-of-file address is
+    refused."""
     from vtkmodules.vtkIOExodus import vtkExodusIIReader
 
     head = Path(path).read_bytes()[:4]
@@ -22,6 +24,11 @@ def read_exodus(path, step):
         msg = f"{path}: not an Exodus II (netCDF/HDF5) file"
         raise ReadError(msg)
     layout = netcdf_layout(path)
+    declared = hdf5_declared_size(path) if head[:3] == b"\x89HD" else None
+    if declared is not None and Path(path).stat().st_size < declared:
+        msg = (f"{path}: cut short: its HDF5 superblock declares {declared} bytes, the file has "
+               f"{Path(path).stat().st_size} (an HDF5 file's data may lie anywhere in it: no step is kept)")
+        raise ReadError(msg)
     if layout is not None:
         if layout.file_size < layout.fixed_end:
             msg = f"{path}: cut short: its header declares {layout.fixed_end} bytes of mesh and fixed data, the file has {layout.file_size}"

@@ -1,7 +1,8 @@
 """The header of a netCDF classic file (CDF-1, CDF-2, CDF-5: Exodus II's usual container),
 read to compare the sizes it declares with what the file holds, so that a file cut short
 is not read as zeros (the format specification: "NetCDF Classic and 64-bit Offset File
-Formats", NASA ESDS-RFC-011)."""
+Formats", NASA ESDS-RFC-011). For HDF5-based files (netCDF-4) the superblock's
+end-of-file address is read instead ("HDF5 File Format Specification", section II.A)."""
 from __future__ import annotations
 
 import struct
@@ -10,7 +11,7 @@ from pathlib import Path
 
 from .errors import ReadError
 
-__all__ = ["NetcdfLayout", "netcdf_layout"]
+__all__ = ["NetcdfLayout", "netcdf_layout", "hdf5_declared_size"]
 
 _SIZES = {1: 1, 2: 1, 3: 2, 4: 4, 5: 4, 6: 8, 7: 1, 8: 2, 9: 4, 10: 8, 11: 8}
 _DIMENSION, _VARIABLE, _ATTRIBUTE = 0x0A, 0x0B, 0x0C
@@ -105,3 +106,46 @@ def netcdf_layout(path):
     else:
         complete = max(0, min(records, (size - record_start) // record_size))
     return NetcdfLayout(int(records), int(complete), int(fixed_end), int(record_start), int(record_size), int(size))
+
+
+_HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
+
+
+def hdf5_declared_size(path):
+    """The size in bytes that an HDF5 file's superblock declares (its end-of-file
+    address), or ``None`` for a file that is not HDF5. The superblock is
+    looked for at 0, 512, 1024, 2048, ... as the specification says."""
+    path = Path(path)
+    size = path.stat().st_size
+    with open(path, "rb") as fh:
+        offset = 0
+        while offset + 64 <= max(size, 64):
+            fh.seek(offset)
+            block = fh.read(96)
+            if block[:8] == _HDF5_SIGNATURE:
+                break
+            offset = 512 if offset == 0 else offset * 2
+            if offset >= size:
+                return None
+        else:
+            return None
+    if len(block) < 12:
+        msg = f"{path}: the HDF5 superblock is cut short"
+        raise ReadError(msg)
+    version = block[8]
+    if version in (0, 1):
+        o = block[13]  # size of offsets
+        at = 24 + (4 if version == 1 else 0)  # base, free-space, end of file, driver addresses
+        fields = [at + i * o for i in range(4)]
+    elif version in (2, 3):
+        o = block[9]
+        at = 12  # base, superblock extension, end of file, root object header addresses
+        fields = [at + i * o for i in range(4)]
+    else:
+        msg = f"{path}: HDF5 superblock version {version} is not known"
+        raise ReadError(msg)
+    if o not in (2, 4, 8) or fields[-1] + o > len(block):
+        msg = f"{path}: the HDF5 superblock is not well formed (size of offsets {o})"
+        raise ReadError(msg)
+    # the library writes the end of file as the file's whole size, a user block included
+    return int.from_bytes(block[fields[2]:fields[2] + o], "little")

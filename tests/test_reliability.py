@@ -3,6 +3,7 @@ files never found half written, strict JSON."""
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,6 +211,25 @@ def test_a_truncated_exodus_file_is_not_read_as_zeros(tmp_path):
     cut.write_bytes(data[: layout.fixed_end // 2])
     with pytest.raises(ValueError, match="cut short"):
         read_fea_result(cut)
+
+
+def test_an_hdf5_exodus_file_cut_short_is_refused(tmp_path):
+    from thermocarve.readers.fea import read_fea_result
+
+    from .conftest import shared_data
+
+    source = Path(__file__).parent / "fixtures" / "heatquad-netcdf4.e"
+    whole = read_fea_result(source)
+    classic = read_fea_result(shared_data("fea", "exodus_tusas", "HeatQuad_Gold.e"))
+    # the HDF5 form reads as the classic file it was made from
+    assert whole.metadata["time_steps"] == classic.metadata["time_steps"]
+    assert whole.data.GetNumberOfPoints() == classic.data.GetNumberOfPoints() == 81
+    data = source.read_bytes()
+    for fraction in (0.3, 0.7, 0.99):
+        cut = tmp_path / f"cut-{fraction}.e"
+        cut.write_bytes(data[: int(len(data) * fraction)])
+        with pytest.raises(ValueError, match=rf"cut short: its HDF5 superblock declares {len(data)} bytes"):
+            read_fea_result(cut)
 
 
 def test_a_d3plot_family_cut_short_names_its_last_complete_state(tmp_path):
