@@ -45,7 +45,7 @@ class Observations:
     times: list = field(default_factory=list)
 
     def add(self, time, nodes, values, weights):
-        self.nodes.append(np.asarray(nodes, dtype=np.int64))
+        self.nodes.append(np.asarray(nodes, dtype=np.int32))  # 2**31 vertices are far beyond a mesh's size
         self.values.append(np.asarray(values, dtype=np.float64))
         self.weights.append(np.asarray(weights, dtype=np.float64))
         self.times.append(float(time))
@@ -55,8 +55,13 @@ class Observations:
 
     def flat(self):
         """All samples at once: view index, node, value, weight (1-D arrays)."""
-        view = np.concatenate([np.full(len(n), i) for i, n in enumerate(self.nodes)]) if self.nodes else np.zeros(0, int)
+        if not self.nodes:
+            return np.zeros(0, np.int32), np.zeros(0, np.int32), np.zeros(0), np.zeros(0)
+        view = np.repeat(np.arange(len(self.nodes), dtype=np.int32), [len(n) for n in self.nodes])
         return view, np.concatenate(self.nodes), np.concatenate(self.values), np.concatenate(self.weights)
+
+    def n_samples(self):
+        return sum(len(n) for n in self.nodes)
 
 
 @dataclass
@@ -101,6 +106,9 @@ def frames_ambient(views):
         msg = "no thermal frame to take the ambient from"
         raise ComparisonError(msg)
     return float(np.median(values))
+
+
+FIT_SAMPLES = 1_000_000  # the most samples a Newton cooling fit holds at once (about 70 MB of work)
 
 
 def _trimmed_ms(r, trim=TRIM):
@@ -283,12 +291,22 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
     Returns ``(compensated (n,) °C at the reference time, NaN where unseen, fit dict)``;
     with ``only_if_better`` (a fraction) and no gain over one instant, ``(None, fit)``.
     """
-    view, nodes, y, w = obs.flat()
     times = np.asarray(obs.times, dtype=np.float64)
     if reference not in ("first", "mid"):
         msg = f"reference must be 'first' or 'mid', got {reference!r}"
         raise ComparisonError(msg)
     t_ref = float(times.min()) if reference == "first" else float(0.5 * (times.min() + times.max()))
+    total = obs.n_samples()
+    stride = max(1, -(-total // FIT_SAMPLES))
+    if stride == 1:
+        view, nodes, y, w = obs.flat()
+    else:
+        # many views: tau is fitted on every stride-th sample of each view (memory bounded),
+        # the temperatures are then brought to the reference time with every sample
+        sub = Observations()
+        for i, (nd, vals, wts) in enumerate(zip(obs.nodes, obs.values, obs.weights)):
+            sub.add(obs.times[i], nd[i % stride::stride], vals[i % stride::stride], wts[i % stride::stride])
+        view, nodes, y, w = sub.flat()
     t = times[view] - t_ref
     excess = y - ambient
 
@@ -323,9 +341,17 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
                 fb = solve(np.exp(b))[0]
         tau = float(np.exp(0.5 * (a + b)))
         cost, theta = solve(tau)
+    if stride > 1:
+        num, den = np.zeros(n), np.zeros(n)
+        for i, (nd, vals, wts) in enumerate(zip(obs.nodes, obs.values, obs.weights)):
+            g = np.exp(-(times[i] - t_ref) / tau)
+            num += np.bincount(nd, wts * g * (vals - ambient), minlength=n)
+            den += np.bincount(nd, wts * g * g, minlength=n)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            theta = np.where(den > 0, num / den, np.nan)
     fit = {"model": "newton", "source": "given" if tau_s is not None else "fitted", "tau_s": tau, "ambient_c": float(ambient),
            "reference": reference, "reference_time_s": t_ref, "residual_rms": float(np.sqrt(cost)), "static_residual_rms": float(np.sqrt(static_cost)),
-           "views": len(times), "span_s": float(times.max() - times.min())}
+           "views": len(times), "span_s": float(times.max() - times.min()), "samples": int(total), "fit_samples": int(len(nodes))}
     if only_if_better is not None and not np.sqrt(cost) < only_if_better * np.sqrt(static_cost):
         fit.update(model="off", source="off: the views show no cooling (one instant explains them as well)")
         return None, fit

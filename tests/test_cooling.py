@@ -241,3 +241,28 @@ def test_a_thermal_fea_with_its_own_time_steps_is_interpolated(thesis_pace, tmp_
     assert c["model"] == "fea-steps" and "time steps" in c["source"]
     assert c["delay_s"] == pytest.approx(30.0, abs=3.0)
     assert summary["regions"] == [] and summary["statistics"]["difference_rms"] < 0.5
+
+
+def test_newton_compensation_of_many_samples_fits_on_a_subsample_and_keeps_every_sample(monkeypatch):
+    from thermocarve.filters import cooling
+
+    rng = np.random.default_rng(3)
+    n, views, tau, ambient = 4000, 60, 150.0, 22.0
+    theta = 20.0 + 30.0 * rng.random(n)  # the excess temperature at the first shot
+    obs = cooling.Observations()
+    for i in range(views):
+        t = 4.0 * i
+        nodes = np.sort(rng.choice(n, 1500, replace=False))
+        values = ambient + theta[nodes] * np.exp(-t / tau) + rng.normal(0, 0.05, nodes.size)
+        obs.add(t, nodes, values, 0.5 + rng.random(nodes.size))
+    seen = np.zeros(n, bool)
+    seen[np.concatenate(obs.nodes)] = True
+    whole, fit_whole = cooling.compensate_newton(obs, n, ambient=ambient)
+    monkeypatch.setattr(cooling, "FIT_SAMPLES", 10_000)  # 90 000 samples: every 9th is fitted
+    part, fit_part = cooling.compensate_newton(obs, n, ambient=ambient)
+    assert fit_whole["fit_samples"] == 90_000 and abs(fit_part["fit_samples"] - 10_000) <= views
+    for fit in (fit_whole, fit_part):
+        assert fit["tau_s"] == pytest.approx(tau, rel=0.02)
+    # every vertex is still brought back with all of its samples: the truth to the noise
+    assert np.nanmax(np.abs(part[seen] - (ambient + theta[seen]))) < 0.2
+    assert np.nanmax(np.abs(part - whole)) < 0.05

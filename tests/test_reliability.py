@@ -355,3 +355,32 @@ def test_a_killed_demo_leaves_whole_folders(tmp_path):
             assert sorted(p.relative_to(out / name).as_posix() for p in (out / name).rglob("*")) == listing[name]
         assert len(load_scan(out / "scan").views) == 18
         _strict((out / "report" / "summary.json").read_text())
+
+
+def _peak_rss_kb(args, env=None):
+    """The peak resident memory (KB) of ``thermocarve`` run with ``args``, in a child."""
+    code = ("import resource, sys\nfrom thermocarve.cli import main\nrc = main(sys.argv[1:])\n"
+            "print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)")
+    done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, check=False)
+    assert done.returncode == 0, done.stderr
+    return int(done.stdout.split("PEAK")[-1])
+
+
+def test_memory_grows_with_the_views_no_faster_than_stated_and_too_many_are_refused_before_reading(tmp_path):
+    from thermocarve.memory import BYTES_PER_PIXEL
+
+    scans = {}
+    for n in (12, 48):
+        scans[n] = tmp_path / f"s{n}"
+        simulate_scan(scans[n], kind="sphere", settings=SimulationSettings(size=(320, 240), noise=0.0, rings=[RingSpec(0.0, 340.0, n)]))
+    peaks = {n: _peak_rss_kb(["reconstruct", str(s), "-o", str(tmp_path / f"s{n}.vtp"), "--level", "7"]) for n, s in scans.items()}
+    per_pixel = (peaks[48] - peaks[12]) * 1024 / (36 * 320 * 240)
+    # the stated cost of a view (frame, mask, carving tables, cooling samples) holds, with a margin
+    assert 0 < per_pixel <= 1.25 * BYTES_PER_PIXEL, per_pixel
+    need = BYTES_PER_PIXEL * 48 * 320 * 240
+    out = tmp_path / "refused.vtp"
+    done = subprocess.run([sys.executable, "-m", "thermocarve", "reconstruct", str(scans[48]), "-o", str(out),
+                           "--memory-budget", str(0.5 * need / 1e9)], capture_output=True, text=True, check=False)
+    assert done.returncode == 2, done.stderr
+    assert "48 views" in done.stderr and "at most 24 such views fit" in done.stderr and "--memory-budget" in done.stderr
+    assert not out.exists()

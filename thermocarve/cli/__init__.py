@@ -7,6 +7,7 @@ import sys
 
 from .._version import __version__
 from ..errors import ThermoCarveError
+from ..memory import set_budget
 from . import acquisition, calibration, comparison, files, paraview, reconstruction, simulation
 from .progress import Progress
 
@@ -31,6 +32,7 @@ def main(argv=None):
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        set_budget(getattr(args, "memory_budget", None))
         return args.func(args)
     except (ThermoCarveError, OSError) as exc:
         print(f"thermocarve {args.command}: error: {exc}", file=sys.stderr)

@@ -13,6 +13,24 @@ from ..report.run import run_compare
 from .progress import Progress
 
 
+def memory_budget_option(text):
+    """``--memory-budget``: a positive number of GB."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value > 0 and value < float("inf")):
+        msg = f"--memory-budget must be a positive number of GB, got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def add_memory_budget(p):
+    p.add_argument("--memory-budget", type=memory_budget_option, default=None, metavar="GB",
+                   help="refuse, before reading, views whose frames need more memory than this "
+                        "(default: THERMOCARVE_MEMORY_BUDGET, else 80%% of the memory available)")
+
+
 def cooling_option(text):
     """``--cooling``: ``auto``, ``off`` or a time constant in s."""
     text = str(text).strip().lower()
@@ -161,6 +179,7 @@ def register(sub):
     p.add_argument("--min-area", type=float, default=20.0, help="smallest abnormal region reported, in the FEA unit squared (default 20)")
     p.add_argument("--level", type=int, default=8, help="octree level when MEASURED is a scan folder (default 8)")
     p.add_argument("--initial-transform", default=None, metavar="JSON", help="a 4x4 measured->FEA start for the registration")
+    add_memory_budget(p)
     p.add_argument("--cooling", type=cooling_option, default="auto", metavar="auto|off|TAU_S",
                    help="each view against the FEA's prediction at its own time (the sheet's heat equation): auto (default) fits the cooling time "
                         "constant and the transfer delay when the views span a noticeable part of the cooling; off: every view as one instant; "
@@ -179,6 +198,7 @@ def register(sub):
     p.add_argument("--tolerance", type=float, default=3.0, help="°C beyond which a point departs from its symmetric counterparts (default 3)")
     p.add_argument("--min-area", type=float, default=50.0, help="smallest region reported, in the scan's unit squared (default 50)")
     p.add_argument("--level", type=int, default=8, help="octree level when MEASURED is a scan folder (default 8)")
+    add_memory_budget(p)
     p.add_argument("--cooling", type=cooling_option, default="auto", metavar="auto|off|TAU_S", help="cooling compensation of a scan folder (default auto)")
     p.set_defaults(func=cmd_diagnose)
 

@@ -7,7 +7,7 @@ from ..errors import InputError
 from ..filters.pipeline import reconstruct_to_file
 from ..filters.silhouettes import PIPELINE_METHODS
 from ..jsonio import dumps
-from .comparison import cooling_option
+from .comparison import add_memory_budget, cooling_option
 from .progress import Progress
 
 
@@ -67,6 +67,7 @@ def register(sub):
     p.add_argument("--cleanup", action="store_true", help="pymeshlab clean-up of the surface (small components, holes)")
     p.add_argument("--face-budget", type=int, default=0, help="decimate the surface to this many faces (default: no decimation)")
     p.add_argument("--json", action="store_true", help="also print the summary as JSON")
+    add_memory_budget(p)
     p.add_argument("--cooling", type=cooling_option, default="auto", metavar="auto|off|TAU_S",
                    help="bring the fused temperatures to one time: auto (default) fits the part's cooling from the views' overlaps when they show it; "
                         "off; or this time constant in s (docs/cooling.md)")

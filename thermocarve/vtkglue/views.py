@@ -17,6 +17,7 @@ from vtkmodules.vtkCommonDataModel import vtkImageData, vtkMultiBlockDataSet
 from ..camera import Camera
 from ..errors import InputError
 from ..jsonio import dumps
+from ..memory import check_frames_fit
 
 __all__ = ["ViewData", "view_image", "read_view", "scan_multiblock", "multiblock_views", "set_field", "get_field"]
 
@@ -150,7 +151,14 @@ def read_view(image, index=0):
 
 def scan_multiblock(scan, *, progress=None):
     """A vtkMultiBlockDataSet of every view of a :class:`~thermocarve.scan.Scan`; the
-    multiblock's field data holds ``Bounds`` (when the scan has them) and ``Ambient``."""
+    multiblock's field data holds ``Bounds`` (when the scan has them) and ``Ambient``.
+    Views that would not fit the memory budget (:mod:`thermocarve.memory`) are refused
+    before the first frame is read."""
+    sizes = []
+    for view in scan.views:
+        cam = scan.camera(view)
+        sizes.append((cam.width or 0, cam.height or 0))
+    check_frames_fit(sizes, f"{scan.root}")
     mb = vtkMultiBlockDataSet()
     mb.SetNumberOfBlocks(len(scan.views))
     ambient = float(scan.environment.get("ambient", 22.0))
