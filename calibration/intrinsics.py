@@ -12,6 +12,7 @@ from ..camera import CAMERA_FORMAT, FILE_VERSION, decompose_projection
 from ..errors import CalibrationError
 from .detect import detect_target
 from .projective import dlt
+from .quality import assess_calibration
 from .subpixel import circle_centroid_bias
 from .target import Detection
 
@@ -43,6 +44,7 @@ class CalibrationResult:
     circle_centre_correction_passes: int = 0
     detections: list = field(default_factory=list, repr=False)  # (image name, Detection)
     errors: list = field(default_factory=list, repr=False)  # per image: (N, 2) reprojection residuals, px
+    quality: dict = field(default_factory=dict)  # the gates (:mod:`.quality`): passed, checks
 
     def to_json(self):
         """The ``camera.json`` content: everything but the detections and residuals."""
@@ -178,7 +180,7 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
         errors = _per_image_errors(obj, img, rvecs, tvecs, K, dist)
         per_rms = np.array([np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errors])
     all_err = np.vstack(errors)
-    return CalibrationResult(
+    result = CalibrationResult(
         K=K.tolist(),
         distortion=np.ravel(dist)[:5].tolist() + [0.0] * max(0, 5 - np.ravel(dist).size),
         rms=float(np.sqrt(np.mean(np.sum(all_err**2, axis=1)))),
@@ -202,3 +204,5 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
         detections=list(found),
         errors=errors,
     )
+    result.quality = assess_calibration(result, spec, flags=use)
+    return result

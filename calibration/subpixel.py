@@ -16,7 +16,7 @@ from .preprocess import preprocess
 __all__ = ["fit_blurred_corner", "refine_corners", "refine_dots", "circle_centroid_bias", "refine_crossings"]
 
 
-def fit_blurred_corner(img, u, v, radius, e1, e2):
+def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     """Refine a corner by fitting a blurred-corner model: two straight edges through the
     corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
     checker pattern, over a linear background (uneven heating):
@@ -47,36 +47,65 @@ def fit_blurred_corner(img, u, v, radius, e1, e2):
     cx, cy = fit.x[0], fit.x[1]
     if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
         return None
-    return cx, cy
+    return (cx, cy, float(np.mean(fit.fun**2))) if return_cost else (cx, cy)
+
+
+def _linear(image, *, flatten=False):
+    """The frame's own values (16-bit counts or °C, not quantised to 8 bits: a hand-held
+    board's contrast may be a few counts of an 8-bit picture), scaled to about 0..255 by
+    robust percentiles; ``flatten``: less a large-scale blur (uneven heating)."""
+    f = np.asarray(image, dtype=np.float64)
+    if f.ndim == 3:
+        f = f.mean(axis=2)
+    if not np.isfinite(f).all():
+        f = np.where(np.isfinite(f), f, np.nanmedian(f))
+    if flatten:
+        f = f - cv2.GaussianBlur(f, (0, 0), max(f.shape) / 10.0)
+    lo, hi = np.percentile(f, [0.5, 99.5])
+    return (f - lo) * (255.0 / max(hi - lo, 1e-12))
 
 
 def refine_corners(image, pts, spec, *, model_fit=True):
-    """Sub-pixel corners on the linearly normalised image (contrast equalisation would
-    bias them): OpenCV's cornerSubPix with a window of about a third of the spacing, then
-    a blurred-corner model (two straight edges, Gaussian blur) fitted to the image around
-    each corner, as for the coded target. Corners the model cannot fit keep cornerSubPix's."""
+    """Sub-pixel corners on the frame's own values, linearly scaled (contrast equalisation
+    would bias them, 8 bits would quantise a weak board): a blurred-corner model (two
+    straight edges, Gaussian blur, a linear background) fitted to the image around each
+    corner, as for the coded target, from the detector's corner and from OpenCV's
+    cornerSubPix's (a window of about a third of the spacing), the better fit kept; a
+    corner the model cannot fit (at the image's border) keeps cornerSubPix's. ``model_fit=False``:
+    cornerSubPix's corners."""
 
-    lin = preprocess(image, clahe=False).astype(np.float32)
     grid = pts.reshape(spec.rows, spec.cols, 2)
     spacing = min(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)), np.median(np.linalg.norm(np.diff(grid, axis=0), axis=2)))
+    raw = _linear(image)
+    start = pts.reshape(-1, 2).astype(np.float64)
+    # the local mean (a square's scale) taken out: a warm body's edge, a hand or
+    # vignetting would otherwise pull cornerSubPix's gradients off the corner
+    lin = (raw - cv2.GaussianBlur(raw, (0, 0), max(1.0, float(spacing)))).astype(np.float32)
     half = int(np.clip(round(spacing / 3.0), 2, 15))
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
-    refined = cv2.cornerSubPix(lin, pts.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
+    refined = cv2.cornerSubPix(lin, start.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
     refined = refined.reshape(-1, 2).astype(np.float64)
+    drifted = np.linalg.norm(refined - start, axis=1) > 0.25 * spacing
+    refined[drifted] = start[drifted]  # a corner cornerSubPix lost keeps the detector's place
     if not model_fit:
         return refined
-
-    raw = preprocess(image, clahe=False, flatten_sigma=0).astype(np.float64)
-    g = refined.reshape(spec.rows, spec.cols, 2)
+    # the model is fitted from both the detector's corner and cornerSubPix's (on a weak,
+    # noisy board cornerSubPix's gradients may wander by a pixel, on a clean one the
+    # detector's corner may be the coarser): the better fit is kept
+    g = start.reshape(spec.rows, spec.cols, 2)
     du = np.gradient(g, axis=1)
     dv = np.gradient(g, axis=0)
     out = refined.copy()
     radius = max(2, int(0.3 * spacing))
-    for k, (u, v) in enumerate(refined):
+    for k in range(len(start)):
         i, j = divmod(k, spec.cols)
-        res = fit_blurred_corner(raw, u, v, radius, du[i, j], dv[i, j])
-        if res is not None and np.hypot(res[0] - u, res[1] - v) < 0.25 * spacing:
-            out[k] = res
+        best = None
+        for u, v in {tuple(start[k]), tuple(refined[k])}:
+            res = fit_blurred_corner(raw, u, v, radius, du[i, j], dv[i, j], return_cost=True)
+            if res is not None and np.hypot(res[0] - start[k, 0], res[1] - start[k, 1]) < 0.25 * spacing and (best is None or res[2] < best[2]):
+                best = res
+        if best is not None:
+            out[k] = best[:2]
     return out
 
 

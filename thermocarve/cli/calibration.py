@@ -14,21 +14,33 @@ from ..camera import TurntableRig, load_camera_file
 from ..errors import InputError
 from ..images import as_gray, read_image
 from ..jsonio import write_json
+from ..palettes import picture_intensity
 from ..readers.errors import ReadError
 from ..readers.thermal_frames import read_thermal
 from .progress import Progress
 
 
 def load_calibration_image(path):
-    """An image for target detection: 8/16-bit PNG/PGM/TIFF as they are (colour made
-    grey), radiometric frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
+    """An image for target detection (only its geometry matters): 8/16-bit grey
+    PNG/PGM/TIFF/JPEG as they are, a colour-mapped picture turned back into its position
+    along a recognised palette (else grey, :mod:`thermocarve.palettes`), radiometric
+    frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
     path = Path(path)
-    if path.suffix.lower() in (".png", ".pgm", ".pnm", ".bmp", ".tif", ".tiff"):
-        return as_gray(read_image(path, what="calibration image"))
     if not path.is_file():
         msg = f"{path}: no such file"
         raise ReadError(msg)
-    return read_thermal(path).temperature
+    if path.suffix.lower() in (".jpg", ".jpeg"):
+        try:
+            return read_thermal(path).temperature
+        except ReadError as exc:
+            if "no FLIR radiometric data" not in str(exc):
+                raise
+    elif path.suffix.lower() not in (".png", ".pgm", ".pnm", ".bmp", ".tif", ".tiff"):
+        return read_thermal(path).temperature
+    image = read_image(path, what="calibration image")
+    if image.ndim == 3 and image.dtype == np.uint8:
+        return picture_intensity(image)[0]
+    return as_gray(image)
 
 
 def target_from_args(args):
@@ -66,6 +78,17 @@ def cmd_calibrate(args):
         detector = lambda im: detect_coded(im, coded)
     images = [(str(p), load_calibration_image(p)) for p in args.images]
     result = calibrate([im for _, im in images], spec, names=[n for n, _ in images], progress=Progress("detecting"), detector=detector)
+    failed = [c for c in result.quality["checks"] if not c["passed"]]
+    if failed and not args.accept_poor:
+        K = np.array(result.K)
+        lines = "\n".join(f"  - {c['name']}: {c['message']}" for c in failed)
+        msg = (f"the calibration is not trustworthy (fx {K[0, 0]:.1f} fy {K[1, 1]:.1f} px, RMS {result.rms:.3f} px from "
+               f"{result.images_used} images); no camera written (--accept-poor writes it with these warnings):\n{lines}")
+        if args.report:
+            write_calibration_report(result, images, args.report)
+            msg += f"\nreport: {args.report}"
+        raise CalibrationError(msg)
+    result.quality["accepted_poor"] = bool(failed)
     write_json(args.output, result.to_json())
     if args.report:
         write_calibration_report(result, images, args.report)
@@ -74,6 +97,8 @@ def cmd_calibrate(args):
           f"fx {K[0, 0]:.2f} fy {K[1, 1]:.2f} cx {K[0, 2]:.2f} cy {K[1, 2]:.2f}")
     for r in result.images_rejected:
         print(f"  skipped {r['image']}: {r['reason']}")
+    for c in failed:
+        print(f"  warning ({c['name']}): {c['message']}")
     print(f"camera: {args.output}" + (f", report: {args.report}" if args.report else ""))
     return 0
 
@@ -133,6 +158,9 @@ def register(sub):
     p.add_argument("-o", "--output", default="camera.json")
     p.add_argument("--report", default=None, metavar="calib.png")
     p.add_argument("--marker", default=None, metavar="TARGET.png", help="a coded chessboard: the printable target image with its central marker")
+    p.add_argument("--accept-poor", action="store_true",
+                   help="write the camera even when a quality gate fails (too few images or corners, poor coverage, an implausible "
+                        "focal length or principal point, a large uncertainty or RMS, an unstable result); the failures are recorded")
     p.set_defaults(func=cmd_calibrate)
     p = sub.add_parser("calibrate-turntable", help="the turntable axis and every view's pose",
                        description="Estimate the turntable axis from target images at known steps and write the rig (rings of views).")
