@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
+from vtkmodules.vtkFiltersCore import vtkReverseSense
 from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
 
 from ..errors import InputError
@@ -21,7 +22,7 @@ from ..vtkglue.views import get_field, get_json, scan_multiblock
 from .reconstruction_algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from .surface import mesh_volume_area
 
-__all__ = ["ReconstructionPipeline", "reconstruct", "reconstruct_to_file", "write_polydata"]
+__all__ = ["ReconstructionPipeline", "reconstruct", "reconstruct_to_file", "write_polydata", "mirror_to_user_frame"]
 
 
 @dataclass
@@ -172,6 +173,31 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
     return result_mesh, summary
 
 
+def mirror_to_user_frame(mesh):
+    """A mesh of a scan worked on mirrored (P matrices of the other handedness) given back
+    in the user's frame: z negated in the points and every vector array (normals), the
+    triangles' order reversed so that they face outwards again."""
+    out = type(mesh)()
+    out.DeepCopy(mesh)
+    pts = vtk_to_numpy(out.GetPoints().GetData())
+    pts[:, 2] *= -1.0
+    out.GetPoints().Modified()
+    pd = out.GetPointData()
+    for k in range(pd.GetNumberOfArrays()):
+        arr = pd.GetArray(k)
+        if arr is not None and arr.GetNumberOfComponents() == 3:
+            vtk_to_numpy(arr)[:, 2] *= -1.0
+            arr.Modified()
+    rev = vtkReverseSense()
+    rev.SetInputData(out)
+    rev.ReverseCellsOn()
+    rev.ReverseNormalsOff()
+    rev.Update()
+    result = type(mesh)()
+    result.ShallowCopy(rev.GetOutput())
+    return result
+
+
 def write_polydata(mesh, path):
     """Write a ``.vtp`` under a temporary name beside ``path``, then rename it: a run
     killed while writing leaves the previous file (or none), never a truncated one."""
@@ -205,6 +231,10 @@ def reconstruct_to_file(scan, out_path, *, summary_path=None, progress=None, **o
             inputs[f"mask {v.mask}"] = scan.root / v.mask
     check_outputs(inputs=inputs, files={"the mesh": out_path, "the summary": summary_path})
     mesh, summary = reconstruct(scan, progress=progress, **options)
+    world = scan.extra.get("world") or {}
+    if world.get("mirrored"):
+        mesh = mirror_to_user_frame(mesh)
+        summary["world"] = dict(world, output="the mesh is in the views' own (mirrored) frame, its triangles turned to face outwards")
     write_polydata(mesh, out_path)
     summary["output"] = str(out_path)
     if summary_path is not None:

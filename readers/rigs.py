@@ -11,7 +11,13 @@ images into ``out_dir/frames``. Formats:
   ``distortion_coefficients`` and ``rvecs``/``tvecs`` (N x 3), optionally
   ``image_names``;
 * ``colmap``: COLMAP's text model (``cameras.txt`` and ``images.txt`` side by side; give
-  either file).
+  either file);
+* ``vgg``: the Oxford VGG style, one ``NAME.P`` file (a 3x4 matrix) per view beside
+  ``NAME.<image>``;
+* ``meshroom``: Meshroom/AliceVision's ``cameras.sfm``.
+
+Projection matrices of the other handedness (a mirrored world) are detected and the scan
+worked on mirrored (``scan.json``'s ``world``); meshes are given back in the file's frame.
 """
 from __future__ import annotations
 
@@ -26,11 +32,12 @@ from scipy.spatial.transform import Rotation
 
 from ..camera import TurntableRig, decompose_projection, is_rotation
 from ..images import background_temperature, image_size
-from ..scan import Intrinsics, Scan, View, save_scan, write_frame
+from ..scan import Intrinsics, Scan, View, orient_projections, save_scan, write_frame
 from .errors import ReadError
 from .thermal_frames import THERMAL_EXTENSIONS, read_thermal
 
-__all__ = ["ReadError", "read_middlebury_par", "read_pmatrices", "read_opencv_storage", "read_colmap", "import_rig", "RIG_FORMATS"]
+__all__ = ["ReadError", "read_middlebury_par", "read_pmatrices", "read_opencv_storage", "read_colmap", "read_vgg", "read_meshroom", "import_rig",
+           "RIG_FORMATS"]
 
 
 def read_middlebury_par(path):
@@ -92,6 +99,7 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
         raise ReadError(msg)
     reader = RIG_FORMATS[fmt]
     entries = reader(file) if fmt == "middlebury" else reader(file, images_dir)
+    mirrored = bool(getattr(entries, "mirrored", False))
     entries = [e if len(e) == 5 else (*e, np.zeros(5)) for e in entries]
     if views is not None:
         wanted = set(views)
@@ -127,8 +135,13 @@ def import_rig(fmt, file, images_dir, out_dir, *, name=None, modality="visual", 
             raise ReadError(msg)
         scan_views.append(View(Path(image).stem, f"frames/{dst.name}", key, R, t, float(index), 0, None))
     unit = length_unit or {"middlebury": "m", "colmap": "m"}.get(fmt, "mm")
+    extra = {}
+    if mirrored:
+        extra["world"] = {"mirrored": True, "mirror": "z",
+                          "why": "the views' P matrices are of the other handedness (det of the 3x3 block < 0, the object in front): "
+                                 "the scan is worked on with z negated and its meshes are given back in the views' own frame"}
     scan = Scan(name=name or Path(file).stem, cameras=cameras, views=scan_views, root=out,
-                units={"length": unit, "temperature": "degC", "time": "s"})
+                units={"length": unit, "temperature": "degC", "time": "s"}, extra=extra)
     return save_scan(scan, out)
 
 
@@ -182,17 +195,185 @@ def read_pmatrices(path, images_dir=None):
             msg = f"{path}: matrices without image names need the images folder"
             raise ReadError(msg)
         names = _image_list(images_dir, len(mats), path)
-    out = []
+    return _decompose_all(path, names, mats)
+
+
+class _Entries(list):
+    """A reader's views, and whether their world had to be mirrored (P of the other handedness)."""
+
+    mirrored = False
+
+
+def _decompose_all(path, names, mats):
+    """``(name, K, R, t)`` of every projection matrix, oriented together
+    (:func:`~thermocarve.scan.orient_projections`: the object in front, a mirrored world
+    worked on mirrored)."""
     for name, P in zip(names, mats):
         if not np.all(np.isfinite(P)):
             msg = f"{path}: matrix for {name} is not finite"
             raise ReadError(msg)
+        if abs(np.linalg.det(P[:, :3])) == 0:
+            msg = f"{path}: matrix for {name}: P is degenerate: its left 3x3 block is singular"
+            raise ReadError(msg)
+    try:
+        mats, mirrored = orient_projections(mats)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        msg = f"{path}: {exc}"
+        raise ReadError(msg) from exc
+    out = _Entries()
+    out.mirrored = mirrored
+    for name, P in zip(names, mats):
         try:
             K, R, t = decompose_projection(P)
         except ValueError as exc:
             msg = f"{path}: matrix for {name}: {exc}"
             raise ReadError(msg) from exc
         out.append((name, K, R, t))
+    return out
+
+
+IMAGE_EXTENSIONS = (".png", ".pgm", ".ppm", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".fff")
+
+
+def _numbers(path, count):
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        msg = f"{path}: cannot read: {exc}"
+        raise ReadError(msg) from exc
+    try:
+        values = [float(x) for x in text.replace(",", " ").split()]
+    except ValueError as exc:
+        msg = f"{path}: not a list of numbers: {exc}"
+        raise ReadError(msg) from exc
+    if len(values) != count:
+        msg = f"{path}: {len(values)} numbers, a 3x4 projection matrix has {count}"
+        raise ReadError(msg)
+    return np.array(values)
+
+
+def read_vgg(path, images_dir=None):
+    """The Oxford VGG multi-view style: one ``NAME.P`` text file per view (a 3x4 projection
+    matrix, 12 numbers) beside the image ``NAME.<ext>``. ``path``: the folder of ``.P``
+    files or one of them (its folder is read)."""
+    path = Path(path)
+    folder = path if path.is_dir() else path.parent
+    files = sorted(p for p in folder.iterdir() if p.suffix == ".P") if folder.is_dir() else []
+    if not files:
+        msg = f"{path}: no .P files (one 3x4 projection matrix per view) in {folder}"
+        raise ReadError(msg)
+    images = Path(images_dir) if images_dir is not None else folder
+    names, mats = [], []
+    for f in files:
+        image = next((images / (f.stem + ext) for ext in IMAGE_EXTENSIONS if (images / (f.stem + ext)).is_file()), None)
+        if image is None:
+            msg = f"{f}: no image {f.stem}.* ({', '.join(IMAGE_EXTENSIONS)}) in {images}"
+            raise ReadError(msg)
+        names.append(image.name)
+        mats.append(_numbers(f, 12).reshape(3, 4))
+    return _decompose_all(path, names, mats)
+
+
+def _meshroom_number(value, where, path):
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        msg = f"{path}: {where}: not a number ({value!r})"
+        raise ReadError(msg) from exc
+    if not np.isfinite(x):
+        msg = f"{path}: {where}: not finite"
+        raise ReadError(msg)
+    return x
+
+
+def read_meshroom(path, images_dir=None):
+    """Meshroom/AliceVision ``cameras.sfm`` (JSON, numbers as strings): views (``path``,
+    ``intrinsicId``, ``poseId``), intrinsics (``pxFocalLength``, or ``focalLength`` in mm
+    with ``sensorWidth``, and ``pixelRatio``; ``principalPoint`` as an offset from the
+    image centre, or absolute in files that wrote it so; ``distortionParams`` of the
+    ``radial1``, ``radial3`` or ``brown`` models) and poses (``rotation``, 9 numbers in
+    column order, world to camera, and the camera ``center``). Views without a pose
+    (not reconstructed) are left out. Images are looked up by name in ``images_dir``."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        msg = f"{path}: not a readable cameras.sfm: {exc}"
+        raise ReadError(msg) from exc
+    if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in ("views", "intrinsics", "poses")):
+        msg = f"{path}: a cameras.sfm has lists 'views', 'intrinsics' and 'poses'"
+        raise ReadError(msg)
+    intrinsics = {}
+    for i, intr in enumerate(data["intrinsics"]):
+        where = f"intrinsics[{i}]"
+        if not isinstance(intr, dict):
+            msg = f"{path}: {where}: must be an object"
+            raise ReadError(msg)
+        W = _meshroom_number(intr.get("width"), f"{where}.width", path)
+        H = _meshroom_number(intr.get("height"), f"{where}.height", path)
+        if "pxFocalLength" in intr:
+            fx = _meshroom_number(intr["pxFocalLength"], f"{where}.pxFocalLength", path)
+        elif "focalLength" in intr and "sensorWidth" in intr:
+            fx = _meshroom_number(intr["focalLength"], f"{where}.focalLength", path) / _meshroom_number(intr["sensorWidth"], f"{where}.sensorWidth", path) * W
+        else:
+            msg = f"{path}: {where}: no focal length (pxFocalLength, or focalLength and sensorWidth)"
+            raise ReadError(msg)
+        ratio = _meshroom_number(intr.get("pixelRatio", 1.0), f"{where}.pixelRatio", path)
+        pp = intr.get("principalPoint", [0, 0])
+        if not (isinstance(pp, list) and len(pp) == 2):
+            msg = f"{path}: {where}.principalPoint: must be two numbers"
+            raise ReadError(msg)
+        px, py = (_meshroom_number(v, f"{where}.principalPoint", path) for v in pp)
+        if abs(px) <= 0.25 * W and abs(py) <= 0.25 * H:
+            px, py = px + 0.5 * W, py + 0.5 * H  # an offset from the image centre
+        kind = str(intr.get("type", "pinhole"))
+        d = [_meshroom_number(v, f"{where}.distortionParams", path) for v in intr.get("distortionParams", []) or []]
+        if kind == "pinhole":
+            dist = np.zeros(5)
+        elif kind in ("radial1", "radial3") and len(d) == {"radial1": 1, "radial3": 3}[kind]:
+            k = d + [0.0] * (3 - len(d))
+            dist = np.array([k[0], k[1], 0.0, 0.0, k[2]])
+        elif kind == "brown" and len(d) == 5:
+            dist = np.array([d[0], d[1], d[3], d[4], d[2]])  # k1 k2 k3 t1 t2 -> OpenCV's k1 k2 p1 p2 k3
+        else:
+            msg = f"{path}: {where}: the {kind!r} camera model (with {len(d)} distortion parameters) is not OpenCV's pinhole model"
+            raise ReadError(msg)
+        K = np.array([[fx, 0.0, px], [0.0, fx / ratio, py], [0.0, 0.0, 1.0]])
+        intrinsics[str(intr.get("intrinsicId"))] = (K, dist)
+    poses = {}
+    for i, pose in enumerate(data["poses"]):
+        try:
+            tr = pose["pose"]["transform"]
+            R = np.array([_meshroom_number(v, f"poses[{i}].rotation", path) for v in tr["rotation"]]).reshape(3, 3, order="F")
+            C = np.array([_meshroom_number(v, f"poses[{i}].center", path) for v in tr["center"]])
+        except (KeyError, TypeError, ValueError) as exc:
+            msg = f"{path}: poses[{i}]: needs pose.transform.rotation (9 numbers) and center (3): {exc}"
+            raise ReadError(msg) from exc
+        if C.shape != (3,) or not is_rotation(R, tol=1e-4):
+            msg = f"{path}: poses[{i}]: the rotation is not a rotation matrix or the centre not 3 numbers"
+            raise ReadError(msg)
+        poses[str(pose.get("poseId"))] = (R, -R @ C)
+    images = Path(images_dir) if images_dir is not None else path.parent
+    out = []
+    for i, view in enumerate(data["views"]):
+        if not isinstance(view, dict):
+            msg = f"{path}: views[{i}]: must be an object"
+            raise ReadError(msg)
+        pose = poses.get(str(view.get("poseId")))
+        if pose is None:
+            continue  # a view the reconstruction did not place
+        intr = intrinsics.get(str(view.get("intrinsicId")))
+        if intr is None:
+            msg = f"{path}: views[{i}]: unknown intrinsicId {view.get('intrinsicId')!r}"
+            raise ReadError(msg)
+        name = Path(str(view.get("path", "")).replace("\\", "/")).name
+        if not (images / name).is_file():
+            msg = f"{path}: views[{i}]: image {name!r} is not in {images}"
+            raise ReadError(msg)
+        out.append((name, intr[0], pose[0], pose[1], intr[1]))
+    if not out:
+        msg = f"{path}: no view has a pose"
+        raise ReadError(msg)
     return out
 
 
@@ -329,7 +510,8 @@ def read_colmap(path, images_dir=None):
     return out
 
 
-RIG_FORMATS = {"middlebury": read_middlebury_par, "pmatrices": read_pmatrices, "opencv": read_opencv_storage, "colmap": read_colmap}
+RIG_FORMATS = {"middlebury": read_middlebury_par, "pmatrices": read_pmatrices, "opencv": read_opencv_storage, "colmap": read_colmap,
+               "vgg": read_vgg, "meshroom": read_meshroom}
 
 
 def import_thermocarve_rig(rig_file, images_dir, out_dir, *, name=None, views=None):

@@ -234,6 +234,72 @@ class _Checker:
         return full
 
 
+MIRROR = np.diag([1.0, 1.0, -1.0, 1.0])  # the user's world = MIRROR x the working world when it is mirrored
+
+
+def _object_point(Ps, bounds):
+    """Where the object is: the bounds' centre, else the point nearest every camera's
+    principal axis (the cameras look at the object)."""
+    if bounds is not None:
+        b = np.asarray(bounds, float)
+        return np.array([0.5 * (b[0] + b[1]), 0.5 * (b[2] + b[3]), 0.5 * (b[4] + b[5])])
+    A, rhs = np.zeros((3, 3)), np.zeros(3)
+    for P in Ps:
+        M = P[:, :3]
+        C = -np.linalg.solve(M, P[:, 3])
+        d = M[2] / np.linalg.norm(M[2])
+        Q = np.eye(3) - np.outer(d, d)
+        A += Q
+        rhs += Q @ C
+    return np.linalg.lstsq(A, rhs, rcond=None)[0]
+
+
+def mirrored_world(data):
+    """Whether a scan's (dict's) working world is the mirror image of the user's."""
+    return bool((data.get("world") or {}).get("mirrored")) if isinstance(data.get("world"), dict) else False
+
+
+def _only_projections(data, camera):
+    views = data.get("views")
+    mine = [v for v in views if isinstance(v, dict) and v.get("camera") == camera] if isinstance(views, list) else []
+    return bool(mine) and all("P" in v for v in mine)
+
+
+def orient_projections(Ps, bounds=None):
+    """Projection matrices made right-handed with the object in front of every camera.
+
+    ``P`` is defined up to a scale of either sign; a camera's ``P = λ K [R | t]`` has
+    ``det P[:, :3]`` of the sign of ``λ`` times the world's handedness and puts a point in
+    front at a third coordinate of the sign of ``λ``. A world of the other handedness
+    (some classic sets, whose 3x3 blocks have det < 0 while the object projects with a
+    positive third coordinate) is mirrored (``z -> -z``, :data:`MIRROR`) to work in.
+    Returns ``(the matrices, mirrored)``; views of both handednesses raise ``ValueError``.
+    """
+    Ps = [np.asarray(P, float) for P in Ps]
+    if not Ps:
+        return Ps, False
+    X = np.append(_object_point(Ps, bounds), 1.0)
+    signs = []
+    out = []
+    for P in Ps:
+        w = float(P[2] @ X)
+        det = float(np.linalg.det(P[:, :3]))
+        if w == 0 or det == 0:
+            signs.append(0)
+            out.append(P)
+            continue
+        signs.append(int(np.sign(w) * np.sign(det)))
+        out.append(P * np.sign(w))
+    if 1 in signs and -1 in signs:
+        msg = (f"the views' P matrices mix both handednesses ({signs.count(1)} right-handed, {signs.count(-1)} mirrored, "
+               f"judged at the object near {np.round(X[:3], 3).tolist()})")
+        raise ValueError(msg)
+    mirrored = -1 in signs
+    if mirrored:
+        out = [P @ MIRROR for P in out]
+    return out, mirrored
+
+
 def _parse(data, root, file, *, check_files=True):
     c = _Checker(file)
     if not isinstance(data, dict):
@@ -257,7 +323,7 @@ def _parse(data, root, file, *, check_files=True):
     if units.get("length", "mm") not in ("mm", "m", "cm", "in"):
         c.fail("units.length", f"must be one of mm, m, cm, in; got {units.get('length')!r}")
 
-    cameras = {}
+    cameras, cameraless = {}, {}
     raw_cameras = data.get("cameras")
     if not isinstance(raw_cameras, dict):
         c.fail("cameras", "must be an object of named cameras")
@@ -274,6 +340,11 @@ def _parse(data, root, file, *, check_files=True):
             if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
                 c.fail(f"{where}.{key}", f"must be a positive integer, got {value!r}")
             size.append(value)
+        if "K" not in cam and _only_projections(data, name):
+            # a camera of views that all give P: it supplies the size and the modality
+            dist = c.matrix(cam.get("distortion", [0, 0, 0, 0, 0]), (5,), f"{where}.distortion")
+            cameraless[name] = Intrinsics(modality, size[0], size[1], np.eye(3), dist)
+            continue
         K = c.matrix(cam.get("K"), (3, 3), f"{where}.K")
         if K[0, 0] <= 0 or K[1, 1] <= 0:
             c.fail(f"{where}.K", "focal lengths must be positive")
@@ -287,6 +358,22 @@ def _parse(data, root, file, *, check_files=True):
     raw_views = data.get("views")
     if not isinstance(raw_views, list) or not raw_views:
         c.fail("views", "must be a non-empty list")
+    projections, mirrored = {}, False
+    for i, v in enumerate(raw_views):
+        if isinstance(v, dict) and "P" in v:
+            projections[i] = c.matrix(v["P"], (3, 4), f"views[{i}].P")
+            if abs(np.linalg.det(projections[i][:, :3])) < 1e-300 * max(1.0, float(np.abs(projections[i]).max()) ** 3):
+                c.fail(f"views[{i}].P", "P is degenerate: its left 3x3 block is singular")
+    if projections:
+        raw_bounds = data.get("bounds")
+        try:
+            guess = None if raw_bounds is None else c.matrix(raw_bounds, (6,), "bounds")
+            oriented, mirrored = orient_projections(list(projections.values()), guess)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            c.fail("views", str(exc))
+        projections = dict(zip(projections, oriented))
+        if mirrored and data.get("part_placement") is not None:
+            c.fail("part_placement", "a scan whose P matrices are of the other handedness cannot also give a part placement")
     views = []
     seen = set()
     for i, v in enumerate(raw_views):
@@ -298,16 +385,24 @@ def _parse(data, root, file, *, check_files=True):
             c.fail(f"{where}.id", f"duplicate view id {view_id!r}")
         seen.add(view_id)
         if "P" in v:
-            P = c.matrix(v["P"], (3, 4), f"{where}.P")
+            P = projections[i]
             try:
                 K, R, t = decompose_projection(P)
             except ValueError as exc:
                 c.fail(f"{where}.P", str(exc))
-            cam_name = v.get("camera") or f"P-{view_id}"
-            if cam_name not in cameras:
+            named = v.get("camera")
+            if named is not None and named not in cameras and named not in cameraless:
+                c.fail(f"{where}.camera", f"unknown camera {named!r}; cameras are {sorted(set(cameras) | set(cameraless))}")
+            if named is not None:
+                # the named camera gives the size, modality and distortion; the view's P its own K
+                base = cameras.get(named) or cameraless[named]
+                cam_name = f"{named}@{view_id}"
+                cameras[cam_name] = Intrinsics(base.modality, base.width, base.height, K, base.distortion)
+            else:
+                cam_name = f"P-{view_id}"
                 size = v.get("size")
-                if not (isinstance(size, list) and len(size) == 2):
-                    c.fail(f"{where}.size", "a view given by P with no known camera needs size [width, height]")
+                if not (isinstance(size, list) and len(size) == 2 and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in size)):
+                    c.fail(f"{where}.size", "a view given by P with no known camera needs size [width, height] in pixels")
                 modality = v.get("modality", "thermal")
                 cameras[cam_name] = Intrinsics(modality, int(size[0]), int(size[1]), K, np.zeros(5))
         else:
@@ -350,6 +445,10 @@ def _parse(data, root, file, *, check_files=True):
         if not (b[0] < b[1] and b[2] < b[3] and b[4] < b[5]):
             c.fail("bounds", f"must be [xmin, xmax, ymin, ymax, zmin, zmax] with min < max, got {b.tolist()}")
         bounds = b.tolist()
+        if mirrored:
+            bounds = [b[0], b[1], b[2], b[3], -b[5], -b[4]]  # the working world's
+    if mirrored and mirrored_world(data):
+        c.fail("world", "the scan is marked mirrored and its P matrices are of the other handedness too")
     environment = {"ambient": 22.0, "reflected": 22.0, "emissivity": 0.95}
     environment.update(data.get("environment") or {})
     for key in ("ambient", "reflected", "emissivity"):
@@ -373,6 +472,10 @@ def _parse(data, root, file, *, check_files=True):
         c.fail("environment.humidity", f"must be a fraction within [0, 1], got {environment['humidity']!r}")
     known = {"format", "version", "name", "units", "cameras", "views", "bounds", "environment", "rig"}
     extra = {k: v for k, v in data.items() if k not in known}
+    if mirrored:
+        extra["world"] = {"mirrored": True, "mirror": "z",
+                          "why": "the views' P matrices are of the other handedness (det of the 3x3 block < 0, the object in front): "
+                                 "the scan is worked on with z negated and its meshes are given back in the views' own frame"}
     return Scan(
         name=str(data.get("name", root.name)),
         cameras=cameras,

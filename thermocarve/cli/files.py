@@ -105,7 +105,7 @@ def register(sub):
     p.set_defaults(func=cmd_convert)
 
     p = sub.add_parser("import-rig", help="another tool's camera rig to a scan folder", description="Write scan.json (and copy the images) from a rig file.")
-    p.add_argument("format", choices=("thermocarve", "middlebury", "pmatrices", "opencv", "colmap"),
+    p.add_argument("format", choices=("thermocarve", "middlebury", "pmatrices", "opencv", "colmap", "vgg", "meshroom"),
                    help="thermocarve: a rig.json of calibrate-turntable with the frames taken on it (thermal, times from capture.jsonl or FLIR files)")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--images", required=True, metavar="DIR")
