@@ -32,7 +32,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parents[1] / "shared" / "data" / "calibration" / "mrt_coded_checkerboard_ir"
 
-from thermocarve.calibration import calibrate, calibrate_turntable, detect_target, parse_target, preprocess
+from thermocarve.calibration import CalibrationError, calibrate, calibrate_turntable, detect_target, parse_target, preprocess
 from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
 from thermocarve.simulation.target_renderer import render_target
 
@@ -238,6 +238,38 @@ def real_rows():
              "mean_abs_dx_px": result.mean_abs_dx, "mean_abs_dy_px": result.mean_abs_dy, "s_per_image": elapsed / len(frames)}]
 
 
+def handheld_rows(n_views):
+    """Hand-held heated boards (simulation/handheld.py): a warm body behind, a hand on the
+    board in two frames of three, vignetting, 1 K between the squares, 2.2 px blur; a
+    calibration guide's tilts, and boards farther and tilted at random."""
+    from thermocarve.simulation.handheld import handheld_poses, render_handheld
+
+    cam = Camera(K=[[1090.0, 0, 322.0], [0, 1088.0, 236.0], [0, 0, 1]], distortion=[-0.12, 0.1, 0, 0, 0], width=640, height=480)
+    rows = []
+    for poses_kind in ("guide", "far"):
+        for text, polarity in (("chessboard:9x6:30", "hot-light"), ("chessboard:9x6:30", "hot-dark"), ("chessboard:7x5:40", "hot-light"),
+                               ("chessboard:7x5:40", "hot-dark")):
+            spec = parse_target(text)
+            poses = handheld_poses(cam, spec, n_views, seed=2) if poses_kind == "guide" else handheld_poses(cam, spec, n_views, seed=2, distance=(900, 1400), tilt_deg=45)
+            images = []
+            for i, pose in enumerate(poses):
+                hand = [(-1.2 * spec.size, 0.5 * (spec.rows - 1) * spec.size), ((spec.cols - 0.2) * spec.size, -0.8 * spec.size), None][i % 3]
+                images.append(render_handheld(cam, spec, pose, seed=i, polarity=polarity, hand=hand, contrast=1.0, blur=2.2, vignetting=6.0, noise=0.1))
+            t0 = time.perf_counter()
+            found = sum(detect_target(im, spec, partial=True) is not None for im in images)
+            t_detect = (time.perf_counter() - t0) / len(images)
+            try:
+                result = calibrate(images, spec)
+                failed = [c["name"] for c in result.quality["checks"] if not c["passed"]]
+                row = {"case": f"{text} {polarity}", "poses": poses_kind, "views": len(images), "found": found, "used": result.images_used,
+                       "calib_rms_px": result.rms, "K_error_pct": k_error(result.K, cam), "gates": "passed" if not failed else "failed: " + ",".join(failed)}
+            except CalibrationError as exc:
+                row = {"case": f"{text} {polarity}", "poses": poses_kind, "views": len(images), "found": found, "gates": f"refused: {exc}"}
+            row["s_per_image"] = t_detect
+            rows.append(row)
+    return rows
+
+
 def table(title, rows, columns):
     def cell(v):
         return f"{v:.3f}" if isinstance(v, float) else ("-" if v is None else str(v))
@@ -260,7 +292,8 @@ def main(argv=None):
     out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "opencv": cv2.__version__},
            "quick": args.quick,
            "targets": {"K_error_pct": "<= 0.5", "calib_rms_px": "< 0.1 (planar), < 0.25 (box)", "axis_error_deg": "< 0.1", "worst_centre_error_pct": "< 0.2",
-                       "real": "found >= 55 of 61, rms <= 0.25 px, mean |dx|, |dy| <= 0.15 px"}}
+                       "real": "found >= 55 of 61, rms <= 0.25 px, mean |dx|, |dy| <= 0.15 px",
+                       "handheld": "found >= 7 of 8, rms <= 0.25 px, K error <= 1 %"}}
     out["planar"] = planar_rows(n)
     table("Whole boards, 320x240 (k1 = -0.18), against OpenCV alone", out["planar"],
           ["case", "method", "views", "found", "point_rms_px", "calib_rms_px", "K_error_pct", "s_per_image"])
@@ -268,6 +301,9 @@ def main(argv=None):
     table("Harder frames, 308x226 (k1 = -0.25)", out["harder"], ["case", "frames", "views", "found", "point_rms_median_px", "point_rms_max_px"])
     out["partial"] = partial_rows(8 if args.quick else 12)
     table("Boards cut by the image's edge", out["partial"], ["case", "frames", "views", "used", "points", "calib_rms_px", "K_error_pct"])
+    out["handheld"] = handheld_rows(8)
+    table("Hand-held boards, 640x480 (fx 1090 px), 8 frames each", out["handheld"],
+          ["case", "poses", "views", "found", "used", "calib_rms_px", "K_error_pct", "gates", "s_per_image"])
     out["box"] = box_rows()
     table("A box from one image, 640x480", out["box"], ["case", "views", "points", "calib_rms_px", "K_error_pct", "s"])
     out["turntable"] = turntable_rows()
