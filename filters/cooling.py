@@ -108,7 +108,7 @@ def frames_ambient(views):
     return float(np.median(values))
 
 
-FIT_SAMPLES = 1_000_000  # the most samples a Newton cooling fit holds at once (about 70 MB of work)
+FIT_SAMPLES = 200_000  # the most samples a Newton cooling fit searches its time constant on (about 14 MB of work)
 
 
 def _trimmed_ms(r, trim=TRIM):

@@ -19,9 +19,10 @@ from ..errors import InputError
 from ..radiometry import SURFACES, correct_directional
 from .rasterise import rasterise
 
-__all__ = ["FusionView", "FusionOptions", "fuse_temperatures", "FUSION_ARRAYS"]
+__all__ = ["FusionView", "FusionOptions", "fuse_temperatures", "fuse_colours", "FUSION_ARRAYS", "COLOUR_ARRAYS"]
 
 FUSION_ARRAYS = ("Temperature", "TemperatureStd", "ViewCount", "WeightSum", "MeanTime", "Observed")
+COLOUR_ARRAYS = ("Color", "ColorStd", "ViewCount", "Observed")
 
 
 @dataclass(frozen=True)
@@ -128,35 +129,12 @@ def _median_edge(points, triangles):
     return float(np.median(e))
 
 
-def fuse_temperatures(points, triangles, normals, views, options=None, *, progress=None, observations=None, **overrides):
-    """Fuse thermal frames onto a triangle mesh's vertices (thesis eq. 13).
-
-    Parameters
-    ----------
-    points : (N, 3) vertices (world units); triangles : (M, 3); normals : (N, 3)
-        outward unit normals.
-    views : sequence of :class:`FusionView`.
-    options : :class:`FusionOptions` (default ``FusionOptions()``); any of its fields may
-        also be given as a keyword (``min_cosine=0.25``), overriding ``options``.
-    progress : callable ``progress(done, total)``.
-    observations : optional :class:`~.cooling.Observations`: every view's accepted samples
-        (vertex indices, temperatures, weights, time) are added to it, for the comparison
-        in time.
-
-    Returns
-    -------
-    dict of (N,) arrays: ``Temperature`` (°C, NaN where unseen), ``TemperatureStd``
-    (weighted spread across views), ``ViewCount``, ``WeightSum``, ``MeanTime``
-    (weighted capture time), ``Observed`` (bool).
-    """
+def _prepare(points, triangles, normals, views, options, overrides):
     try:
         options = replace(options or FusionOptions(), **overrides)
     except TypeError as exc:
         msg = f"unknown fusion option: {exc}"
         raise InputError(msg) from exc
-    min_cosine, border_margin, silhouette_margin = options.min_cosine, options.border_margin, options.silhouette_margin
-    depth_tolerance, two_sided, occlusion_margin = options.depth_tolerance, options.two_sided, options.occlusion_margin
-    cull_backfaces = options.cull_backfaces and not two_sided  # a two-sided shell has no back faces
     points = np.asarray(points, dtype=np.float64)
     triangles = np.asarray(triangles, dtype=np.int64)
     normals = np.asarray(normals, dtype=np.float64)
@@ -173,20 +151,25 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
     if not views:
         msg = "fusion needs at least one view"
         raise InputError(msg)
-    n = len(points)
-    wsum = np.zeros(n)
-    wt = np.zeros(n)
-    wt2 = np.zeros(n)
-    wtime = np.zeros(n)
-    count = np.zeros(n, dtype=np.int32)
-    edge = _median_edge(points, triangles)
+    return options, points, triangles, normals, views
 
+
+def _visible_samples(points, triangles, normals, views, options, channels):
+    """Per view: ``(index, view, vertex ids, weights, sampled frame values)`` of the
+    vertices the view sees (depth buffer, grazing angle, border, silhouette band, depth
+    steps), the frame sampled bilinearly at their projections (``channels`` 1: (k,),
+    3: (k, 3)); samples that are not finite are dropped."""
+    min_cosine, border_margin, silhouette_margin = options.min_cosine, options.border_margin, options.silhouette_margin
+    depth_tolerance, two_sided, occlusion_margin = options.depth_tolerance, options.two_sided, options.occlusion_margin
+    cull_backfaces = options.cull_backfaces and not two_sided  # a two-sided shell has no back faces
+    edge = _median_edge(points, triangles)
     for index, view in enumerate(views):
         cam = view.camera
         frame = np.asarray(view.frame)
         H, W = frame.shape[:2]
-        if frame.ndim != 2:
-            msg = f"view {index}: fusion needs a thermal (H, W) frame, got shape {frame.shape}"
+        if (channels == 1 and frame.ndim != 2) or (channels == 3 and (frame.ndim != 3 or frame.shape[2] != 3)):
+            what = "a thermal (H, W)" if channels == 1 else "a colour (H, W, 3)"
+            msg = f"view {index}: this fusion needs {what} frame, got shape {frame.shape}"
             raise InputError(msg)
         if cam.width is not None and (W, H) != (cam.width, cam.height):
             msg = f"view {index}: frame is {W}x{H} but the camera's image is {cam.width}x{cam.height}"
@@ -215,11 +198,77 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
             dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3)
             visible &= dist[iv, iu] > silhouette_margin
         idx = idx[visible]
+        if channels == 1:
+            values = _bilinear(frame, u[idx], v[idx]) if idx.size else np.zeros(0)
+            finite = np.isfinite(values)
+        else:
+            values = np.column_stack([_bilinear(frame[..., c], u[idx], v[idx]) for c in range(3)]) if idx.size else np.zeros((0, 3))
+            finite = np.isfinite(values).all(axis=1)
+        idx, values = idx[finite], values[finite]
+        yield index, view, idx, cosine[idx], values
+
+
+def fuse_colours(points, triangles, normals, views, options=None, *, progress=None, **overrides):
+    """Fuse colour frames onto a mesh's vertices with the thermal fusion's visibility and
+    weights (thesis chapter 5): ``views`` are :class:`FusionView` with (H, W, 3) RGB
+    frames (0-255). Returns ``Color`` (N, 3) uint8 (0 where unseen), ``ColorStd`` (N,)
+    (the weighted spread across views, RMS over the channels), ``ViewCount`` and
+    ``Observed``."""
+    options, points, triangles, normals, views = _prepare(points, triangles, normals, views, options, overrides)
+    n = len(points)
+    wsum, wc, wc2 = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3))
+    count = np.zeros(n, dtype=np.int32)
+    for index, _, idx, w, rgb in _visible_samples(points, triangles, normals, views, options, 3):
+        wsum[idx] += w
+        wc[idx] += w[:, None] * rgb
+        wc2[idx] += w[:, None] * rgb * rgb
+        count[idx] += 1
+        if progress is not None:
+            progress(index + 1, len(views))
+    observed = wsum > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean = np.where(observed[:, None], wc / wsum[:, None], 0.0)
+        var = np.where(observed[:, None], wc2 / wsum[:, None] - mean * mean, np.nan)
+    std = np.sqrt(np.maximum(np.nanmean(var, axis=1), 0.0)) if n else np.zeros(0)
+    std[~observed] = np.nan
+    return {
+        "Color": np.clip(np.round(mean), 0, 255).astype(np.uint8),
+        "ColorStd": std,
+        "ViewCount": count,
+        "Observed": observed,
+    }
+
+
+def fuse_temperatures(points, triangles, normals, views, options=None, *, progress=None, observations=None, **overrides):
+    """Fuse thermal frames onto a triangle mesh's vertices (thesis eq. 13).
+
+    Parameters
+    ----------
+    points : (N, 3) vertices (world units); triangles : (M, 3); normals : (N, 3)
+        outward unit normals.
+    views : sequence of :class:`FusionView`.
+    options : :class:`FusionOptions` (default ``FusionOptions()``); any of its fields may
+        also be given as a keyword (``min_cosine=0.25``), overriding ``options``.
+    progress : callable ``progress(done, total)``.
+    observations : optional :class:`~.cooling.Observations`: every view's accepted samples
+        (vertex indices, temperatures, weights, time) are added to it, for the comparison
+        in time.
+
+    Returns
+    -------
+    dict of (N,) arrays: ``Temperature`` (°C, NaN where unseen), ``TemperatureStd``
+    (weighted spread across views), ``ViewCount``, ``WeightSum``, ``MeanTime``
+    (weighted capture time), ``Observed`` (bool).
+    """
+    options, points, triangles, normals, views = _prepare(points, triangles, normals, views, options, overrides)
+    n = len(points)
+    wsum = np.zeros(n)
+    wt = np.zeros(n)
+    wt2 = np.zeros(n)
+    wtime = np.zeros(n)
+    count = np.zeros(n, dtype=np.int32)
+    for index, view, idx, w, temps in _visible_samples(points, triangles, normals, views, options, 1):
         if idx.size:
-            temps = _bilinear(frame, u[idx], v[idx])
-            finite = np.isfinite(temps)
-            idx, temps = idx[finite], temps[finite]
-            w = cosine[idx]
             if options.surface != "none":
                 temps = correct_directional(temps, w, options.surface, options.reflected)
             if observations is not None:

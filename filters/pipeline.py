@@ -125,9 +125,8 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
     stages = pipe.stages
     thermal = any(scan.modality(v) == "thermal" for v in scan.views)
     if not thermal:
-        warnings.warn("the scan has no thermal views: the mesh is reconstructed without temperatures", UserWarning, stacklevel=2)
-        stages = stages[:3]
-        timings["fusion"] = 0.0
+        warnings.warn("the scan has no thermal views: the mesh is reconstructed without temperatures (with the views' colour, "
+                      "point array Color)", UserWarning, stacklevel=2)
     for i, (name, alg) in enumerate(stages):
         t0 = time.perf_counter()
         _run(alg)
@@ -141,11 +140,10 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
     rows = get_field(occupancy.GetFieldData(), "CarvingStats", np.zeros(0)).reshape(-1, 5)
     carving_stats = [dict(zip(("level", "tested", "outside", "inside", "ambiguous"), (int(x) for x in row))) for row in rows]
     volume, area = mesh_volume_area(mesh)
+    observed = vtk_to_numpy(mesh.GetPointData().GetArray("Observed")).astype(bool)
     if thermal:
-        observed = vtk_to_numpy(mesh.GetPointData().GetArray("Observed")).astype(bool)
         temps = vtk_to_numpy(mesh.GetPointData().GetArray("Temperature"))
     else:
-        observed = np.zeros(mesh.GetNumberOfPoints(), dtype=bool)
         temps = np.full(mesh.GetNumberOfPoints(), np.nan)
     summary = {
         "scan": scan.name,
@@ -156,10 +154,11 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
         "n_triangles": int(mesh.GetNumberOfCells()),
         "observed_fraction": float(observed.mean()) if observed.size else 0.0,
         "temperature": {
-            "min": float(np.nanmin(temps)) if observed.any() else None,
-            "max": float(np.nanmax(temps)) if observed.any() else None,
-            "mean": float(np.nanmean(temps)) if observed.any() else None,
+            "min": float(np.nanmin(temps)) if thermal and observed.any() else None,
+            "max": float(np.nanmax(temps)) if thermal and observed.any() else None,
+            "mean": float(np.nanmean(temps)) if thermal and observed.any() else None,
         },
+        "fused": "temperature" if thermal else "colour",
         "level": int(level),
         "voxel_size": float(occupancy.GetSpacing()[0]),
         "carved_volume": float(get_field(occupancy.GetFieldData(), "CarvedVolume")[0]),

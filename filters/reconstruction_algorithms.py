@@ -22,7 +22,7 @@ from ..vtkglue.arrays import add_array, polydata, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, read_view, set_field, set_json
 from .carving import CarveResult, bounds_from_cameras, octree_carve
 from .cooling import COOLING_MIN_SPAN_S, Observations, compensate_newton, frames_ambient
-from .fusion import FusionOptions, FusionView, fuse_temperatures
+from .fusion import FusionOptions, FusionView, fuse_colours, fuse_temperatures
 from .silhouettes import PIPELINE_METHODS, extract_silhouette
 from .surface import clean_mesh, extract_surface, occupancy_image
 
@@ -288,7 +288,9 @@ class SurfaceFilter(ThermoCarveAlgorithm):
 class FusionFilter(ThermoCarveAlgorithm):
     """Mesh (port 0, vtkPolyData with normals) + views (port 1, vtkMultiBlockDataSet)
     -> the mesh with point arrays ``Temperature``, ``TemperatureStd``, ``ViewCount``,
-    ``WeightSum``, ``MeanTime``, ``Observed`` (thesis eq. 13).
+    ``WeightSum``, ``MeanTime``, ``Observed`` (thesis eq. 13); for views that are all
+    visual, ``Color`` (RGB, 0 where unseen), ``ColorStd``, ``ViewCount``, ``Observed``
+    with the same visibility and weights (thesis chapter 5).
 
     Cooling (``SetCooling``: ``"auto"``, the default, ``"off"`` or a time constant in s):
     when the views span more than 10 s and a cooling fitted from the overlaps explains
@@ -359,8 +361,9 @@ class FusionFilter(ThermoCarveAlgorithm):
         views_mb = input_data(inInfo, 1)
         views = multiblock_views(views_mb)
         thermal = [v for v in views if v.modality == "thermal"]
-        if not thermal:
-            msg = "fusion needs thermal views (Temperature arrays); the input has none"
+        visual = [v for v in views if v.modality == "visual"]
+        if not thermal and not visual:
+            msg = "fusion needs thermal (Temperature) or visual (RGB) views; the input has none"
             raise InputError(msg)
         polys = mesh.GetPolys()
         only_triangles = (
@@ -385,6 +388,18 @@ class FusionFilter(ThermoCarveAlgorithm):
         pts, tris = polydata_arrays(work)
         nrm = vtk_to_numpy(work.GetPointData().GetNormals()).astype(np.float64)
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
+        if not thermal:
+            # a visual scan: the views' colour, with the same visibility and weights
+            out = fuse_colours(pts, tris, nrm, [FusionView(v.frame, v.camera, v.time, v.mask) for v in visual], self.options, progress=self.progress)
+            output.ShallowCopy(work)
+            pd = output.GetPointData()
+            for name, values in out.items():
+                arr = numpy_to_vtk(np.ascontiguousarray(values.astype(np.uint8) if values.dtype == bool else values), deep=True)
+                arr.SetName(name)
+                pd.AddArray(arr)
+            pd.SetActiveScalars("Color")
+            self._pass_field_data(views_mb, output)
+            return
         fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
         span = max(v.time for v in thermal) - min(v.time for v in thermal)
         obs = Observations() if self.cooling != "off" and span >= COOLING_MIN_SPAN_S else None
@@ -406,6 +421,10 @@ class FusionFilter(ThermoCarveAlgorithm):
         set_json(output.GetFieldData(), "Cooling", cooling)
         if cooling["model"] != "off":
             add_array(output.GetFieldData(), "ReferenceTime", [cooling["reference_time_s"]])
+        self._pass_field_data(views_mb, output)
+
+    @staticmethod
+    def _pass_field_data(views_mb, output):
         fd = views_mb.GetFieldData() if views_mb is not None else None
         for name in ("Ambient", "PartPlacement", "LengthUnit"):
             arr = None if fd is None else fd.GetAbstractArray(name)
