@@ -229,8 +229,8 @@ def fuse_colours(points, triangles, normals, views, options=None, *, progress=No
     with np.errstate(divide="ignore", invalid="ignore"):
         mean = np.where(observed[:, None], wc / wsum[:, None], 0.0)
         var = np.where(observed[:, None], wc2 / wsum[:, None] - mean * mean, np.nan)
-    std = np.sqrt(np.maximum(np.nanmean(var, axis=1), 0.0)) if n else np.zeros(0)
-    std[~observed] = np.nan
+    std = np.full(n, np.nan)
+    std[observed] = np.sqrt(np.maximum(var[observed].mean(axis=1), 0.0))
     return {
         "Color": np.clip(np.round(mean), 0, 255).astype(np.uint8),
         "ColorStd": std,

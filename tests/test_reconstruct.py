@@ -153,6 +153,13 @@ def test_middlebury_dino_hull(tmp_path):
     with pytest.warns(UserWarning, match="no thermal views"):
         mesh, summary = reconstruct(tmp_path, level=8, silhouette_method="expression", silhouette_options=recipe)
     assert len(summary["views"]) == 15
+    # the views' colour fused onto the hull: the dino is a light plaster figure on black,
+    # so the vertices the views see are light and agree across views
+    pd = mesh.GetPointData()
+    seen = vtk_to_numpy(pd.GetArray("Observed")).astype(bool)
+    grey = vtk_to_numpy(pd.GetArray("Color"))[seen].astype(float).mean(axis=1)
+    assert summary["fused"] == "colour" and seen.mean() > 0.7
+    assert np.median(grey) > 90 and np.median(vtk_to_numpy(pd.GetArray("ColorStd"))[seen]) < 25
     # the README's tight bounding box of the dino (metres)
     box_lo = np.array([-0.061897, -0.018874, -0.057845])
     box_hi = np.array([0.010897, 0.068227, 0.015495])
