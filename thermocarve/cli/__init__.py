@@ -8,12 +8,12 @@ import sys
 from .._version import __version__
 from ..errors import ThermoCarveError
 from ..memory import set_budget
-from . import acquisition, calibration, comparison, files, paraview, reconstruction, simulation
+from . import acquisition, calibration, comparison, files, paraview, planning, reconstruction, simulation
 from .progress import Progress
 
 __all__ = ["main", "build_parser", "Progress"]
 
-GROUPS = (simulation, acquisition, calibration, reconstruction, comparison, files, paraview)
+GROUPS = (simulation, acquisition, calibration, reconstruction, comparison, planning, files, paraview)
 
 
 def build_parser():
