@@ -16,6 +16,7 @@ from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data, publish_time_s
 from ..vtkglue.arrays import add_array, get_array, make_points, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, set_json
 from .comparison import apply_transform
+from .coverage import COVERAGE_MIN_COSINE, coverage
 from .diagnosis import abnormal_regions, diagnose_surface, hot_spots, symmetry_deviation
 from .frame_comparison import compare_frame
 from .mesh_comparison import _placement, compare_meshes, fuse_onto_reference, outer_surface
@@ -174,6 +175,47 @@ class ReferenceFusionFilter(ThermoCarveAlgorithm):
         for name, values in arrays.items():
             add_array(output.GetPointData(), name, values)
         output.GetPointData().SetActiveScalars("Temperature")
+
+
+class CoverageFilter(ThermoCarveAlgorithm):
+    """Part surface (port 0: FEA or CAD, in its own frame) + a scan's views (port 1, for
+    their cameras) -> the surface with ``ViewCount`` (views that see each point, as the
+    comparison counts it), ``BestCosine`` and ``Footprint`` (:func:`~.coverage.coverage`).
+    The part is placed by the scan's ``PartPlacement``, else by a ``RegistrationTransform``
+    in its field data (scan -> part), else taken as already in the scan's frame; the
+    field data ``CoveredFraction`` holds the share seen."""
+
+    def __init__(self):
+        super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkPolyData")
+        self.min_cosine = COVERAGE_MIN_COSINE
+
+    def SetMinCosine(self, value):
+        self._set("min_cosine", float(value))
+
+    def FillInputPortInformation(self, port, info):
+        info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet" if port == 0 else "vtkMultiBlockDataSet")
+        return 1
+
+    def execute(self, inInfo, output):
+        reference = input_data(inInfo, 0)
+        views_mb = input_data(inInfo, 1)
+        surface = outer_surface(reference)
+        pts, tris = polydata_arrays(surface)
+        placement = get_field(views_mb.GetFieldData(), "PartPlacement") if views_mb is not None else None
+        T = _transform_field(reference)
+        if placement is not None:
+            world = apply_transform(pts, placement.reshape(4, 4))
+        elif T is not None:
+            world = apply_transform(pts, np.linalg.inv(T))
+        else:
+            world = pts
+        cameras = [v.camera for v in multiblock_views(views_mb)]
+        arrays = coverage(world, tris, cameras, min_cosine=self.min_cosine)
+        output.ShallowCopy(surface)
+        for name, values in arrays.items():
+            add_array(output.GetPointData(), name, values)
+        add_array(output.GetFieldData(), "CoveredFraction", [float(np.mean(arrays["ViewCount"] > 0))])
+        output.GetPointData().SetActiveScalars("ViewCount")
 
 
 class DiagnosisFilter(ThermoCarveAlgorithm):

@@ -254,6 +254,22 @@ class ThermoCarveReferenceFusion(_cmp.ReferenceFusionFilter):
         super().SetMinCosine(value)
 
 
+@smproxy.filter(name="ThermoCarveCoverage", label="ThermoCarve Coverage")
+@smhint.xml(MENU)
+@smproperty.input(name="Views", port_index=1)
+@smdomain.datatype(dataTypes=["vtkMultiBlockDataSet"], composite_data_supported=True)
+@smproperty.input(name="Input", port_index=0)
+@smdomain.datatype(dataTypes=["vtkDataSet"], composite_data_supported=False)
+class ThermoCarveCoverage(_cmp.CoverageFilter):
+    """How many of the scan's views see each point of the part (ViewCount), how frontally
+    and how finely: where to add views (thermocarve plan suggests the rings)."""
+
+    @smproperty.doublevector(name="MinCosine", default_values=0.25)
+    @smdomain.doublerange(min=0.0, max=0.99)
+    def SetMinCosine(self, value):
+        super().SetMinCosine(value)
+
+
 @smproxy.filter(name="ThermoCarveDiagnosis", label="ThermoCarve Diagnosis")
 @smhint.xml(MENU)
 @smproperty.input(name="Input", port_index=0)

@@ -125,6 +125,8 @@ def test_every_filter_and_reader_and_bad_input(cup):
     assert created["ThermoCarveCoolingFEA_times"] == 21
     assert created["ThermoCarveCoolingFEA_range_at_200"][1] < created["ThermoCarveCoolingFEA_range_at_0"][1] - 10.0
     assert created["ThermoCarveScan_times"] == 18
+    # the cup's 18 level views: some points unseen (inside, the bottom), some seen by several
+    assert created["ThermoCarveCoverage_range_ViewCount"][0] == 0 and created["ThermoCarveCoverage_range_ViewCount"][1] >= 3
     assert created["ThermoCarveLSDYNAd3plot_times"] == 23
     assert created["ThermoCarveThermalFrame"] == 320 * 240
     assert created["ThermoCarveFrameComparison2D"] == 320 * 240  # the view's image
