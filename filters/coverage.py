@@ -17,7 +17,7 @@ from ..errors import InputError
 from .comparison import vertex_normals
 from .fusion import FusionOptions, FusionView, fuse_temperatures
 
-__all__ = ["coverage", "ring_at_elevation", "plan_rings", "COVERAGE_MIN_COSINE"]
+__all__ = ["coverage", "ring_at_elevation", "plan_rings", "rig_of_scan", "COVERAGE_MIN_COSINE"]
 
 COVERAGE_MIN_COSINE = 0.25  # as the comparison's fusion onto the FEA surface
 
@@ -134,3 +134,14 @@ def plan_rings(points, triangles, rig, *, target=0.95, elevations=range(-30, 90,
     final = coverage(points, triangles, _cameras(planned, rings)) if steps else base_cov
     return {"base": float((base_cov["ViewCount"] > 0).mean()), "steps": steps, "share": share, "target": target,
             "existing_elevations_deg": existing, "rig": planned, "coverage": final, "base_coverage": base_cov}
+
+
+def rig_of_scan(scan):
+    """The turntable rig a scan records (its ``rig``'s axis and rings, its first view's
+    camera), or ``None`` when it records no rings."""
+    rig = scan.rig or {}
+    if not isinstance(rig, dict) or not rig.get("rings"):
+        return None
+    cam = scan.camera(scan.views[0])
+    return TurntableRig.from_dict({"K": cam.K.tolist(), "distortion": cam.distortion.tolist(), "width": cam.width, "height": cam.height,
+                                   "turntable_axis": rig.get("turntable_axis") or {}, "rings": rig["rings"]})

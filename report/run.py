@@ -16,13 +16,15 @@ from vtkmodules.vtkCommonDataModel import vtkPolyData
 
 from .._version import __version__
 from ..errors import ComparisonError
+from ..filters.comparison import apply_transform
+from ..filters.coverage import plan_rings, rig_of_scan
 from ..filters.mesh_comparison import compare_meshes
 from ..filters.pipeline import reconstruct, write_polydata
 from ..outputs import check_outputs, folder_written_whole
 from ..readers.fea import read_fea, read_fea_result
 from ..readers.vtk_files import read_vtk_dataset
 from ..scan import load_scan
-from ..vtkglue.arrays import get_array, outer_surface
+from ..vtkglue.arrays import get_array, outer_surface, polydata_arrays
 from ..vtkglue.views import multiblock_views, scan_multiblock
 from .page import render_fields, write_cooling_plot, write_plots, write_report
 
@@ -123,6 +125,20 @@ def run_compare(measured, fea_path, out_dir, **options):
     return summary
 
 
+def _coverage_hint(scan, result):
+    """The share of the FEA surface the scan's rig sees (as compared) and what one more
+    ring would add (a few elevations tried; ``thermocarve plan`` tries them all)."""
+    rig = rig_of_scan(scan)
+    if rig is None:
+        return None
+    f_pts, f_tris = polydata_arrays(result.fea)
+    world = apply_transform(f_pts, np.linalg.inv(np.asarray(result.summary["registration"]["transform"], float)))
+    plan = plan_rings(world, f_tris, rig, target=1.0, elevations=(30, 60), max_rings=1)
+    step = plan["steps"][0] if plan["steps"] else None
+    return {"seen": plan["base"], "with_one_more_ring": None if step is None else {"elevation_deg": step["elevation_deg"], "share": step["share"],
+                                                                                    "views": step["views"]}}
+
+
 def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, min_region_area=20.0, level=8, initial_transform=None, progress=None,
                   cooling="auto", delay_s=None, references=None):
     t0 = time.perf_counter()
@@ -163,6 +179,10 @@ def _compare_into(measured, fea_path, out, *, material="DC04", tolerance=3.0, mi
         progress(2, 4)
     s = result.summary
     s["references"] = reference_readings(result.fea, references or [])
+    if views:
+        t = time.perf_counter()
+        s["coverage"] = _coverage_hint(scan, result)
+        timings["coverage"] = time.perf_counter() - t
     write_polydata(result.fea, out / "fea-compared.vtp")
     write_polydata(result.measured, out / "measured-in-fea-frame.vtp")
     pd = result.fea.GetPointData()

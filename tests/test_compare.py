@@ -158,8 +158,8 @@ def _data_keys(page):
 def _lookup(summary, key):
     value = summary
     for part in key.split("."):
-        if part == "valid_fraction_percent":
-            return 100 * value["valid_fraction"]
+        if part.endswith("_percent"):
+            return 100 * value[part[: -len("_percent")]]
         value = value[int(part)] if isinstance(value, list) else value[part]
     return value
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..camera import TurntableRig
 from ..errors import InputError
 from ..filters.comparison import apply_transform
-from ..filters.coverage import plan_rings
+from ..filters.coverage import plan_rings, rig_of_scan
 from ..filters.pipeline import write_polydata
 from ..jsonio import write_json
 from ..readers.fea import read_fea_result
@@ -26,14 +26,10 @@ def _rig_and_placement(source):
     if path.is_file() and path.suffix == ".json" and path.name != "scan.json":
         return TurntableRig.load(path), None, "mm"
     scan = load_scan(path)
-    rig = scan.rig or {}
-    if not rig.get("rings"):
+    tt = rig_of_scan(scan)
+    if tt is None:
         msg = f"{path}: the scan records no turntable rig (rings): give --rig rig.json"
         raise InputError(msg)
-    cam = scan.camera(scan.views[0])
-    axis = rig.get("turntable_axis") or {}
-    tt = TurntableRig.from_dict({"K": cam.K.tolist(), "distortion": cam.distortion.tolist(), "width": cam.width, "height": cam.height,
-                                 "turntable_axis": axis, "rings": rig["rings"]})
     placement = (scan.extra.get("part_placement") or {}).get("to_world")
     return tt, None if placement is None else np.asarray(placement, float), scan.units.get("length", "mm")
 
