@@ -147,15 +147,13 @@ class DifferenceFilter(ThermoCarveAlgorithm):
         set_json(output.GetFieldData(), "ComparisonSummary", result.summary)
 
 
-class ReferenceFusionFilter(ThermoCarveAlgorithm):
-    """Reference surface (port 0: FEA or CAD) + views (port 1) -> the reference with the
-    fused ``Temperature`` arrays, treated as a two-sided shell. A ``RegistrationTransform``
-    in the reference's field data (scan -> reference frame) is applied; otherwise the
-    reference must already be in the scan's frame."""
+class _SurfaceAndViews(ThermoCarveAlgorithm):
+    """A part's surface (port 0, any dataset) and a scan's views (port 1), with the
+    smallest cosine of a view that counts (0.25, as the fusion onto the FEA surface)."""
 
     def __init__(self):
         super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkPolyData")
-        self.min_cosine = 0.25
+        self.min_cosine = COVERAGE_MIN_COSINE
 
     def SetMinCosine(self, value):
         self._set("min_cosine", float(value))
@@ -163,6 +161,13 @@ class ReferenceFusionFilter(ThermoCarveAlgorithm):
     def FillInputPortInformation(self, port, info):
         info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet" if port == 0 else "vtkMultiBlockDataSet")
         return 1
+
+
+class ReferenceFusionFilter(_SurfaceAndViews):
+    """Reference surface (port 0: FEA or CAD) + views (port 1) -> the reference with the
+    fused ``Temperature`` arrays, treated as a two-sided shell. A ``RegistrationTransform``
+    in the reference's field data (scan -> reference frame) is applied; otherwise the
+    reference must already be in the scan's frame."""
 
     def execute(self, inInfo, output):
         reference = input_data(inInfo, 0)
@@ -177,24 +182,13 @@ class ReferenceFusionFilter(ThermoCarveAlgorithm):
         output.GetPointData().SetActiveScalars("Temperature")
 
 
-class CoverageFilter(ThermoCarveAlgorithm):
+class CoverageFilter(_SurfaceAndViews):
     """Part surface (port 0: FEA or CAD, in its own frame) + a scan's views (port 1, for
     their cameras) -> the surface with ``ViewCount`` (views that see each point, as the
     comparison counts it), ``BestCosine`` and ``Footprint`` (:func:`~.coverage.coverage`).
     The part is placed by the scan's ``PartPlacement``, else by a ``RegistrationTransform``
     in its field data (scan -> part), else taken as already in the scan's frame; the
     field data ``CoveredFraction`` holds the share seen."""
-
-    def __init__(self):
-        super().__init__(nInputPorts=2, inputType="vtkDataObject", outputType="vtkPolyData")
-        self.min_cosine = COVERAGE_MIN_COSINE
-
-    def SetMinCosine(self, value):
-        self._set("min_cosine", float(value))
-
-    def FillInputPortInformation(self, port, info):
-        info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkDataSet" if port == 0 else "vtkMultiBlockDataSet")
-        return 1
 
     def execute(self, inInfo, output):
         reference = input_data(inInfo, 0)

@@ -391,13 +391,7 @@ class FusionFilter(ThermoCarveAlgorithm):
         if not thermal:
             # a visual scan: the views' colour, with the same visibility and weights
             out = fuse_colours(pts, tris, nrm, [FusionView(v.frame, v.camera, v.time, v.mask) for v in visual], self.options, progress=self.progress)
-            output.ShallowCopy(work)
-            pd = output.GetPointData()
-            for name, values in out.items():
-                arr = numpy_to_vtk(np.ascontiguousarray(values.astype(np.uint8) if values.dtype == bool else values), deep=True)
-                arr.SetName(name)
-                pd.AddArray(arr)
-            pd.SetActiveScalars("Color")
+            self._write_arrays(output, work, out, "Color")
             self._pass_field_data(views_mb, output)
             return
         fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
@@ -411,17 +405,21 @@ class FusionFilter(ThermoCarveAlgorithm):
             if compensated is not None:
                 out["TemperatureUncompensated"] = out["Temperature"]
                 out["Temperature"] = np.where(out["Observed"], compensated, np.nan)
-        output.ShallowCopy(work)
-        pd = output.GetPointData()
-        for name, values in out.items():
-            arr = numpy_to_vtk(np.ascontiguousarray(values.astype(np.uint8) if values.dtype == bool else values), deep=True)
-            arr.SetName(name)
-            pd.AddArray(arr)
-        pd.SetActiveScalars("Temperature")
+        self._write_arrays(output, work, out, "Temperature")
         set_json(output.GetFieldData(), "Cooling", cooling)
         if cooling["model"] != "off":
             add_array(output.GetFieldData(), "ReferenceTime", [cooling["reference_time_s"]])
         self._pass_field_data(views_mb, output)
+
+    @staticmethod
+    def _write_arrays(output, work, arrays, active):
+        output.ShallowCopy(work)
+        pd = output.GetPointData()
+        for name, values in arrays.items():
+            arr = numpy_to_vtk(np.ascontiguousarray(values.astype(np.uint8) if values.dtype == bool else values), deep=True)
+            arr.SetName(name)
+            pd.AddArray(arr)
+        pd.SetActiveScalars(active)
 
     @staticmethod
     def _pass_field_data(views_mb, output):

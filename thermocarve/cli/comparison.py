@@ -13,16 +13,21 @@ from ..report.run import run_compare
 from .progress import Progress
 
 
-def memory_budget_option(text):
-    """``--memory-budget``: a positive number of GB."""
+def _positive(text, option, what):
+    """A positive finite number from ``text``, else an argparse error naming ``option``."""
     try:
         value = float(text)
     except ValueError:
         value = float("nan")
     if not (value > 0 and value < float("inf")):
-        msg = f"--memory-budget must be a positive number of GB, got {text!r}"
+        msg = f"{option} must be {what}, got {text!r}"
         raise argparse.ArgumentTypeError(msg)
     return value
+
+
+def memory_budget_option(text):
+    """``--memory-budget``: a positive number of GB."""
+    return _positive(text, "--memory-budget", "a positive number of GB")
 
 
 def add_memory_budget(p):
@@ -36,14 +41,7 @@ def cooling_option(text):
     text = str(text).strip().lower()
     if text in ("auto", "off"):
         return text
-    try:
-        tau = float(text)
-    except ValueError:
-        tau = float("nan")
-    if not (tau > 0 and tau < float("inf")):
-        msg = f"--cooling must be auto, off or a positive time constant in s, got {text!r}"
-        raise argparse.ArgumentTypeError(msg)
-    return tau
+    return _positive(text, "--cooling", "auto, off or a positive time constant in s")
 
 
 def reference_option(text):
