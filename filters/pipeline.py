@@ -174,19 +174,17 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
 
 def mirror_to_user_frame(mesh):
     """A mesh of a scan worked on mirrored (P matrices of the other handedness) given back
-    in the user's frame: z negated in the points and every vector array (normals), the
+    in the user's frame: z negated in the points and the normals, the
     triangles' order reversed so that they face outwards again."""
     out = type(mesh)()
     out.DeepCopy(mesh)
     pts = vtk_to_numpy(out.GetPoints().GetData())
     pts[:, 2] *= -1.0
     out.GetPoints().Modified()
-    pd = out.GetPointData()
-    for k in range(pd.GetNumberOfArrays()):
-        arr = pd.GetArray(k)
-        if arr is not None and arr.GetNumberOfComponents() == 3:
-            vtk_to_numpy(arr)[:, 2] *= -1.0
-            arr.Modified()
+    normals = out.GetPointData().GetNormals()  # the one vector array (Color is not a vector)
+    if normals is not None:
+        vtk_to_numpy(normals)[:, 2] *= -1.0
+        normals.Modified()
     rev = vtkReverseSense()
     rev.SetInputData(out)
     rev.ReverseCellsOn()

@@ -358,9 +358,11 @@ def test_a_killed_demo_leaves_whole_folders(tmp_path):
 
 
 def _peak_rss_kb(args, env=None):
-    """The peak resident memory (KB) of ``thermocarve`` run with ``args``, in a child."""
-    code = ("import resource, sys\nfrom thermocarve.cli import main\nrc = main(sys.argv[1:])\n"
-            "print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)\nsys.exit(rc)")
+    """The peak resident memory (KB) of ``thermocarve`` run with ``args``, in a child: its
+    VmHWM (getrusage's maxrss would carry the forking test process's own over exec)."""
+    code = ("import sys\nfrom thermocarve.cli import main\nrc = main(sys.argv[1:])\n"
+            "hwm = [ln for ln in open('/proc/self/status') if ln.startswith('VmHWM:')][0].split()[1]\n"
+            "print('PEAK', hwm)\nsys.exit(rc)")
     done = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True, env=env, check=False)
     assert done.returncode == 0, done.stderr
     return int(done.stdout.split("PEAK")[-1])
