@@ -24,6 +24,7 @@ READER_ONLY = {
     "K-lower": "K upper triangular",
     "K-negative-focal": "positive focal lengths",
     "K22": "K[2][2] = 1",
+    "K-missing": "K, unless every view of the camera gives P",
     "width-not-frames": "the frames' size against the camera's",
     "view-camera-unknown": "a view's camera among the cameras",
     "view-R-not-rotation": "R a rotation",
@@ -111,6 +112,9 @@ def test_a_view_given_by_P_is_valid():
     both = dict(view, camera="ir", R=np.eye(3).tolist(), t=[0, 0, 1])
     assert validator("scan").is_valid(dict(scan, views=[dict(view, camera="ir")]))
     assert not validator("scan").is_valid(dict(scan, views=[{k: v for k, v in both.items() if k not in ("P", "R")}]))
+    # a camera without K, its views given by P: valid for the reader and the schema
+    cameraless = dict(scan, cameras={"ir": {"modality": "thermal", "width": 64, "height": 48}}, views=[dict(view, camera="ir")])
+    assert validator("scan").is_valid(cameraless)
 
 
 def test_camera_and_rig_files_written_are_valid_and_broken_ones_are_not(tmp_path):
