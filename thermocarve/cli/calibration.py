@@ -108,7 +108,11 @@ MAX_TURNTABLE_RMS_PX = 2.0  # a good joint fit is 0.1-0.5 px; a wrong step or in
 
 def cmd_calibrate_turntable(args):
     spec = target_from_args(args)
-    intrinsics, _ = load_camera_file(args.camera)
+    intrinsics, camera_data = load_camera_file(args.camera)
+    quality = camera_data.get("quality") if isinstance(camera_data.get("quality"), dict) else {}
+    if quality.get("passed") is False:
+        failed = ", ".join(c.get("name", "?") for c in quality.get("checks", []) if isinstance(c, dict) and not c.get("passed"))
+        print(f"warning: {args.camera} failed its quality gates ({failed}) and was written with --accept-poor: the rig inherits its errors")
     images = [load_calibration_image(p) for p in args.images]
     if args.indices:
         indices = [int(x) for x in args.indices.split(",")]
