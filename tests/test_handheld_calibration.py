@@ -145,3 +145,15 @@ def test_plain_thermal_pictures_calibrate(tmp_path, palette):
     K = np.array(result.K)
     assert result.images_used == 8 and result.quality["passed"]
     assert np.all(np.abs(np.diag(K)[:2] - np.diag(K_TRUE)[:2]) <= 0.01 * np.diag(K_TRUE)[:2])
+
+
+def test_a_camera_accepted_poor_is_named_when_used(tmp_path):
+    poor = {"format": "thermocarve.camera", "version": 1, "K": K_TRUE.tolist(), "distortion": [0] * 5, "image_size": [640, 480],
+            "quality": {"passed": False, "accepted_poor": True, "checks": [{"name": "coverage", "passed": False}]}}
+    camera = tmp_path / "camera.json"
+    camera.write_text(json.dumps(poor))
+    image = tmp_path / "f.png"
+    cv2.imwrite(str(image), np.zeros((480, 640), np.uint16))
+    proc = subprocess.run([sys.executable, "-m", "thermocarve", "calibrate-turntable", str(image), str(image), "--camera", str(camera),
+                           "--target", "chessboard:9x6:30", "-o", str(tmp_path / "rig.json")], capture_output=True, text=True, check=False)
+    assert "failed its quality gates (coverage)" in proc.stdout
