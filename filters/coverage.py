@@ -15,7 +15,7 @@ import numpy as np
 from ..camera import Ring, TurntableRig, look_at
 from ..errors import InputError
 from .comparison import vertex_normals
-from .fusion import FusionOptions, FusionView, fuse_temperatures
+from .fusion import FusionOptions, FusionView, _visible_samples
 
 __all__ = ["coverage", "ring_at_elevation", "plan_rings", "rig_of_scan", "COVERAGE_MIN_COSINE"]
 
@@ -33,15 +33,14 @@ def coverage(points, triangles, cameras, *, min_cosine=COVERAGE_MIN_COSINE):
     best = np.zeros(len(points))
     footprint = np.full(len(points), np.inf)
     options = FusionOptions(min_cosine=min_cosine, two_sided=True, silhouette_margin=0.0)
-    for cam in cameras:
-        # a blank frame: only which vertices the view accepts matters here
-        view = FusionView(np.zeros((cam.height, cam.width), np.float32), cam)
-        out = fuse_temperatures(points, triangles, normals, [view], options)
-        seen = out["Observed"]
-        count += seen
-        best = np.where(seen, np.maximum(best, out["WeightSum"]), best)
-        depth = (points[seen] - cam.center) @ cam.R[2]
-        footprint[seen] = np.minimum(footprint[seen], depth / cam.K[0, 0])
+    # blank frames: only which vertices each view accepts matters here (the fusion's own visibility)
+    views = [FusionView(np.zeros((cam.height, cam.width), np.float32), cam) for cam in cameras]
+    for _, view, idx, w, _ in _visible_samples(points, triangles, normals, views, options, 1):
+        cam = view.camera
+        count[idx] += 1
+        best[idx] = np.maximum(best[idx], w)
+        depth = (points[idx] - cam.center) @ cam.R[2]
+        footprint[idx] = np.minimum(footprint[idx], depth / cam.K[0, 0])
     footprint[~np.isfinite(footprint)] = np.nan
     return {"ViewCount": count, "BestCosine": best, "Footprint": footprint}
 

@@ -11,12 +11,10 @@ from ..filters.comparison import apply_transform
 from ..filters.coverage import plan_rings, rig_of_scan
 from ..filters.pipeline import write_polydata
 from ..jsonio import write_json
-from ..readers.fea import read_fea_result
+from ..readers.fea import LENGTH_SCALE, read_fea_result
 from ..scan import load_scan
 from ..vtkglue.arrays import add_array, outer_surface, polydata, polydata_arrays
 from .progress import Progress
-
-UNIT_MM = {"mm": 1.0, "cm": 10.0, "m": 1000.0, "in": 25.4}
 
 
 def _rig_and_placement(source):
@@ -48,7 +46,7 @@ def cmd_plan(args):
     if len(tris) == 0:
         msg = f"{args.part}: the part has no surface cells"
         raise InputError(msg)
-    scale = UNIT_MM.get(str(fea.metadata.get("length_unit", "mm")), 1.0) / UNIT_MM.get(unit, 1.0)
+    scale = LENGTH_SCALE.get(str(fea.metadata.get("length_unit", "mm")), 1.0) / LENGTH_SCALE.get(unit, 1.0)
     world = pts * scale
     if placement is not None:
         world = apply_transform(world, placement)
