@@ -301,11 +301,13 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
     if stride == 1:
         view, nodes, y, w = obs.flat()
     else:
-        # many views: tau is fitted on every stride-th sample of each view (memory bounded),
-        # the temperatures are then brought to the reference time with every sample
+        # many views: tau is fitted on every stride-th vertex with all of its samples, so that
+        # the overlaps between views (what shows the cooling) are kept whole (memory
+        # bounded); the temperatures are then brought to the reference time with every sample
         sub = Observations()
         for i, (nd, vals, wts) in enumerate(zip(obs.nodes, obs.values, obs.weights)):
-            sub.add(obs.times[i], nd[i % stride::stride], vals[i % stride::stride], wts[i % stride::stride])
+            keep = np.asarray(nd) % stride == 0
+            sub.add(obs.times[i], nd[keep], vals[keep], wts[keep])
         view, nodes, y, w = sub.flat()
     t = times[view] - t_ref
     excess = y - ambient

@@ -260,9 +260,32 @@ def test_newton_compensation_of_many_samples_fits_on_a_subsample_and_keeps_every
     whole, fit_whole = cooling.compensate_newton(obs, n, ambient=ambient)
     monkeypatch.setattr(cooling, "FIT_SAMPLES", 10_000)  # 90 000 samples: every 9th is fitted
     part, fit_part = cooling.compensate_newton(obs, n, ambient=ambient)
-    assert fit_whole["fit_samples"] == 90_000 and abs(fit_part["fit_samples"] - 10_000) <= views
+    assert fit_whole["fit_samples"] == 90_000 and abs(fit_part["fit_samples"] - 10_000) <= 1_000
     for fit in (fit_whole, fit_part):
         assert fit["tau_s"] == pytest.approx(tau, rel=0.02)
     # every vertex is still brought back with all of its samples: the truth to the noise
     assert np.nanmax(np.abs(part[seen] - (ambient + theta[seen]))) < 0.2
     assert np.nanmax(np.abs(part - whole)) < 0.05
+
+
+def test_newton_subsample_keeps_each_vertex_whole_so_a_part_that_does_not_cool_shows_no_cooling(monkeypatch):
+    """A turntable scan of a part at rest: each view sees an arc of the vertices, the
+    arcs overlap. Fitted on a subsample, the views' overlaps must survive it: a part that
+    does not cool shows no cooling (not the fastest time constant, which explains a
+    vertex seen once by any temperature)."""
+    from thermocarve.filters import cooling
+
+    rng = np.random.default_rng(5)
+    n, views, ambient = 36_000, 36, 22.0
+    truth = ambient + 5.0 + 30.0 * rng.random(n)
+    obs = cooling.Observations()
+    for i in range(views):
+        nodes = np.arange(i * 997, i * 997 + 9000) % n  # an arc a quarter of the way round
+        nodes = np.sort(nodes)
+        obs.add(20.0 * i, nodes, truth[nodes] + rng.normal(0, 0.1, nodes.size), 0.5 + rng.random(nodes.size))
+    monkeypatch.setattr(cooling, "FIT_SAMPLES", 30_000)  # 324 000 samples: a subsample is fitted
+    compensated, fit = cooling.compensate_newton(obs, n, ambient=ambient, only_if_better=0.8)
+    assert fit["fit_samples"] < 40_000
+    assert compensated is None and fit["model"] == "off"
+    _, forced = cooling.compensate_newton(obs, n, ambient=ambient)
+    assert forced["tau_s"] > 2_000.0
