@@ -91,6 +91,8 @@ benchmark: $(BENCHVENV)/.installed
 	$(BENCHVENV)/bin/python benchmarks/bench_calibration.py
 	$(BENCHVENV)/bin/python benchmarks/bench_demo.py
 	$(BENCHVENV)/bin/python benchmarks/bench_cooling.py
+	$(BENCHVENV)/bin/python benchmarks/bench_large.py
+	$(BENCHVENV)/bin/python benchmarks/bench_parallel.py
 
 clean:
 	rm -rf $(VENV) $(PVVENV) $(DEMO_OUT) build *.egg-info

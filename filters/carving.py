@@ -35,6 +35,10 @@ from ..errors import CarvingError
 __all__ = ["CarveResult", "CarvingError", "CarvingWarning", "carve_grid", "octree_carve", "bounds_from_cameras", "OUTSIDE_IMAGE"]
 
 OUTSIDE_IMAGE = ("auto", "carve", "keep")
+MAX_LEVEL = 12
+CHUNK_CUBES = 400_000  # cubes classified at once: bounds the temporaries (about 200 bytes a cube)
+# a cube's children in VTK's hyper tree order (x fastest): child c is (c & 1, c >> 1 & 1, c >> 2)
+CHILDREN = np.array([[c & 1, (c >> 1) & 1, c >> 2] for c in range(8)], dtype=np.int32)
 
 
 
@@ -48,10 +52,14 @@ class CarveResult:
 
     ``occupancy[i, j, k]`` is the voxel whose centre is ``origin + (i, j, k) * spacing``
     (x, y, z); it is the crop ``offset .. offset + shape`` of the full
-    ``grid_size**3`` grid of level ``level``.
+    ``grid_size**3`` grid of level ``level``. A sparse result (``octree_carve(...,
+    dense=False)``) has ``occupancy`` ``None`` and only ``cubes``: the kept cubes as
+    ``(level, ijk (n, 3))`` pairs, a cube ``ijk`` of level ``l`` covering the voxels
+    ``ijk * 2**(level - l)`` .. ``(ijk + 1) * 2**(level - l) - 1`` of the finest grid;
+    its memory follows the hull's surface, not its volume.
     """
 
-    occupancy: np.ndarray
+    occupancy: np.ndarray | None
     origin: np.ndarray
     spacing: float
     level: int
@@ -60,17 +68,90 @@ class CarveResult:
     stats: list = field(default_factory=list)
     bounds: list | None = None
     touches_bounds: bool = False
+    cubes: list | None = None
+    tree: dict | None = None
+
+    @property
+    def n_voxels(self):
+        """Occupied voxels of the finest level."""
+        if self.occupancy is not None:
+            return int(self.occupancy.sum())
+        return int(sum(len(c) * 8 ** (self.level - lv) for lv, c in self.cubes))
 
     @property
     def volume(self):
-        return float(self.occupancy.sum()) * self.spacing**3
+        return float(self.n_voxels) * self.spacing**3
+
+    @property
+    def shape(self):
+        """The crop's shape (voxels along x, y, z)."""
+        if self.occupancy is not None:
+            return tuple(self.occupancy.shape)
+        return tuple(int(x) for x in self._crop()[1] - self._crop()[0])
+
+    def _crop(self):
+        return _crop_of(self.cubes, self.level, self.grid_size)
+
+    def dense(self):
+        """This result with its dense occupancy crop (itself when it has one)."""
+        if self.occupancy is not None:
+            return self
+        off, end = self._crop()
+        occ = _dense_occupancy(self.cubes, self.level, off, end)
+        return CarveResult(occ, self.cube_origin + (off + 0.5) * self.spacing, self.spacing, self.level, off, self.grid_size,
+                           self.stats, self.bounds, self.touches_bounds, self.cubes)
+
+    @property
+    def cube_origin(self):
+        """The full grid's corner: voxel ``(i, j, k)`` of the finest level has its centre at
+        ``cube_origin + ((i, j, k) + 0.5) * spacing``."""
+        return np.asarray(self.origin, dtype=float) - (np.asarray(self.offset, dtype=float) + 0.5) * self.spacing
 
     def full_occupancy(self):
+        d = self.dense()
         out = np.zeros((self.grid_size,) * 3, dtype=bool)
-        i, j, k = self.offset
-        a, b, c = self.occupancy.shape
-        out[i : i + a, j : j + b, k : k + c] = self.occupancy
+        i, j, k = d.offset
+        a, b, c = d.occupancy.shape
+        out[i : i + a, j : j + b, k : k + c] = d.occupancy
         return out
+
+
+def _crop_of(cubes, max_level, n, pad=1):
+    """``(off, end)`` (3,) each: the finest-level index box of the kept cubes, ``pad``
+    voxels wider on each side within the grid."""
+    lo_idx = np.full(3, n, dtype=np.int64)
+    hi_idx = np.zeros(3, dtype=np.int64)
+    for level, c in cubes:
+        if len(c):
+            scale = 2 ** (max_level - level)
+            lo_idx = np.minimum(lo_idx, c.min(axis=0).astype(np.int64) * scale)
+            hi_idx = np.maximum(hi_idx, (c.max(axis=0).astype(np.int64) + 1) * scale)
+    return np.maximum(lo_idx - pad, 0), np.minimum(hi_idx + pad, n)
+
+
+def _dense_occupancy(cubes, max_level, off, end):
+    """The kept cubes expanded into a dense bool crop ``off .. end`` of the finest grid."""
+    occ = np.zeros(tuple(end - off), dtype=bool)
+    for level, c in cubes:
+        if not len(c):
+            continue
+        scale = 2 ** (max_level - level)
+        starts = c.astype(np.int64) * scale - off
+        if scale == 1:
+            occ[starts[:, 0], starts[:, 1], starts[:, 2]] = True
+            continue
+        if scale >= 4 and len(c) <= 100_000:  # few large blocks: slices are cheapest
+            for s in starts:
+                occ[s[0] : s[0] + scale, s[1] : s[1] + scale, s[2] : s[2] + scale] = True
+            continue
+        # many small blocks: offsets within the block, vectorised over cubes
+        r = np.arange(scale)
+        block = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+        step = max(1, 2_000_000 // scale**3)
+        for chunk in range(0, len(starts), step):
+            p = (starts[chunk : chunk + step][:, None, :] + block[None]).reshape(-1, 3)
+            occ[p[:, 0], p[:, 1], p[:, 2]] = True
+    return occ
 
 
 def carve_grid(bounds, level):
@@ -202,6 +283,11 @@ def octree_carve(
     border_views=None,
     start_level=3,
     progress=None,
+    dense=True,
+    record_tree=False,
+    resting_face=None,
+    piece=None,
+    gather=None,
     _check_bounds=True,
     _conservative_leaves=False,
 ):
@@ -212,7 +298,7 @@ def octree_carve(
     masks : sequence of V bool arrays (H_i, W_i), the silhouettes.
     cameras : sequence of V :class:`~thermocarve.camera.Camera` with matching sizes.
     bounds : ``[xmin, xmax, ymin, ymax, zmin, zmax]`` (world units) containing the part.
-    max_level : octree depth; the grid has ``2**max_level`` voxels a side (1..10).
+    max_level : octree depth; the grid has ``2**max_level`` voxels a side (1..12).
     tolerance : a cube is removed only when at least this many views say outside
         (``k``; 1 is the strict visual hull; larger values forgive imperfect masks).
     outside_image : what a view says about parts of a cube that project outside its
@@ -220,6 +306,16 @@ def octree_carve(
         (``keep`` for views whose silhouette touches the border, ``carve`` otherwise).
     border_views : optional V bools overriding "touches the border" for ``auto``.
     progress : callable ``progress(level_done, max_level)``.
+    dense : also expand the kept cubes into the dense occupancy crop (``False``: only
+        the sparse ``cubes``, for fine levels of large parts).
+    record_tree : keep the status of every tested cube (``tree``: per level, in
+        breadth-first order), from which :func:`~thermocarve.filters.octree_output.hyper_tree_grid`
+        builds VTK's octree.
+    resting_face : the face of the bounds the part rests on (``"ymin"``...: the table),
+        which the hull is expected to reach: no warning there.
+    piece, gather : ``(rank, ranks)``: carve only every ``ranks``-th cube of the first
+        level, from the ``rank``-th; ``gather(cubes, stats)`` joins the ranks' results
+        (:mod:`thermocarve.parallel`), after which every rank has the whole hull.
 
     Returns
     -------
@@ -240,8 +336,8 @@ def octree_carve(
     if len(masks) != len(cameras):
         msg = f"got {len(masks)} masks but {len(cameras)} cameras"
         raise CarvingError(msg)
-    if not 1 <= int(max_level) <= 10:
-        msg = f"max_level must be within 1..10, got {max_level}"
+    if not 1 <= int(max_level) <= MAX_LEVEL:
+        msg = f"max_level must be within 1..{MAX_LEVEL}, got {max_level}"
         raise CarvingError(msg)
     max_level = int(max_level)
     if int(tolerance) != tolerance or not 1 <= tolerance <= len(masks):
@@ -274,128 +370,93 @@ def octree_carve(
     cube_origin, side, _ = carve_grid(bounds, max_level)
     bmin, bmax = b[:, 0], b[:, 1]
     s0 = min(int(start_level), max_level)
-    n0 = 2**s0
-    g = np.arange(n0, dtype=np.int32)
-    ijk = np.stack(np.meshgrid(g, g, g, indexing="ij"), axis=-1).reshape(-1, 3)
-    pending = np.ones((V, len(ijk)), dtype=bool)
-    outs = np.zeros(len(ijk), dtype=np.int16)
-    children = np.array([[a, b_, c] for a in (0, 1) for b_ in (0, 1) for c in (0, 1)], dtype=np.int32)
+    # the cubes of a level are held as their ambiguous parents and made chunk by chunk, so
+    # that memory follows the hull's surface band, never the volume of the finest level
+    # the first level's cubes in breadth-first (hyper tree) order: every level's cubes then
+    # come out in the order of VTK's hyper tree grid descriptor
+    first = np.zeros((1, 3), dtype=np.int32)
+    for _ in range(s0):
+        first = ((2 * first)[:, None, :] + CHILDREN[None]).reshape(-1, 3)
+    if piece is not None:  # this rank's share of the first level's cubes
+        first = first[int(piece[0]) :: int(piece[1])]
+    parents = (first, np.ones((V, len(first)), dtype=bool), np.zeros(len(first), dtype=np.int16))
+    tree = [] if record_tree else None  # per level: status of every tested cube (0 out, 1 in, 2 split)
+    expand = False
     full = []  # (level, ijk) of kept cubes
     stats = []
     for level in range(s0, max_level + 1):
         h = side / 2**level
-        centres = cube_origin + (ijk + 0.5) * h
-        tested = len(ijk)
-        if level < max_level:
-            # cubes with no voxel centre inside the bounds go; cubes only partly inside stay ambiguous
-            alive = np.ones(tested, dtype=bool)
-            partial = np.zeros(tested, dtype=bool)
-            for a in range(3):
-                lo_a = centres[:, a] - 0.5 * h
-                hi_a = centres[:, a] + 0.5 * h
-                alive &= (hi_a > bmin[a]) & (lo_a < bmax[a])
-                partial |= (lo_a < bmin[a]) | (hi_a > bmax[a])
-            for vi, view in enumerate(views):
-                idx = np.nonzero(pending[vi] & alive)[0]
-                if idx.size == 0:
-                    continue
-                cls = view.classify_boxes(centres[idx], 0.5 * h)
-                decided = idx[cls != 0]
-                pending[vi, decided] = False
-                out_idx = idx[cls == 1]
-                outs[out_idx] += 1
-                alive[out_idx[outs[out_idx] >= k_out]] = False
-            ambiguous = alive & (pending.any(axis=0) | partial)
-            inside = alive & ~ambiguous
-            full.append((level, ijk[inside]))
-            stats.append({"level": level, "tested": tested, "outside": int(tested - alive.sum()), "inside": int(inside.sum()), "ambiguous": int(ambiguous.sum())})
-            sel = np.nonzero(ambiguous)[0]
-            ijk = ((2 * ijk[sel])[:, None, :] + children[None]).reshape(-1, 3)
-            pending = np.repeat(pending[:, sel], 8, axis=1)
-            outs = np.repeat(outs[sel], 8)
-        else:
-            alive = np.ones(tested, dtype=bool)
-            for a in range(3):
-                alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
-            for vi, view in enumerate(views):
-                idx = np.nonzero(pending[vi] & alive)[0]
-                if idx.size == 0:
-                    continue
-                # conservative leaves (for bounds): only a whole cube outside a silhouette goes
-                o = (view.classify_boxes(centres[idx], 0.5 * h) == 1) if _conservative_leaves else view.centre_outside(centres[idx])
-                out_idx = idx[o]
-                outs[out_idx] += 1
-                alive[out_idx[outs[out_idx] >= k_out]] = False
-            full.append((level, ijk[alive]))
-            stats.append({"level": level, "tested": tested, "outside": int(tested - alive.sum()), "inside": int(alive.sum()), "ambiguous": 0})
+        row = {"level": level, "tested": 0, "outside": 0, "inside": 0, "ambiguous": 0}
+        next_parts = []
+        p_ijk, p_pending, p_outs = parents
+        step = max(1, CHUNK_CUBES // 8) if expand else CHUNK_CUBES
+        for c0 in range(0, len(p_ijk), step):
+            c1 = c0 + step
+            if expand:
+                ijk = ((2 * p_ijk[c0:c1])[:, None, :] + CHILDREN[None]).reshape(-1, 3)
+                pending = np.repeat(p_pending[:, c0:c1], 8, axis=1)
+                outs = np.repeat(p_outs[c0:c1], 8)
+            else:
+                ijk, pending, outs = p_ijk[c0:c1], p_pending[:, c0:c1].copy(), p_outs[c0:c1].copy()
+            centres = cube_origin + (ijk + 0.5) * h
+            tested = len(ijk)
+            if level < max_level:
+                inside, ambiguous = _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax)
+                sel = np.nonzero(ambiguous)[0]
+                if len(sel):
+                    next_parts.append((ijk[sel], pending[:, sel], outs[sel]))
+            else:
+                inside = _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, _conservative_leaves)
+                ambiguous = np.zeros(0, dtype=bool)
+            if tree is not None:
+                status = inside.astype(np.uint8)
+                if len(ambiguous):
+                    status[ambiguous] = 2
+                tree.append((level, status))
+            kept = ijk[inside]
+            if len(kept):
+                full.append((level, kept))
+            n_in, n_amb = int(inside.sum()), int(ambiguous.sum())
+            row["tested"] += tested
+            row["inside"] += n_in
+            row["ambiguous"] += n_amb
+            row["outside"] += tested - n_in - n_amb
+        stats.append(row)
         if progress is not None:
             progress(level, max_level)
-        if len(ijk) == 0 and level < max_level:
-            break
+        if level < max_level:
+            if not next_parts:
+                break
+            parents = tuple(np.concatenate(part, axis=-1 if i == 1 else 0) for i, part in enumerate(zip(*next_parts)))
+            expand = True
 
-    total_kept = sum(len(x) for _, x in full)
-    if total_kept == 0:
+    if gather is not None:  # the ranks' cubes joined: every rank goes on with the whole hull
+        full, stats = gather(full, stats)
+        tree = None
+    if not full:
         msg = (
             "every voxel was carved away: the silhouettes have no common region inside the bounds "
             "(check the cameras' poses, the masks and the bounds)"
         )
         raise CarvingError(msg)
 
-    # dense occupancy of the occupied region only: kept cubes of every level, expanded
     n = 2**max_level
-    lo_idx = np.full(3, n, dtype=np.int64)
-    hi_idx = np.zeros(3, dtype=np.int64)
-    for level, cubes in full:
-        if len(cubes):
-            scale = 2 ** (max_level - level)
-            lo_idx = np.minimum(lo_idx, cubes.min(axis=0).astype(np.int64) * scale)
-            hi_idx = np.maximum(hi_idx, (cubes.max(axis=0).astype(np.int64) + 1) * scale)
-    pad = 1
-    off = np.maximum(lo_idx - pad, 0)
-    end = np.minimum(hi_idx + pad, n)
-    occ = np.zeros(tuple(end - off), dtype=bool)
-    for level, cubes in full:
-        if not len(cubes):
-            continue
-        scale = 2 ** (max_level - level)
-        starts = cubes.astype(np.int64) * scale - off
-        if scale == 1:
-            occ[starts[:, 0], starts[:, 1], starts[:, 2]] = True
-            continue
-        if scale >= 4 and len(cubes) <= 100_000:  # few large blocks: slices are cheapest
-            for s in starts:
-                occ[s[0] : s[0] + scale, s[1] : s[1] + scale, s[2] : s[2] + scale] = True
-            continue
-        # many small blocks: offsets within the block, vectorised over cubes
-        r = np.arange(scale)
-        if len(cubes) * scale**3 <= 50_000_000:
-            block = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
-            for chunk in range(0, len(starts), max(1, 2_000_000 // scale**3)):
-                s = starts[chunk : chunk + max(1, 2_000_000 // scale**3)]
-                p = (s[:, None, :] + block[None]).reshape(-1, 3)
-                occ[p[:, 0], p[:, 1], p[:, 2]] = True
-        else:  # pragma: no cover - very coarse cubes in huge grids
-            for s in starts:
-                occ[s[0] : s[0] + scale, s[1] : s[1] + scale, s[2] : s[2] + scale] = True
-
     spacing = side / n
+    off, end = _crop_of(full, max_level, n)
+    occ = _dense_occupancy(full, max_level, off, end) if dense else None
     origin = cube_origin + (off + 0.5) * spacing
-    result = CarveResult(occ, origin, spacing, max_level, off, n, stats, b.ravel().tolist())
+    result = CarveResult(occ, origin, spacing, max_level, off, n, stats, b.ravel().tolist(), cubes=full)
+    if tree is not None:
+        result.tree = {"start_level": s0, "levels": [(lv, np.concatenate([st for l2, st in tree if l2 == lv]))
+                                                     for lv in sorted({lv for lv, _ in tree})]}
+    elif record_tree:
+        result.tree = tree_from_cubes(full, s0, max_level)
     if _check_bounds:
         idx_lo = np.ceil((bmin - cube_origin) / spacing - 0.5).astype(int)
         idx_hi = np.floor((bmax - cube_origin) / spacing - 0.5).astype(int)
-        full_lo = off
-        full_hi = off + np.array(occ.shape) - 1
-        touching = []
-        for axis in range(3):
-            sl_lo = idx_lo[axis] - full_lo[axis]
-            sl_hi = idx_hi[axis] - full_lo[axis]
-            for face, s in (("min", sl_lo), ("max", sl_hi)):
-                if 0 <= s < occ.shape[axis] and full_lo[axis] <= s + full_lo[axis] <= full_hi[axis]:
-                    if np.take(occ, s, axis=axis).any():
-                        touching.append(f"{'xyz'[axis]}{face}")
+        touching = _faces_touched(full, max_level, idx_lo, idx_hi)
         inside = [max(0, hi - lo + 1) for lo, hi in zip(idx_lo, idx_hi)]
-        fill = float(occ.sum()) / max(1, int(np.prod(inside)))
+        fill = float(result.n_voxels) / max(1, int(np.prod(inside)))
         cut = sum(bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in (np.asarray(x, dtype=bool) for x in masks))
         cause = ""
         if cut > len(masks) / 2:
@@ -405,15 +466,108 @@ def octree_carve(
             msg = (f"the silhouettes carve nothing: the hull fills {100 * fill:.0f} % of the bounds"
                    + (cause or " (masks that are all part: a threshold below the background, or white masks?)"))
             raise CarvingError(msg)
-        if touching:
+        warn_at = [f for f in touching if f != resting_face]
+        if warn_at:
             result.touches_bounds = True
             warnings.warn(
-                f"the carved hull touches the bounds at {', '.join(touching)}"
+                f"the carved hull touches the bounds at {', '.join(warn_at)}"
                 + (cause or ": the part may extend beyond them (enlarge the scan's bounds)"),
                 CarvingWarning,
                 stacklevel=2,
             )
     return result
+
+
+def tree_from_cubes(cubes, start_level, max_level):
+    """The breadth-first statuses (0 outside, 1 inside, 2 split) of the octree whose
+    inside leaves are ``cubes``: a cube is split where a kept cube lies below it. (The
+    carving's own tree may also split cubes that all end outside; this one holds the
+    same occupancy.)"""
+    by_level = {lv: c.astype(np.int64) for lv, c in cubes}
+    first = np.zeros((1, 3), dtype=np.int64)
+    for _ in range(start_level):
+        first = ((2 * first)[:, None, :] + CHILDREN[None]).reshape(-1, 3)
+    nodes, levels = first, []
+    for level in range(start_level, max_level + 1):
+        n = 2**level
+
+        def key(ijk, n=n):
+            return (ijk[:, 0] * n + ijk[:, 1]) * n + ijk[:, 2]
+
+        k = key(nodes)
+        inside = np.isin(k, key(by_level[level])) if level in by_level else np.zeros(len(nodes), dtype=bool)
+        below = [by_level[lv] >> (lv - level) for lv in by_level if lv > level]
+        split = np.isin(k, key(np.concatenate(below))) if below else np.zeros(len(nodes), dtype=bool)
+        status = inside.astype(np.uint8)
+        status[split] = 2
+        levels.append((level, status))
+        if not split.any():
+            break
+        nodes = ((2 * nodes[split])[:, None, :] + CHILDREN[None]).reshape(-1, 3)
+    return {"start_level": start_level, "levels": levels}
+
+
+def _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax):
+    """One chunk of a level above the finest: ``(inside, ambiguous)`` bools per cube;
+    ``pending`` (views still to decide) and ``outs`` (views that said outside) are
+    updated in place. Cubes with no voxel centre inside the bounds go; cubes only partly
+    inside stay ambiguous."""
+    tested = len(centres)
+    alive = np.ones(tested, dtype=bool)
+    partial = np.zeros(tested, dtype=bool)
+    for a in range(3):
+        lo_a = centres[:, a] - 0.5 * h
+        hi_a = centres[:, a] + 0.5 * h
+        alive &= (hi_a > bmin[a]) & (lo_a < bmax[a])
+        partial |= (lo_a < bmin[a]) | (hi_a > bmax[a])
+    for vi, view in enumerate(views):
+        idx = np.nonzero(pending[vi] & alive)[0]
+        if idx.size == 0:
+            continue
+        cls = view.classify_boxes(centres[idx], 0.5 * h)
+        decided = idx[cls != 0]
+        pending[vi, decided] = False
+        out_idx = idx[cls == 1]
+        outs[out_idx] += 1
+        alive[out_idx[outs[out_idx] >= k_out]] = False
+    ambiguous = alive & (pending.any(axis=0) | partial)
+    return alive & ~ambiguous, ambiguous
+
+
+def _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, conservative):
+    """One chunk of the finest level: the kept voxels (bool per cube), decided by the
+    voxel centre's pixel in every view still pending (``conservative``: only a whole
+    cube outside a silhouette goes)."""
+    alive = np.ones(len(centres), dtype=bool)
+    for a in range(3):
+        alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
+    for vi, view in enumerate(views):
+        idx = np.nonzero(pending[vi] & alive)[0]
+        if idx.size == 0:
+            continue
+        o = (view.classify_boxes(centres[idx], 0.5 * h) == 1) if conservative else view.centre_outside(centres[idx])
+        out_idx = idx[o]
+        outs[out_idx] += 1
+        alive[out_idx[outs[out_idx] >= k_out]] = False
+    return alive
+
+
+def _faces_touched(cubes, max_level, idx_lo, idx_hi):
+    """The faces of the bounds (``xmin`` ...) whose first voxel layer inside holds a kept
+    voxel."""
+    touching = []
+    for axis in range(3):
+        for face, plane in (("min", idx_lo[axis]), ("max", idx_hi[axis])):
+            hit = False
+            for level, c in cubes:
+                scale = 2 ** (max_level - level)
+                lo = c[:, axis].astype(np.int64) * scale
+                if np.any((lo <= plane) & (plane < lo + scale)):
+                    hit = True
+                    break
+            if hit:
+                touching.append(f"{'xyz'[axis]}{face}")
+    return touching
 
 
 def level_for_resolution(bounds, voxel_size):

@@ -10,6 +10,8 @@ pixels mix object and background) can be excluded. A vertex no view sees gets Na
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
 import cv2
@@ -154,61 +156,105 @@ def _prepare(points, triangles, normals, views, options, overrides):
     return options, points, triangles, normals, views
 
 
-def _visible_samples(points, triangles, normals, views, options, channels):
+def fusion_workers(n_views):
+    """Views whose visibility is worked out side by side: numpy releases the GIL in its
+    array loops, so a few threads use the machine's cores (``THERMOCARVE_THREADS``
+    overrides; 1: one view at a time). The results are accumulated in view order, so
+    they do not depend on it."""
+    wanted = os.environ.get("THERMOCARVE_THREADS")
+    n = int(wanted) if wanted and wanted.isdigit() and int(wanted) > 0 else min(4, os.cpu_count() or 1)
+    return max(1, min(n, n_views))
+
+
+def _visible_samples(points, triangles, normals, views, options, channels, share=None):
     """Per view: ``(index, view, vertex ids, weights, sampled frame values)`` of the
     vertices the view sees (depth buffer, grazing angle, border, silhouette band, depth
     steps), the frame sampled bilinearly at their projections (``channels`` 1: (k,),
-    3: (k, 3)); samples that are not finite are dropped."""
+    3: (k, 3)); samples that are not finite are dropped. Views are worked out a few at
+    a time (:func:`fusion_workers`) and yielded in order. ``share``: ``(mine, exchange)``
+    of :func:`thermocarve.parallel.samples_exchange`: this rank works out its views only
+    and the ranks exchange their samples."""
+    edge = _median_edge(points, triangles)
+    workers = fusion_workers(len(views))
+
+    def one(index):
+        return _view_samples(index, views[index], points, triangles, normals, options, channels, edge)
+
+    if share is not None:
+        mine, exchange = share
+        own = {}
+        for index in (i for i in range(len(views)) if mine(i)):
+            _, _, idx, w, values = one(index)
+            own[index] = (idx, w, values)
+        everyone = exchange(own)
+        for index in range(len(views)):
+            idx, w, values = everyone[index]
+            yield index, views[index], idx, w, values
+        return
+
+    if workers == 1:
+        for index in range(len(views)):
+            yield one(index)
+        return
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        # at most ``workers`` views ahead of the one yielded: their temporaries stay bounded
+        pending = [pool.submit(one, i) for i in range(min(workers, len(views)))]
+        for index in range(len(views)):
+            result = pending.pop(0).result()
+            if index + workers < len(views):
+                pending.append(pool.submit(one, index + workers))
+            yield result
+
+
+def _view_samples(index, view, points, triangles, normals, options, channels, edge):
     min_cosine, border_margin, silhouette_margin = options.min_cosine, options.border_margin, options.silhouette_margin
     depth_tolerance, two_sided, occlusion_margin = options.depth_tolerance, options.two_sided, options.occlusion_margin
     cull_backfaces = options.cull_backfaces and not two_sided  # a two-sided shell has no back faces
-    edge = _median_edge(points, triangles)
-    for index, view in enumerate(views):
-        cam = view.camera
-        frame = np.asarray(view.frame)
-        H, W = frame.shape[:2]
-        if (channels == 1 and frame.ndim != 2) or (channels == 3 and (frame.ndim != 3 or frame.shape[2] != 3)):
-            what = "a thermal (H, W)" if channels == 1 else "a colour (H, W, 3)"
-            msg = f"view {index}: this fusion needs {what} frame, got shape {frame.shape}"
-            raise InputError(msg)
-        if cam.width is not None and (W, H) != (cam.width, cam.height):
-            msg = f"view {index}: frame is {W}x{H} but the camera's image is {cam.width}x{cam.height}"
-            raise InputError(msg)
-        uv, z = cam.project(points, return_depth=True)
-        u, v = uv[:, 0], uv[:, 1]
-        zbuf, _ = rasterise(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
-        direction = points - cam.center
-        cosine = -np.einsum("ij,ij->i", normals, direction) / np.sqrt(np.einsum("ij,ij->i", direction, direction))
-        if two_sided:
-            cosine = np.abs(cosine)
-        m = float(border_margin)
-        ok = (z > 0) & np.isfinite(u) & (u >= m) & (u <= W - 1 - m) & (v >= m) & (v <= H - 1 - m) & (cosine >= max(min_cosine, 1e-6))
-        idx = np.nonzero(ok)[0]
-        iu = np.clip(np.floor(u[idx] + 0.5).astype(np.int64), 0, W - 1)
-        iv = np.clip(np.floor(v[idx] + 0.5).astype(np.int64), 0, H - 1)
-        footprint = z[idx] / cam.K[0, 0]
-        tol = depth_tolerance if depth_tolerance is not None else 2.0 * edge + 1.5 * footprint / np.maximum(cosine[idx], 0.1)
-        visible = z[idx] <= zbuf[iv, iu] + tol
-        if occlusion_margin and occlusion_margin > 0:
-            # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
-            # outline) mix two surfaces: a vertex that samples them is not used
-            edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin)))
-            visible &= ~edges[iv, iu]
-        if view.mask is not None and silhouette_margin and silhouette_margin > 0:
-            dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3)
-            visible &= dist[iv, iu] > silhouette_margin
-        idx = idx[visible]
-        if channels == 1:
-            values = _bilinear(frame, u[idx], v[idx]) if idx.size else np.zeros(0)
-            finite = np.isfinite(values)
-        else:
-            values = np.column_stack([_bilinear(frame[..., c], u[idx], v[idx]) for c in range(3)]) if idx.size else np.zeros((0, 3))
-            finite = np.isfinite(values).all(axis=1)
-        idx, values = idx[finite], values[finite]
-        yield index, view, idx, cosine[idx], values
+    cam = view.camera
+    frame = np.asarray(view.frame)
+    H, W = frame.shape[:2]
+    if (channels == 1 and frame.ndim != 2) or (channels == 3 and (frame.ndim != 3 or frame.shape[2] != 3)):
+        what = "a thermal (H, W)" if channels == 1 else "a colour (H, W, 3)"
+        msg = f"view {index}: this fusion needs {what} frame, got shape {frame.shape}"
+        raise InputError(msg)
+    if cam.width is not None and (W, H) != (cam.width, cam.height):
+        msg = f"view {index}: frame is {W}x{H} but the camera's image is {cam.width}x{cam.height}"
+        raise InputError(msg)
+    uv, z = cam.project(points, return_depth=True)
+    u, v = uv[:, 0], uv[:, 1]
+    zbuf, _ = rasterise(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
+    direction = points - cam.center
+    cosine = -np.einsum("ij,ij->i", normals, direction) / np.sqrt(np.einsum("ij,ij->i", direction, direction))
+    if two_sided:
+        cosine = np.abs(cosine)
+    m = float(border_margin)
+    ok = (z > 0) & np.isfinite(u) & (u >= m) & (u <= W - 1 - m) & (v >= m) & (v <= H - 1 - m) & (cosine >= max(min_cosine, 1e-6))
+    idx = np.nonzero(ok)[0]
+    iu = np.clip(np.floor(u[idx] + 0.5).astype(np.int64), 0, W - 1)
+    iv = np.clip(np.floor(v[idx] + 0.5).astype(np.int64), 0, H - 1)
+    footprint = z[idx] / cam.K[0, 0]
+    tol = depth_tolerance if depth_tolerance is not None else 2.0 * edge + 1.5 * footprint / np.maximum(cosine[idx], 0.1)
+    visible = z[idx] <= zbuf[iv, iu] + tol
+    if occlusion_margin and occlusion_margin > 0:
+        # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
+        # outline) mix two surfaces: a vertex that samples them is not used
+        edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin)))
+        visible &= ~edges[iv, iu]
+    if view.mask is not None and silhouette_margin and silhouette_margin > 0:
+        dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3)
+        visible &= dist[iv, iu] > silhouette_margin
+    idx = idx[visible]
+    if channels == 1:
+        values = _bilinear(frame, u[idx], v[idx]) if idx.size else np.zeros(0)
+        finite = np.isfinite(values)
+    else:
+        values = np.column_stack([_bilinear(frame[..., c], u[idx], v[idx]) for c in range(3)]) if idx.size else np.zeros((0, 3))
+        finite = np.isfinite(values).all(axis=1)
+    idx, values = idx[finite], values[finite]
+    return index, view, idx, cosine[idx], values
 
 
-def fuse_colours(points, triangles, normals, views, options=None, *, progress=None, **overrides):
+def fuse_colours(points, triangles, normals, views, options=None, *, progress=None, share=None, **overrides):
     """Fuse colour frames onto a mesh's vertices with the thermal fusion's visibility and
     weights (thesis chapter 5): ``views`` are :class:`FusionView` with (H, W, 3) RGB
     frames (0-255). Returns ``Color`` (N, 3) uint8 (0 where unseen), ``ColorStd`` (N,)
@@ -218,7 +264,7 @@ def fuse_colours(points, triangles, normals, views, options=None, *, progress=No
     n = len(points)
     wsum, wc, wc2 = np.zeros(n), np.zeros((n, 3)), np.zeros((n, 3))
     count = np.zeros(n, dtype=np.int32)
-    for index, _, idx, w, rgb in _visible_samples(points, triangles, normals, views, options, 3):
+    for index, _, idx, w, rgb in _visible_samples(points, triangles, normals, views, options, 3, share):
         wsum[idx] += w
         wc[idx] += w[:, None] * rgb
         wc2[idx] += w[:, None] * rgb * rgb
@@ -239,7 +285,7 @@ def fuse_colours(points, triangles, normals, views, options=None, *, progress=No
     }
 
 
-def fuse_temperatures(points, triangles, normals, views, options=None, *, progress=None, observations=None, **overrides):
+def fuse_temperatures(points, triangles, normals, views, options=None, *, progress=None, observations=None, share=None, **overrides):
     """Fuse thermal frames onto a triangle mesh's vertices (thesis eq. 13).
 
     Parameters
@@ -253,6 +299,8 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
     observations : optional :class:`~.cooling.Observations`: every view's accepted samples
         (vertex indices, temperatures, weights, time) are added to it, for the comparison
         in time.
+    share : ``(mine, exchange)`` to split the views across MPI ranks
+        (:func:`thermocarve.parallel.samples_exchange`); the result is the one-rank result.
 
     Returns
     -------
@@ -267,7 +315,7 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
     wt2 = np.zeros(n)
     wtime = np.zeros(n)
     count = np.zeros(n, dtype=np.int32)
-    for index, view, idx, w, temps in _visible_samples(points, triangles, normals, views, options, 1):
+    for index, view, idx, w, temps in _visible_samples(points, triangles, normals, views, options, 1, share):
         if idx.size:
             if options.surface != "none":
                 temps = correct_directional(temps, w, options.surface, options.reflected)

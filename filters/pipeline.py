@@ -12,7 +12,7 @@ import numpy as np
 from vtkmodules.util.numpy_support import vtk_to_numpy
 from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
 from vtkmodules.vtkFiltersCore import vtkReverseSense
-from vtkmodules.vtkIOXML import vtkXMLPolyDataWriter
+from vtkmodules.vtkIOXML import vtkXMLHyperTreeGridWriter, vtkXMLPolyDataWriter
 
 from ..errors import InputError
 from ..jsonio import write_json
@@ -22,7 +22,7 @@ from ..vtkglue.views import get_field, get_json, scan_multiblock
 from .reconstruction_algorithms import FusionFilter, OctreeCarvingFilter, SilhouetteFilter, SurfaceFilter
 from .surface import mesh_volume_area
 
-__all__ = ["ReconstructionPipeline", "reconstruct", "reconstruct_to_file", "write_polydata", "mirror_to_user_frame"]
+__all__ = ["ReconstructionPipeline", "reconstruct", "reconstruct_to_file", "write_polydata", "write_hyper_tree_grid", "mirror_to_user_frame"]
 
 
 @dataclass
@@ -39,7 +39,8 @@ class ReconstructionPipeline:
     @classmethod
     def build(cls, source, *, level=8, tolerance=1, outside_image="auto", silhouette_method="auto", silhouette_options=None,
               smoothing_iterations=20, cleanup=False, face_budget=0, min_cosine=0.1, border_margin=2.0, silhouette_margin=1.5,
-              depth_tolerance=0.0, bounds=None, cooling="auto", reference="first", surface="none", reflected=None):
+              depth_tolerance=0.0, bounds=None, cooling="auto", reference="first", surface="none", reflected=None,
+              carving_output="auto"):
         sil = SilhouetteFilter()
         sil.SetInputConnection(source.GetOutputPort())
         sil.SetMethod(silhouette_method)
@@ -54,6 +55,7 @@ class ReconstructionPipeline:
         carve.SetMaxLevel(level)
         carve.SetTolerance(tolerance)
         carve.SetOutsideImage(outside_image)
+        carve.SetOutputType(carving_output)
         if bounds is not None:
             carve.SetBounds(*bounds)
         surf = SurfaceFilter()
@@ -84,7 +86,7 @@ def _run(alg):
         warnings.warn(w, type(w) if isinstance(w, Warning) else UserWarning, stacklevel=3)
 
 
-def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
+def reconstruct(scan, *, level=8, progress=None, multiblock=None, _keep_octree=False, **options):
     """Reconstruct a scan: silhouettes, octree carving, surface, vertex fusion.
 
     Parameters
@@ -160,16 +162,36 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, **options):
         },
         "fused": "temperature" if thermal else "colour",
         "level": int(level),
-        "voxel_size": float(occupancy.GetSpacing()[0]),
+        "voxel_size": float(get_field(occupancy.GetFieldData(), "VoxelSize")[0]),
+        "carving_output": occupancy.GetClassName(),
         "carved_volume": float(get_field(occupancy.GetFieldData(), "CarvedVolume")[0]),
         "length_unit": scan.units.get("length", "mm"),
         "views": get_json(pipe.silhouettes.GetOutputDataObject(0).GetFieldData(), "SilhouetteStats", []),
         "carving_stats": carving_stats,
         "cooling": get_json(mesh.GetFieldData(), "Cooling", None) if thermal else None,
     }
+    if _keep_octree:
+        summary["_octree"] = occupancy
     result_mesh = type(mesh)()
     result_mesh.ShallowCopy(mesh)
     return result_mesh, summary
+
+
+def write_hyper_tree_grid(grid, path):
+    """Write a vtkHyperTreeGrid (``.htg``) under a temporary name, then rename it."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    writer = vtkXMLHyperTreeGridWriter()
+    writer.SetFileName(str(tmp))
+    writer.SetInputData(grid)
+    writer.SetDataModeToAppended()
+    if writer.Write() != 1:
+        tmp.unlink(missing_ok=True)
+        msg = f"{path}: could not write the octree"
+        raise OSError(msg)
+    os.replace(tmp, path)
+    return path
 
 
 def mirror_to_user_frame(mesh):
@@ -216,9 +238,10 @@ def write_polydata(mesh, path):
     return path
 
 
-def reconstruct_to_file(scan, out_path, *, summary_path=None, progress=None, **options):
-    """Run :func:`reconstruct` and write the fused mesh (``.vtp``) and the summary JSON;
-    neither may be one of the scan's own files, nor the two one file."""
+def reconstruct_to_file(scan, out_path, *, summary_path=None, octree_path=None, progress=None, **options):
+    """Run :func:`reconstruct` and write the fused mesh (``.vtp``), the summary JSON and,
+    with ``octree_path``, the carved octree as a hyper tree grid (``.htg``, ParaView's
+    octree); none may be one of the scan's own files, nor two of them one file."""
     if not isinstance(scan, Scan):
         scan = load_scan(scan)
     inputs = {"the scan's scan.json": scan.root / "scan.json"}
@@ -226,14 +249,23 @@ def reconstruct_to_file(scan, out_path, *, summary_path=None, progress=None, **o
         inputs[f"frame {v.image}"] = scan.root / v.image
         if v.mask:
             inputs[f"mask {v.mask}"] = scan.root / v.mask
-    check_outputs(inputs=inputs, files={"the mesh": out_path, "the summary": summary_path})
-    mesh, summary = reconstruct(scan, progress=progress, **options)
+    check_outputs(inputs=inputs, files={"the mesh": out_path, "the summary": summary_path, "the octree": octree_path})
+    if octree_path is not None:
+        if Path(octree_path).suffix.lower() != ".htg":
+            msg = f"the octree file must end in .htg, got {octree_path}"
+            raise InputError(msg)
+        options = {**options, "carving_output": "hypertreegrid"}
+    mesh, summary = reconstruct(scan, progress=progress, _keep_octree=octree_path is not None, **options)
+    octree = summary.pop("_octree", None)
     world = scan.extra.get("world") or {}
     if world.get("mirrored"):
         mesh = mirror_to_user_frame(mesh)
         summary["world"] = dict(world, output="the mesh is in the views' own (mirrored) frame, its triangles turned to face outwards")
     write_polydata(mesh, out_path)
     summary["output"] = str(out_path)
+    if octree is not None:
+        write_hyper_tree_grid(octree, octree_path)
+        summary["octree"] = str(octree_path)
     if summary_path is not None:
         write_json(summary_path, summary)
     return summary

@@ -12,19 +12,23 @@ from dataclasses import replace
 
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
-from vtkmodules.vtkCommonDataModel import vtkImageData
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkHyperTreeGrid, vtkImageData
 from vtkmodules.vtkCommonExecutionModel import vtkStreamingDemandDrivenPipeline
 from vtkmodules.vtkFiltersCore import vtkPolyDataNormals, vtkTriangleFilter
 
 from ..errors import InputError
+from ..parallel import carving_exchange, samples_exchange, world
 from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
 from ..vtkglue.arrays import add_array, polydata, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, read_view, set_field, set_json
 from .carving import CarveResult, bounds_from_cameras, octree_carve
 from .cooling import COOLING_MIN_SPAN_S, Observations, compensate_newton, frames_ambient
 from .fusion import FusionOptions, FusionView, fuse_colours, fuse_temperatures
+from .octree_output import carve_result_from_tree_grid, fill_tree_grid
 from .silhouettes import PIPELINE_METHODS, extract_silhouette
-from .surface import clean_mesh, extract_surface, occupancy_image
+from .surface import band_surface, clean_mesh, extract_surface, occupancy_image
+
+DENSE_MAX_LEVEL = 9  # above it the carving filter outputs its octree (output type "auto")
 
 __all__ = ["ThermoCarveAlgorithm", "SilhouetteFilter", "OctreeCarvingFilter", "SurfaceFilter", "FusionFilter", "carve_result_from_image"]
 
@@ -133,18 +137,27 @@ class SilhouetteFilter(ThermoCarveAlgorithm):
 
 
 class OctreeCarvingFilter(ThermoCarveAlgorithm):
-    """Views with ``Mask`` -> occupancy vtkImageData (point array ``Occupancy`` uint8 at
-    voxel centres, cropped to the hull) with field data ``CarvingLevel``,
+    """Views with ``Mask`` -> the carved hull, as an occupancy vtkImageData (point array
+    ``Occupancy`` uint8 at voxel centres, cropped to the hull) or as VTK's octree, a
+    vtkHyperTreeGrid (cell array ``Occupancy``, the outside leaves masked;
+    :mod:`~thermocarve.filters.octree_output`), with field data ``CarvingLevel``,
     ``CarvingStats`` (rows: level, tested, outside, inside, ambiguous), ``GridOffset``,
-    ``GridSize``, ``CarvingBounds`` and ``CarvedVolume``. Options as :func:`~thermocarve.filters.carving.octree_carve`;
-    ``bounds`` default to the scan's, else are derived from the viewing cones."""
+    ``GridSize``, ``CarvingBounds``, ``VoxelSize`` and ``CarvedVolume``. Options as
+    :func:`~thermocarve.filters.carving.octree_carve`; ``bounds`` default to the scan's,
+    else are derived from the viewing cones. ``output_type``: ``image``,
+    ``hypertreegrid`` or ``auto`` (the image up to level :data:`DENSE_MAX_LEVEL`, the
+    octree above it, where a dense grid would outgrow the memory: the octree's memory
+    follows the hull's surface)."""
+
+    OUTPUT_TYPES = ("auto", "image", "hypertreegrid")
 
     def __init__(self):
-        super().__init__(inputType="vtkMultiBlockDataSet", outputType="vtkImageData")
+        super().__init__(inputType="vtkMultiBlockDataSet", outputType="vtkDataObject")
         self.max_level = 8
         self.tolerance = 1
         self.outside_image = "auto"
         self.bounds = None
+        self.output_type = "auto"
 
     def SetMaxLevel(self, value):
         self._set("max_level", int(value))
@@ -155,18 +168,40 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
     def SetOutsideImage(self, value):
         self._set("outside_image", str(value))
 
+    def SetOutputType(self, value):
+        value = str(value).lower()
+        if value not in self.OUTPUT_TYPES:
+            msg = f"output type must be one of {self.OUTPUT_TYPES}, got {value!r}"
+            raise InputError(msg)
+        self._set("output_type", value)
+
+    def tree_output(self):
+        """Whether the output is the hyper tree grid (else the image)."""
+        if self.output_type == "auto":
+            return int(self.max_level) > DENSE_MAX_LEVEL
+        return self.output_type == "hypertreegrid"
+
     def SetBounds(self, *bounds):
         b = None if not bounds or bounds[0] is None else [float(x) for x in np.ravel(bounds)]
         self._set("bounds", b)
+
+    def RequestDataObject(self, request, inInfo, outInfo):
+        kind = vtkHyperTreeGrid if self.tree_output() else vtkImageData
+        info = outInfo.GetInformationObject(0)
+        current = info.Get(vtkDataObject.DATA_OBJECT())
+        if current is None or type(current) is not kind:
+            info.Set(vtkDataObject.DATA_OBJECT(), kind())
+        return 1
 
     def FillInputPortInformation(self, port, info):
         info.Set(self.INPUT_REQUIRED_DATA_TYPE(), "vtkMultiBlockDataSet")
         return 1
 
     def RequestInformation(self, request, inInfo, outInfo):
-        # the output is a crop of the level's full grid of 2**level voxels a side
-        n = 2 ** int(self.max_level)
-        outInfo.GetInformationObject(0).Set(vtkStreamingDemandDrivenPipeline.WHOLE_EXTENT(), 0, n - 1, 0, n - 1, 0, n - 1)
+        # the image is a crop of the level's full grid of 2**level voxels a side
+        if not self.tree_output():
+            n = 2 ** int(self.max_level)
+            outInfo.GetInformationObject(0).Set(vtkStreamingDemandDrivenPipeline.WHOLE_EXTENT(), 0, n - 1, 0, n - 1, 0, n - 1)
         return 1
 
     def execute(self, inInfo, output):
@@ -187,10 +222,18 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
             bounds = None if b is None else b.tolist()
         if bounds is None:
             bounds = bounds_from_cameras(cams, masks)
+        tree = self.tree_output()
+        comm, rank, ranks = world()  # under MPI the ranks share the first level's cubes
         result = octree_carve(
             masks, cams, bounds, max_level=self.max_level, tolerance=self.tolerance, outside_image=self.outside_image,
-            progress=self.progress,
+            progress=self.progress, dense=not tree, record_tree=tree, resting_face=get_field(mb.GetFieldData(), "TableFace"),
+            piece=(rank, ranks) if comm is not None else None, gather=carving_exchange(comm) if comm is not None else None,
         )
+        if tree:
+            fill_tree_grid(output, result)
+            _stats_field(output.GetFieldData(), result.stats)
+            set_field(output.GetFieldData(), "CarvingRanks", [ranks])
+            return
         occ = result.occupancy
         # the hull's crop of the level's full grid, in the grid's own index space (the
         # extent published by RequestInformation)
@@ -208,10 +251,16 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
         set_field(fd, "GridSize", [result.grid_size])
         set_field(fd, "CarvingBounds", result.bounds)
         set_field(fd, "CarvedVolume", [result.volume])
-        rows = np.array([[s["level"], s["tested"], s["outside"], s["inside"], s["ambiguous"]] for s in result.stats], dtype=float)
-        stats = numpy_to_vtk(rows, deep=True)
-        stats.SetName("CarvingStats")
-        fd.AddArray(stats)
+        set_field(fd, "VoxelSize", [result.spacing])
+        set_field(fd, "CarvingRanks", [ranks])
+        _stats_field(fd, result.stats)
+
+
+def _stats_field(fd, stats):
+    rows = np.array([[s["level"], s["tested"], s["outside"], s["inside"], s["ambiguous"]] for s in stats], dtype=float)
+    arr = numpy_to_vtk(rows, deep=True)
+    arr.SetName("CarvingStats")
+    fd.AddArray(arr)
 
 
 def carve_result_from_image(image):
@@ -231,7 +280,7 @@ class SurfaceFilter(ThermoCarveAlgorithm):
     windowed-sinc smoothing, normals), with an optional pymeshlab clean-up."""
 
     def __init__(self):
-        super().__init__(inputType="vtkImageData", outputType="vtkPolyData")
+        super().__init__(inputType="vtkDataObject", outputType="vtkPolyData")
         self.mode = "continuous"
         self.smoothing_iterations = 20
         self.passband = 0.1
@@ -256,16 +305,26 @@ class SurfaceFilter(ThermoCarveAlgorithm):
             raise InputError(msg)
         self._set("face_budget", int(value))
 
-    def execute(self, inInfo, output):
-        image = input_data(inInfo)
-        if image.GetPointData().GetArray("Occupancy") is None:
-            msg = "the input has no Occupancy point array (connect the octree carving filter)"
-            raise InputError(msg)
+    def FillInputPortInformation(self, port, info):
+        info.Remove(self.INPUT_REQUIRED_DATA_TYPE())
+        info.Append(self.INPUT_REQUIRED_DATA_TYPE(), "vtkImageData")
+        info.Append(self.INPUT_REQUIRED_DATA_TYPE(), "vtkHyperTreeGrid")
+        return 1
 
-        # pad one empty voxel on every side so that the surface closes
-        padded = occupancy_image(carve_result_from_image(image))
-        self.progress(1, 3)
-        mesh = extract_surface(padded, mode=self.mode, smoothing_iterations=self.smoothing_iterations, passband=self.passband)
+    def execute(self, inInfo, output):
+        data = input_data(inInfo)
+        if isinstance(data, vtkHyperTreeGrid):
+            # the octree: the surface from its boundary band, brick by brick
+            mesh = band_surface(carve_result_from_tree_grid(data), mode=self.mode, smoothing_iterations=self.smoothing_iterations,
+                                passband=self.passband, progress=lambda done, total: self.progress(2 * done / max(total, 1), 3))
+        else:
+            if data.GetPointData().GetArray("Occupancy") is None:
+                msg = "the input has no Occupancy point array (connect the octree carving filter)"
+                raise InputError(msg)
+            # pad one empty voxel on every side so that the surface closes
+            padded = occupancy_image(carve_result_from_image(data))
+            self.progress(1, 3)
+            mesh = extract_surface(padded, mode=self.mode, smoothing_iterations=self.smoothing_iterations, passband=self.passband)
         self.progress(2, 3)
         if self.cleanup or self.face_budget:
             pts, tris = polydata_arrays(mesh)
@@ -282,6 +341,9 @@ class SurfaceFilter(ThermoCarveAlgorithm):
             msg = "the surface is empty: the occupancy holds no voxel"
             raise InputError(msg)
         output.ShallowCopy(mesh)
+        ranks = data.GetFieldData().GetAbstractArray("CarvingRanks")
+        if ranks is not None:  # how many MPI ranks carved it, passed on
+            output.GetFieldData().AddArray(ranks)
         self.progress(3, 3)
 
 
@@ -385,19 +447,23 @@ class FusionFilter(ThermoCarveAlgorithm):
             normals.SplittingOff()
             normals.Update()
             work = normals.GetOutput()
+        comm, rank, ranks = world()  # under MPI the ranks share the views; rank 0 hands on the mesh
+        share = samples_exchange(comm) if comm is not None else None
         pts, tris = polydata_arrays(work)
         nrm = vtk_to_numpy(work.GetPointData().GetNormals()).astype(np.float64)
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-300)
         if not thermal:
             # a visual scan: the views' colour, with the same visibility and weights
-            out = fuse_colours(pts, tris, nrm, [FusionView(v.frame, v.camera, v.time, v.mask) for v in visual], self.options, progress=self.progress)
-            self._write_arrays(output, work, out, "Color")
-            self._pass_field_data(views_mb, output)
+            out = fuse_colours(pts, tris, nrm, [FusionView(v.frame, v.camera, v.time, v.mask) for v in visual], self.options, progress=self.progress,
+                               share=share)
+            if rank == 0:
+                self._write_arrays(output, work, out, "Color")
+                self._pass_field_data(views_mb, output, mesh, ranks)
             return
         fviews = [FusionView(v.frame, v.camera, v.time, v.mask) for v in thermal]
         span = max(v.time for v in thermal) - min(v.time for v in thermal)
         obs = Observations() if self.cooling != "off" and span >= COOLING_MIN_SPAN_S else None
-        out = fuse_temperatures(pts, tris, nrm, fviews, self.options, progress=self.progress, observations=obs)
+        out = fuse_temperatures(pts, tris, nrm, fviews, self.options, progress=self.progress, observations=obs, share=share)
         cooling = {"model": "off", "source": "off" if self.cooling == "off" else f"off: the views span {span:.3g} s, one instant"}
         if obs is not None and obs.nodes:
             compensated, cooling = compensate_newton(obs, len(pts), ambient=frames_ambient(thermal), tau_s=None if self.cooling == "auto" else self.cooling,
@@ -405,11 +471,13 @@ class FusionFilter(ThermoCarveAlgorithm):
             if compensated is not None:
                 out["TemperatureUncompensated"] = out["Temperature"]
                 out["Temperature"] = np.where(out["Observed"], compensated, np.nan)
+        if rank != 0:
+            return  # the other ranks' pieces are empty: the pieces assemble to the one-rank mesh
         self._write_arrays(output, work, out, "Temperature")
         set_json(output.GetFieldData(), "Cooling", cooling)
         if cooling["model"] != "off":
             add_array(output.GetFieldData(), "ReferenceTime", [cooling["reference_time_s"]])
-        self._pass_field_data(views_mb, output)
+        self._pass_field_data(views_mb, output, mesh, ranks)
 
     @staticmethod
     def _write_arrays(output, work, arrays, active):
@@ -422,9 +490,13 @@ class FusionFilter(ThermoCarveAlgorithm):
         pd.SetActiveScalars(active)
 
     @staticmethod
-    def _pass_field_data(views_mb, output):
+    def _pass_field_data(views_mb, output, mesh=None, ranks=1):
         fd = views_mb.GetFieldData() if views_mb is not None else None
         for name in ("Ambient", "PartPlacement", "LengthUnit"):
             arr = None if fd is None else fd.GetAbstractArray(name)
             if arr is not None:
                 output.GetFieldData().AddArray(arr)
+        carved = None if mesh is None else mesh.GetFieldData().GetAbstractArray("CarvingRanks")
+        if carved is not None:
+            output.GetFieldData().AddArray(carved)
+        set_field(output.GetFieldData(), "FusionRanks", [ranks])

@@ -6,22 +6,25 @@ from __future__ import annotations
 
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk
-from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData
+from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData, vtkPolyData
+from vtkmodules.vtkCommonTransforms import vtkTransform
 from vtkmodules.vtkFiltersCore import (
+    vtkAppendPolyData,
     vtkFlyingEdges3D,
     vtkMassProperties,
     vtkPolyDataNormals,
     vtkReverseSense,
+    vtkStaticCleanPolyData,
     vtkTriangleFilter,
     vtkWindowedSincPolyDataFilter,
 )
-from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D
+from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D, vtkTransformFilter
 
 from thermocarve.vtkglue.arrays import polydata_arrays
 
 from ..errors import InputError
 
-__all__ = ["occupancy_image", "extract_surface", "clean_mesh", "mesh_volume_area"]
+__all__ = ["occupancy_image", "extract_surface", "band_surface", "BrickGrid", "clean_mesh", "mesh_volume_area"]
 
 
 def occupancy_image(result, *, pad=1):
@@ -72,7 +75,11 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     contour.ComputeNormalsOff()
     contour.ComputeGradientsOff()
     contour.ComputeScalarsOff()
-    last = contour
+    return _finish(contour, smoothing_iterations, passband)
+
+
+def _finish(last, smoothing_iterations, passband):
+    """Windowed-sinc smoothing, triangles and outward point normals of a contour."""
     if smoothing_iterations and smoothing_iterations > 0:
         smooth = vtkWindowedSincPolyDataFilter()
         smooth.SetInputConnection(last.GetOutputPort())
@@ -107,6 +114,173 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     result = type(out)()
     result.ShallowCopy(out)
     return result
+
+
+def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband=0.1, brick=32, progress=None):
+    """The surface of a sparse carving (:class:`~thermocarve.filters.carving.CarveResult`
+    with ``cubes``), extracted from its boundary band only: the finest grid is cut into
+    bricks of ``brick`` voxels a side; a brick whose voxels (and the first layer of its
+    upper neighbours) are all occupied or all empty holds no surface and is never built;
+    each other brick is expanded densely on its own, contoured by VTK's flying edges in
+    the grid's own index space, and the pieces are merged (points on the bricks' shared
+    faces are identical, so the merge is exact). The result equals
+    :func:`extract_surface` of the dense occupancy (the same triangles), at a memory that
+    follows the surface: one brick at a time, never the finest grid.
+    """
+    if mode not in ("continuous", "discrete"):
+        msg = f"mode must be 'continuous' or 'discrete', got {mode!r}"
+        raise InputError(msg)
+    if result.cubes is None:
+        msg = "band_surface needs the carving's cubes (octree_carve(..., dense=False))"
+        raise InputError(msg)
+    bricks = BrickGrid(result.cubes, result.level, brick)
+    append = vtkAppendPolyData()
+    pieces = []
+    todo = bricks.surface_bricks()
+    for done, b in enumerate(todo):
+        block = bricks.region(b)
+        image = vtkImageData()
+        lo = np.asarray(b) * bricks.size
+        image.SetExtent(int(lo[0]), int(lo[0]) + bricks.size, int(lo[1]), int(lo[1]) + bricks.size, int(lo[2]), int(lo[2]) + bricks.size)
+        arr = numpy_to_vtk(np.ascontiguousarray(block.transpose(2, 1, 0)).ravel(), deep=True)
+        arr.SetName("Occupancy")
+        image.GetPointData().SetScalars(arr)
+        if mode == "continuous":
+            contour = vtkFlyingEdges3D()
+            contour.SetValue(0, 0.5)
+        else:
+            contour = vtkDiscreteFlyingEdges3D()
+            contour.SetValue(0, 1)
+        contour.SetInputData(image)
+        contour.ComputeNormalsOff()
+        contour.ComputeGradientsOff()
+        contour.ComputeScalarsOff()
+        contour.Update()
+        piece = contour.GetOutput()
+        if piece.GetNumberOfCells():
+            pieces.append(piece)
+            append.AddInputData(piece)
+        if progress is not None and (done + 1) % 64 == 0:
+            progress(done + 1, len(todo))
+    if not pieces:
+        return vtkPolyData()
+    merge = vtkStaticCleanPolyData()
+    merge.SetInputConnection(append.GetOutputPort())
+    merge.ToleranceIsAbsoluteOn()
+    merge.SetAbsoluteTolerance(0.0)
+    merge.ConvertLinesToPointsOff()
+    merge.ConvertPolysToLinesOff()
+    merge.ConvertStripsToPolysOff()
+    # from index space to the world: voxel (i, j, k) has its centre at cube_origin + (ijk + 0.5) * spacing
+    transform = vtkTransform()
+    o = result.cube_origin + 0.5 * result.spacing
+    transform.Translate(*o)
+    transform.Scale(result.spacing, result.spacing, result.spacing)
+    place = vtkTransformFilter()
+    place.SetTransform(transform)
+    place.SetInputConnection(merge.GetOutputPort())
+    return _finish(place, smoothing_iterations, passband)
+
+
+class BrickGrid:
+    """The kept cubes of a sparse carving sorted into bricks of ``size`` finest voxels a
+    side (``size`` a power of two): per brick its occupied-voxel count (full, empty or
+    mixed), and for a mixed brick its cubes, expanded on demand."""
+
+    def __init__(self, cubes, max_level, size=32):
+        size = int(size)
+        if size < 2 or size & (size - 1):
+            msg = f"the brick size must be a power of two >= 2, got {size}"
+            raise InputError(msg)
+        self.max_level = int(max_level)
+        self.size = min(size, 2**self.max_level)
+        self.brick_level = self.max_level - int(np.log2(self.size))
+        nb = 2**self.brick_level
+        self.nb = nb
+        count = np.zeros((nb, nb, nb), dtype=np.int64)
+        self.fine = {}  # brick id -> [(level, ijk local to the brick's level grid)]
+        for level, c in cubes:
+            c = np.asarray(c, dtype=np.int64)
+            if not len(c):
+                continue
+            if level <= self.brick_level:
+                k = 2 ** (self.brick_level - level)  # bricks a side of one cube
+                r = np.arange(k)
+                block = np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3)
+                for chunk in range(0, len(c), max(1, 1_000_000 // k**3)):
+                    p = (c[chunk : chunk + max(1, 1_000_000 // k**3)][:, None, :] * k + block[None]).reshape(-1, 3)
+                    count[p[:, 0], p[:, 1], p[:, 2]] = self.size**3
+                continue
+            shift = level - self.brick_level
+            owner = c >> shift
+            np.add.at(count, (owner[:, 0], owner[:, 1], owner[:, 2]), 8 ** (self.max_level - level))
+            ids = (owner[:, 0] * nb + owner[:, 1]) * nb + owner[:, 2]
+            order = np.argsort(ids, kind="stable")
+            ids, local = ids[order], c[order] - (owner[order] << shift)
+            starts = np.flatnonzero(np.r_[True, ids[1:] != ids[:-1]])
+            ends = np.r_[starts[1:], len(ids)]
+            for s_, e_ in zip(starts, ends):
+                self.fine.setdefault(int(ids[s_]), []).append((level, local[s_:e_]))
+        self.count = count
+        self.full = count == self.size**3
+        self._cache = {}
+
+    def state(self, b):
+        """0 empty, 1 full, 2 mixed; bricks outside the grid are empty."""
+        i, j, k = b
+        if min(b) < 0 or max(b) >= self.nb:
+            return 0
+        c = self.count[i, j, k]
+        return 0 if c == 0 else (1 if c == self.size**3 else 2)
+
+    def surface_bricks(self):
+        """The bricks (i, j, k), from -1 (the empty layer below the grid) to nb - 1, whose
+        region (the brick and the first voxel layer of its upper neighbours) is not of
+        one value: only they hold surface."""
+        nb = self.nb
+        state = np.zeros((nb + 2,) * 3, dtype=np.int8)  # index 0 and nb + 1: empty layers around the grid
+        state[1:-1, 1:-1, 1:-1] = np.where(self.count == 0, 0, np.where(self.full, 1, 2))
+        base = state[:-1, :-1, :-1]
+        uniform = base != 2
+        for d in ((1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 0), (1, 0, 1), (0, 1, 1), (1, 1, 1)):
+            uniform &= state[d[0] : d[0] + nb + 1, d[1] : d[1] + nb + 1, d[2] : d[2] + nb + 1] == base
+        return [tuple(int(x) - 1 for x in b) for b in np.argwhere(~uniform)]
+
+    def block(self, b):
+        """The brick's occupancy (size, size, size) uint8."""
+        state = self.state(b)
+        if state != 2:
+            return np.full((self.size,) * 3, state, dtype=np.uint8)
+        key = tuple(b)
+        if key in self._cache:
+            return self._cache[key]
+        i, j, k = b
+        grid = np.zeros((1, 1, 1), dtype=np.uint8)
+        levels = dict()
+        for level, local in self.fine.get((i * self.nb + j) * self.nb + k, []):
+            levels.setdefault(level, []).append(local)
+        for level in range(self.brick_level + 1, self.max_level + 1):
+            grid = grid.repeat(2, axis=0).repeat(2, axis=1).repeat(2, axis=2)
+            for local in levels.get(level, []):
+                grid[local[:, 0], local[:, 1], local[:, 2]] = 1
+        if len(self._cache) > 4096:
+            self._cache.clear()
+        self._cache[key] = grid
+        return grid
+
+    def region(self, b):
+        """The voxels ``b * size .. b * size + size`` (size + 1 a side) uint8: the brick
+        and the first layer of its upper neighbours."""
+        s = self.size
+        out = np.empty((s + 1,) * 3, dtype=np.uint8)
+        i, j, k = b
+        for di in (0, 1):
+            for dj in (0, 1):
+                for dk in (0, 1):
+                    blk = self.block((i + di, j + dj, k + dk))
+                    out[di * s : s + 1 if di else s, dj * s : s + 1 if dj else s, dk * s : s + 1 if dk else s] = blk[
+                        : 1 if di else s, : 1 if dj else s, : 1 if dk else s]
+        return out
 
 
 def _signed_volume(poly):

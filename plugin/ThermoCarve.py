@@ -88,7 +88,7 @@ class ThermoCarveOctreeCarving(_rec.OctreeCarvingFilter):
     """Octree carving of the visual hull (Szeliski): occupancy image."""
 
     @smproperty.intvector(name="MaxLevel", default_values=8)
-    @smdomain.intrange(min=1, max=10)
+    @smdomain.intrange(min=1, max=12)
     @smdomain.xml("<Documentation>Octree depth: 2^level voxels along the longest side of the bounds.</Documentation>")
     def SetMaxLevel(self, value):
         super().SetMaxLevel(value)
@@ -104,13 +104,19 @@ class ThermoCarveOctreeCarving(_rec.OctreeCarvingFilter):
     def SetOutsideImage(self, value):
         super().SetOutsideImage(value)
 
+    @_choice("OutputType", "SetOutputType", "auto", ("auto", "image", "hypertreegrid"),
+             "The occupancy image, or ParaView's octree (a hyper tree grid, whose memory follows the surface); auto: the octree above level 9.")
+    def SetOutputType(self, value):
+        super().SetOutputType(value)
+
 
 @smproxy.filter(name="ThermoCarveSurface", label="ThermoCarve Surface")
 @smhint.xml(MENU)
 @smproperty.input(name="Input", port_index=0)
-@smdomain.datatype(dataTypes=["vtkImageData"], composite_data_supported=False)
+@smdomain.datatype(dataTypes=["vtkImageData", "vtkHyperTreeGrid"], composite_data_supported=False)
 class ThermoCarveSurface(_rec.SurfaceFilter):
-    """Flying edges, windowed-sinc smoothing and outward normals of the occupancy."""
+    """Flying edges, windowed-sinc smoothing and outward normals of the occupancy (from the
+    octree: of its boundary band only)."""
 
     @_choice("Mode", "SetMode", "continuous", ("continuous", "discrete"), "Flying edges at 0.5 of the occupancy, or discrete flying edges.")
     def SetMode(self, value):

@@ -8,6 +8,7 @@ from vtkmodules.vtkCommonDataModel import vtkCellLocator
 from vtkmodules.vtkFiltersGeneral import vtkOBBTree
 
 from ..errors import SimulationError
+from ..filters.rasterise import rasterise
 from ..geometry import interpolate_in_triangles
 from ..vtkglue.arrays import polydata
 from .shapes import KnownObject
@@ -25,6 +26,7 @@ class TriangleMeshObject(KnownObject):
 
     kind = "mesh"
     thread_safe = False  # one VTK locator shared by every ray
+    render_with_depth_buffer = False
 
     def __init__(self, points, triangles, point_temperature, *, ambient=22.0, defect=None):
         self.points = np.asarray(points, dtype=float)
@@ -82,6 +84,22 @@ class TriangleMeshObject(KnownObject):
 
     def rise(self, points):
         return self.interpolate(points) - self.ambient
+
+    def render_view(self, camera, part_to_world):
+        """Render one view through a depth buffer of the mesh (the rasteriser, at the
+        pixel centres) instead of one ray per pixel: ``(hit (H, W), part-frame points
+        (H*W, 3))``, the points where each pixel's ray meets the nearest triangle. The
+        objects that set ``render_with_depth_buffer`` (large meshes) are rendered so."""
+        world = self.points @ part_to_world[:3, :3].T + part_to_world[:3, 3]
+        uv, depth = camera.project(world, return_depth=True)
+        buffer, _ = rasterise(uv[:, 0], uv[:, 1], depth, self.triangles, camera.width, camera.height)
+        hit = np.isfinite(buffer)
+        origins, dirs = camera.pixel_rays()
+        along = dirs @ camera.R[2]  # the camera-frame depth per unit of ray parameter
+        s = np.where(hit.ravel(), buffer.ravel(), 0.0) / along
+        inv = np.linalg.inv(part_to_world)
+        points = origins + s[:, None] * dirs
+        return hit, points @ inv[:3, :3].T + inv[:3, 3]
 
     def interpolate(self, points):
         """Barycentric interpolation of the point field at points on the mesh (N, 3),

@@ -28,11 +28,14 @@ from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
 from ..vtkglue.arrays import add_array, polydata
 from .cooling import COOLING_MODELS, SimulatedCooling
 from .cup import DeepDrawnCup, write_fea_vtu
+from .panel import DrawnPanel, write_panel_fea_vtu
 from .shapes import CappedCylinder, Defect, Sphere, Torus
 
 __all__ = ["RingSpec", "SimulationSettings", "make_object", "default_rig", "simulate_scan", "write_fea_vtu", "parse_defect", "parse_size", "parse_rings"]
 
-OBJECTS = ("cup", "sphere", "cylinder", "torus")
+OBJECTS = ("cup", "sphere", "cylinder", "torus", "panel")
+# the camera distance (mm) of objects whose size needs another than the ring default
+OBJECT_DISTANCE = {"panel": 2800.0}
 EMISSIVITY = 0.95  # the simulated part's (and the scan's environment.emissivity)
 
 
@@ -61,6 +64,7 @@ class SimulationSettings:
     seed: int = 0
     ambient: float = 22.0
     step_deg: float | None = None
+    rig: object = None  # a TurntableRig (rig.json: ``thermocarve plan``'s suggestion) instead of the rings
 
     def __post_init__(self):
         def bad(name, rule):
@@ -151,6 +155,8 @@ def make_object(kind="cup", *, defect=None, ambient=22.0):
         obj = CappedCylinder(40.0, 80.0, ambient=ambient)
     elif kind == "torus":
         obj = Torus(center=(0.0, 0.0, 20.0), major=50.0, minor=20.0, ambient=ambient)
+    elif kind == "panel":
+        obj = DrawnPanel(ambient=ambient)
     else:
         msg = f"unknown object {kind!r}; choose one of {OBJECTS}"
         raise SimulationError(msg)
@@ -252,6 +258,8 @@ def view_cosines(hit, points, camera, part_to_world):
 
 def _render(obj, camera, part_to_world):
     """Ray cast one view: (hit mask (H, W), part-frame hit points (H*W, 3))."""
+    if getattr(obj, "render_with_depth_buffer", False):
+        return obj.render_view(camera, part_to_world)
     origins, dirs = camera.pixel_rays()
     inv = np.linalg.inv(part_to_world)
     o = origins @ inv[:3, :3].T + inv[:3, 3]
@@ -268,7 +276,7 @@ def simulate_scan(out_dir, *, kind="cup", defect=None, settings=None, name=None,
     ----------
     out_dir : folder to create; an existing one is replaced whole once the new scan is
         complete (an interrupted run leaves it as it was, never old and new frames mixed).
-    kind : ``cup``, ``sphere``, ``cylinder`` or ``torus``, or a ready object from
+    kind : ``cup``, ``sphere``, ``cylinder``, ``torus`` or ``panel`` (the 1.2 m drawn panel), or a ready object from
         :mod:`thermocarve.simulation` (a shape, the cup, a triangle mesh).
     defect : ``(angle_deg, height_mm, radius_mm, delta_c)`` or ``None``.
     settings : :class:`SimulationSettings`.
@@ -292,7 +300,13 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
     label = kind if isinstance(kind, str) else getattr(obj, "kind", "object")
     part_to_world = part_to_world_matrix()
     lo, hi = world_bounds(obj, part_to_world)
-    rig = default_rig(settings, hi[1] - lo[1], 0.5 * (lo[1] + hi[1]))
+    if settings.rig is not None:
+        rig = settings.rig
+        if rig.width is None or rig.height is None:
+            msg = "the rig gives no image size (width, height)"
+            raise SimulationError(msg)
+    else:
+        rig = default_rig(settings, hi[1] - lo[1], 0.5 * (lo[1] + hi[1]))
     rng = np.random.default_rng(settings.seed)
     views = []
     cams = rig.cameras()
@@ -337,8 +351,11 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
             if progress is not None:
                 progress(index + 1, len(cams))
     margin = 0.15 * (hi - lo).max()  # room for the visual hull, which overshoots the part
-    bounds = [lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin, lo[2] - margin, hi[2] + margin]
-    w, h = settings.size
+    # a part that lies flat on the table is bounded by the table below: views from above
+    # never carve the cone under it
+    bottom = lo[1] - (0.01 * (hi - lo).max() if getattr(obj, "bounded_by_table", False) else margin)
+    bounds = [lo[0] - margin, hi[0] + margin, bottom, hi[1] + margin, lo[2] - margin, hi[2] + margin]
+    w, h = (rig.width, rig.height) if settings.rig is not None else settings.size
     scan = Scan(
         name=name or f"synthetic-{label}",
         cameras={"ir": Intrinsics("thermal", w, h, rig.K, rig.distortion)},
@@ -353,7 +370,8 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
             "rings": [r.to_dict() for r in rig.rings],
         },
         extra={"part_placement": {"to_world": part_to_world_matrix(nominal=True).tolist(),
-                                  "note": "nominal placement of the part's own frame on the turntable (the fixture's)"}},
+                                  "note": "nominal placement of the part's own frame on the turntable (the fixture's)"},
+               **({"table_face": "ymin"} if getattr(obj, "bounded_by_table", False) else {})},
     )
     path = save_scan(scan, out)
     truth = {
@@ -375,9 +393,9 @@ def _simulate_into(out, *, kind, defect, settings, name, progress, write_fea):
         write_truth_field(out / "truth-field.vtp", cooling)
         truth["cooling"]["truth_field"] = "truth-field.vtp"
         truth["cooling"]["reference_time_s"] = float(cooling.delay_s)
-    if write_fea and isinstance(obj, DeepDrawnCup):
+    if write_fea and isinstance(obj, (DeepDrawnCup, DrawnPanel)):
         fea = out / "fea_nominal.vtu"
-        write_fea_vtu(obj, fea)
+        (write_fea_vtu if isinstance(obj, DeepDrawnCup) else write_panel_fea_vtu)(obj, fea)
         truth["fea_file"] = fea.name
     with open(out / "truth.json", "w", encoding="utf-8") as fh:
         fh.write(dumps(truth, indent=1))

@@ -211,3 +211,18 @@ def test_fusion_defaults_are_one_for_the_api_and_the_filter():
     for name in ("Observed", "Temperature", "ViewCount"):
         assert np.array_equal(vtk_to_numpy(out.GetPointData().GetArray(name)), core[name].astype(vtk_to_numpy(out.GetPointData().GetArray(name)).dtype),
                               equal_nan=name == "Temperature"), name
+
+
+def test_views_worked_out_side_by_side_give_the_same_fusion(tmp_path, monkeypatch):
+    simulate_scan(tmp_path, kind="sphere", settings=SimulationSettings(size=(160, 120), rings=[RingSpec(0.0, 340.0, 9), RingSpec(40.0, 340.0, 5)],
+                                                                         cooling_tau=300.0, shot_interval=10.0))
+    fused = {}
+    for threads in ("1", "3"):
+        monkeypatch.setenv("THERMOCARVE_THREADS", threads)
+        mesh, summary = reconstruct(tmp_path, level=6)
+        fused[threads] = ({name: vtk_to_numpy(mesh.GetPointData().GetArray(name)).copy() for name in ("Temperature", "ViewCount", "WeightSum")},
+                          summary["cooling"])
+    (one, cool_one), (three, cool_three) = fused["1"], fused["3"]
+    for name in one:
+        assert np.array_equal(one[name], three[name], equal_nan=True), name
+    assert cool_one == cool_three and cool_one["model"] == "newton"

@@ -118,6 +118,7 @@ def test_every_filter_and_reader_and_bad_input(cup):
                            shared_data("fea", "lsdyna_d3plot_lasso", "d3plot_node_temperature", "d3plot")])
     result = _result(proc)
     created = result["created"]
+    octree_class = created.pop("ThermoCarveOctreeCarving_octree_class")
     for name, count in created.items():
         if not name.endswith("_times") and "_range_" not in name:
             assert count > 0, name
@@ -125,6 +126,9 @@ def test_every_filter_and_reader_and_bad_input(cup):
     assert created["ThermoCarveCoolingFEA_times"] == 21
     assert created["ThermoCarveCoolingFEA_range_at_200"][1] < created["ThermoCarveCoolingFEA_range_at_0"][1] - 10.0
     assert created["ThermoCarveScan_times"] == 18
+    # the carving as ParaView's octree: the surface from its band is the image's surface
+    assert octree_class == "vtkHyperTreeGrid"
+    assert created["ThermoCarveSurface_from_octree"] == created["ThermoCarveSurface"]
     # the cup's 18 level views: some points unseen (inside, the bottom), some seen by several
     assert created["ThermoCarveCoverage_range_ViewCount"][0] == 0 and created["ThermoCarveCoverage_range_ViewCount"][1] >= 3
     assert created["ThermoCarveLSDYNAd3plot_times"] == 23
@@ -196,6 +200,54 @@ def test_client_server_equals_the_local_run(cup):
         server.stdout.close()
     assert remote["remote"] is True
     _same(remote, _plain_python_numbers(cup))
+
+
+def _mpiexec(ranks):
+    """``mpiexec -n ranks`` (Debian's OpenMPI comes with ParaView); as root OpenMPI needs
+    its allow-run-as-root flag, and on a small machine more ranks than cores."""
+    if shutil.which("mpiexec") is None:
+        pytest.fail("mpiexec is required (Debian's paraview package brings OpenMPI's): run 'make test'")
+    flags = ["--allow-run-as-root"] if os.geteuid() == 0 else []
+    return ["mpiexec", *flags, "--oversubscribe", "-n", str(ranks)]
+
+
+def _mesh_by_point(path):
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+    from vtkmodules.vtkFiltersCore import vtkMassProperties
+    from vtkmodules.vtkIOXML import vtkXMLPolyDataReader
+
+    reader = vtkXMLPolyDataReader()
+    reader.SetFileName(str(path))
+    reader.Update()
+    mesh = reader.GetOutput()
+    mp = vtkMassProperties()
+    mp.SetInputData(mesh)
+    mp.Update()
+    pts = vtk_to_numpy(mesh.GetPoints().GetData())
+    order = np.lexsort(pts.T[::-1])
+    return pts[order], vtk_to_numpy(mesh.GetPointData().GetArray("Temperature"))[order], mp.GetVolume()
+
+
+def test_mpiexec_two_ranks_of_pvbatch_equal_one_rank(cup, tmp_path):
+    """ParaView's parallel engine: the carving splits its first-level cubes across two
+    ranks, the fusion its views; the pieces assemble to the one-rank mesh."""
+    _require_paraview()
+    env = paraview_environment()
+    example = ROOT / "docs" / "examples" / "parallel.py"
+    one = _result(pv("pvbatch", [example, cup, tmp_path / "one.vtp", LEVEL], env=env))
+    # as the docs say: mpiexec starts the launcher, which becomes pvbatch on each rank
+    cmd = [*_mpiexec(2), sys.executable, "-m", "thermocarve", "pvbatch", str(example), str(cup), str(tmp_path / "two.vtp"), str(LEVEL)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, check=False)
+    two = _result(proc)
+    assert one["ranks"] == 1 and one["CarvingRanks"] == 1 and one["FusionRanks"] == 1
+    assert two["ranks"] == 2 and two["CarvingRanks"] == 2 and two["FusionRanks"] == 2  # the work was shared
+    assert two["n_points"] == one["n_points"] and two["n_cells"] == one["n_cells"]
+    p1, t1, v1 = _mesh_by_point(tmp_path / "one.vtp")
+    p2, t2, v2 = _mesh_by_point(tmp_path / "two.vtp")
+    assert v2 == v1 and np.array_equal(p1, p2)
+    seen = np.isfinite(t1)
+    assert seen.mean() > 0.3 and np.array_equal(seen, np.isfinite(t2))
+    assert np.abs(t1[seen] - t2[seen]).max() <= 1e-6
 
 
 def test_launcher_says_what_is_missing(tmp_path):

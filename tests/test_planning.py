@@ -11,9 +11,10 @@ from thermocarve.filters.coverage import ring_at_elevation
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, make_object, simulated_rig
 
 
-def _compared_share(tmp_path, name, rings):
+def _compared_share(tmp_path, name, rings=None, rig=None):
     scan = tmp_path / name
-    assert main(["simulate", str(scan), "--rings", rings, "--size", "160x120", "--noise", "0"]) == 0
+    views = ["--rig", str(rig)] if rig is not None else ["--rings", rings, "--size", "160x120"]
+    assert main(["simulate", str(scan), *views, "--noise", "0"]) == 0
     report = tmp_path / f"{name}-report"
     assert main(["compare", str(scan), str(scan / "fea_nominal.vtu"), "-o", str(report), "--level", "7"]) == 0
     return scan, json.loads((report / "summary.json").read_text())["statistics"]["valid_fraction"]
@@ -37,8 +38,10 @@ def test_the_plan_raises_the_compared_share_as_predicted(tmp_path, capsys):
     # what the planner counts as seen is what the comparison compares
     assert plan["base"] == pytest.approx(before, abs=0.02)
     assert before < 0.6 and plan["share"] >= 0.8
-    _, after = _compared_share(tmp_path, "planned", plan["simulate_rings"])
+    # the suggested rig file itself drives the simulator (as it drives a capture)
+    planned, after = _compared_share(tmp_path, "planned", rig=rig_json)
     assert after >= 0.8 and after == pytest.approx(plan["share"], abs=0.02)
+    assert len(json.loads((planned / "scan.json").read_text())["views"]) == sum(r["n_views"] for r in json.loads(rig_json.read_text())["rings"])
     assert "suggested rig" in capsys.readouterr().out and rig_json.exists() and (tmp_path / "coverage.vtp").exists()
 
 

@@ -37,6 +37,9 @@ __all__ = [
     "write_mask",
 ]
 
+# faces of the bounds; ``table_face`` names the one the part rests on (the table)
+TABLE_FACES = ("xmin", "xmax", "ymin", "ymax", "zmin", "zmax")
+
 FORMAT = "thermocarve.scan"
 VERSION = 1
 MODALITIES = ("thermal", "visual")
@@ -470,12 +473,17 @@ def _parse(data, root, file, *, check_files=True):
         c.fail("environment.surface", f"must be one of {sorted(SURFACES)} (the directional emissivity's class), got {environment['surface']!r}")
     if "humidity" in environment and not (c.number(environment["humidity"], "environment.humidity") >= 0 and environment["humidity"] <= 1):
         c.fail("environment.humidity", f"must be a fraction within [0, 1], got {environment['humidity']!r}")
+    table = data.get("table_face")
+    if table is not None and table not in TABLE_FACES:
+        c.fail("table_face", f"must be one of {TABLE_FACES} (the face of the bounds the part rests on), got {table!r}")
     known = {"format", "version", "name", "units", "cameras", "views", "bounds", "environment", "rig"}
     extra = {k: v for k, v in data.items() if k not in known}
     if mirrored:
         extra["world"] = {"mirrored": True, "mirror": "z",
                           "why": "the views' P matrices are of the other handedness (det of the 3x3 block < 0, the object in front): "
                                  "the scan is worked on with z negated and its meshes are given back in the views' own frame"}
+        if table in ("zmin", "zmax"):
+            extra["table_face"] = {"zmin": "zmax", "zmax": "zmin"}[table]  # the working world's
     return Scan(
         name=str(data.get("name", root.name)),
         cameras=cameras,

@@ -26,6 +26,13 @@ surf = ThermoCarveSurface(Input=carve)
 out["ThermoCarveSurface"] = n_points(surf)
 fus = ThermoCarveFusion(Input=surf, Views=sil)
 out["ThermoCarveFusion"] = n_points(fus)
+octree = ThermoCarveOctreeCarving(Input=sil)
+octree.MaxLevel = 5
+octree.OutputType = "hypertreegrid"
+octree.UpdatePipeline()
+out["ThermoCarveOctreeCarving_octree_class"] = octree.GetDataInformation().GetDataClassName()
+out["ThermoCarveOctreeCarving_octree_cells"] = octree.GetDataInformation().GetNumberOfCells()
+out["ThermoCarveSurface_from_octree"] = n_points(ThermoCarveSurface(Input=octree))
 fea = ThermoCarveFEAResult(FileName=fea_file)
 out["ThermoCarveFEAResult"] = n_points(fea)
 thermal = ThermoCarveThermalFromStrain(Input=fea)

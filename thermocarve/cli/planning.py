@@ -61,7 +61,8 @@ def cmd_plan(args):
               f"(the rest is hidden from every elevation: under the part, or inside it)" if len(plan["steps"]) < args.max_rings
               else f"the target {args.target:g} % is not reached with {args.max_rings} more rings (--max-rings)")
     rings = ",".join(f"{e:.0f}:{r.n_views}" for e, r in zip(plan["existing_elevations_deg"] + [s["elevation_deg"] for s in plan["steps"]], plan["rig"].rings))
-    print(f"suggested rig: {args.output} ({len(plan['rig'].rings)} rings; for the simulator: --rings {rings})")
+    print(f"suggested rig: {args.output} ({len(plan['rig'].rings)} rings; capture or simulate with --rig {args.output}, "
+          f"or the simulator's --rings {rings})")
     if args.coverage:
         mesh = polydata(pts, tris)
         for name, values in plan["coverage"].items():

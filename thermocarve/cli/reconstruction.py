@@ -26,10 +26,11 @@ def cmd_reconstruct(args):
         "face_budget": args.face_budget,
         "cooling": args.cooling,
         "reference": args.reference,
+        "carving_output": args.carving_output,
     }
     if args.expression:
         options["silhouette_options"] = {"expression": args.expression}
-    summary = reconstruct_to_file(args.scan_dir, out, summary_path=args.summary, level=args.level, progress=Progress("reconstructing"), **options)
+    summary = reconstruct_to_file(args.scan_dir, out, summary_path=args.summary, octree_path=args.octree, level=args.level, progress=Progress("reconstructing"), **options)
     t = summary["timings"]
     print(f"fused mesh: {out}  ({summary['n_points']} points, volume {summary['volume']:.6g} {summary['length_unit']}^3, "
           f"{100 * summary['observed_fraction']:.1f} % of vertices observed)")
@@ -40,6 +41,8 @@ def cmd_reconstruct(args):
     elif c:
         print(f"cooling: {c['source']}")
     print("timings: " + ", ".join(f"{k} {v:.2f} s" for k, v in t.items()))
+    if args.octree:
+        print(f"octree: {args.octree} (a hyper tree grid: open it in ParaView)")
     if args.summary:
         print(f"summary: {args.summary}")
     if args.json:
@@ -55,7 +58,12 @@ def register(sub):
     )
     p.add_argument("scan_dir", metavar="SCAN_DIR")
     p.add_argument("-o", "--output", required=True, metavar="OUT.vtp")
-    p.add_argument("--level", type=int, default=8, help="octree depth: 2^level voxels along the longest side of the bounds (default 8)")
+    p.add_argument("--level", type=int, default=8,
+                   help="octree depth: 2^level voxels along the longest side of the bounds (default 8; up to 12: above 9 the carving keeps "
+                        "only its octree and the surface is taken from its boundary band, in memory that follows the surface)")
+    p.add_argument("--octree", default=None, metavar="OUT.htg", help="also write the carved octree as a hyper tree grid (ParaView's octree)")
+    p.add_argument("--carving-output", choices=("auto", "image", "hypertreegrid"), default="auto",
+                   help="what the carving hands the surface: the dense occupancy image or the octree (default auto: the octree above level 9)")
     p.add_argument("--summary", default=None, metavar="summary.json", help="write the JSON summary here")
     p.add_argument("--tolerance", type=int, default=1, help="remove a cube only when this many views say outside (default 1)")
     p.add_argument("--outside-image", choices=("auto", "carve", "keep"), default="auto", help="what a view says about space outside its image (default auto)")

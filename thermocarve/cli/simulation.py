@@ -4,15 +4,19 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..camera import TurntableRig
 from ..report.run import run_compare
-from ..simulation.scan_simulator import SimulationSettings, parse_defect, parse_rings, parse_size, simulate_scan
+from ..simulation.scan_simulator import OBJECT_DISTANCE, OBJECTS, SimulationSettings, parse_defect, parse_rings, parse_size, simulate_scan
 from .comparison import print_cooling, print_regions, verdict_exit
 from .progress import Progress
 
 
 def _settings_from_args(args):
-    rings = parse_rings(args.rings, n_views=args.views, distance=args.distance)
+    distance = args.distance if args.distance is not None else OBJECT_DISTANCE.get(getattr(args, "object", "cup"), 340.0)
+    rings = parse_rings(args.rings, n_views=args.views, distance=distance)
+    rig = TurntableRig.load(args.rig) if getattr(args, "rig", None) else None
     return SimulationSettings(
+        rig=rig,
         size=parse_size(args.size),
         rings=rings,
         noise=args.noise,
@@ -73,11 +77,12 @@ def cmd_demo(args):
 
 
 def _add_simulation_options(p):
-    p.add_argument("--object", choices=("cup", "sphere", "cylinder", "torus"), default="cup", help="the known object (default: cup)")
+    p.add_argument("--object", choices=OBJECTS, default="cup",
+                   help="the known object (default: cup; panel: a 1.2 m x 0.8 m drawn car-body panel with a bead, seen from 2.8 m)")
     p.add_argument("--views", type=int, default=18, help="views per ring (default 18, i.e. 20° steps)")
     p.add_argument("--size", default="320x240", help="image size WxH in pixels (default 320x240)")
     p.add_argument("--rings", default="0", help="ring elevations in degrees, ELEV[:VIEWS],...; e.g. '0,45' adds an inclined ring (default '0')")
-    p.add_argument("--distance", type=float, default=340.0, help="camera distance from the look-at point, mm (default 340)")
+    p.add_argument("--distance", type=float, default=None, help="camera distance from the look-at point, mm (default 340; 2800 for the panel)")
     p.add_argument("--noise", type=float, default=0.1, help="Gaussian sensor noise sigma in °C (default 0.1; 0 for none)")
     p.add_argument("--blur", type=float, default=0.0, help="optical blur sigma in pixels (default 0: none)")
     p.add_argument("--cooling", type=float, default=None, metavar="TAU_S",
@@ -99,6 +104,8 @@ def register(sub):
                        description="Write a complete synthetic scan (frames, masks, scan.json, truth.json; for the cup also the nominal FEA .vtu).")
     p.add_argument("out_dir", metavar="OUT_DIR")
     _add_simulation_options(p)
+    p.add_argument("--rig", default=None, metavar="RIG.json",
+                   help="take the views of this rig (its camera and rings; e.g. the rig 'thermocarve plan' suggests) instead of --rings/--size")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("demo", help="run the main job on the built-in defect cup", description="Simulate the defect cup with sensor noise and run the pipeline on it.")

@@ -151,7 +151,7 @@ def read_view(image, index=0):
 
 def scan_multiblock(scan, *, progress=None):
     """A vtkMultiBlockDataSet of every view of a :class:`~thermocarve.scan.Scan`; the
-    multiblock's field data holds ``Bounds`` (when the scan has them) and ``Ambient``.
+    multiblock's field data holds ``Bounds`` and ``TableFace`` (when the scan has them) and ``Ambient``.
     Views that would not fit the memory budget (:mod:`thermocarve.memory`) are refused
     before the first frame is read."""
     sizes = []
@@ -170,6 +170,8 @@ def scan_multiblock(scan, *, progress=None):
             progress(i + 1, len(scan.views))
     if scan.bounds is not None:
         set_field(mb.GetFieldData(), "Bounds", scan.bounds)
+    if scan.extra.get("table_face"):
+        set_field(mb.GetFieldData(), "TableFace", str(scan.extra["table_face"]))
     set_field(mb.GetFieldData(), "Ambient", [ambient])
     set_field(mb.GetFieldData(), "LengthUnit", str(scan.units.get("length", "mm")))
     placement = (scan.extra.get("part_placement") or {}).get("to_world")
