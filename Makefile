@@ -22,9 +22,10 @@ $(VENV)/.installed: pyproject.toml requirements/pypi.txt
 setup: $(VENV)/.installed
 
 # Debian's ParaView 5.11, its Python, xvfb (renders run under a virtual X server),
-# chromium (the report test opens the HTML) and CalculiX (the heat solver is checked
-# against it): installed when missing (needs root).
-SYSTEM_PACKAGES := paraview python3-paraview xvfb xauth chromium calculix-ccx
+# chromium (the report test opens the HTML), CalculiX (the heat solver is checked
+# against it) and OpenMPI with mpi4py (pvbatch on several ranks): installed when
+# missing (needs root).
+SYSTEM_PACKAGES := paraview python3-paraview xvfb xauth chromium calculix-ccx openmpi-bin python3-mpi4py
 paraview-system:
 	@missing=""; \
 	command -v pvpython >/dev/null || missing="$$missing paraview"; \
@@ -32,6 +33,8 @@ paraview-system:
 	command -v xvfb-run >/dev/null || missing="$$missing xvfb xauth"; \
 	command -v chromium >/dev/null || missing="$$missing chromium"; \
 	command -v ccx >/dev/null || missing="$$missing calculix-ccx"; \
+	command -v mpiexec >/dev/null || missing="$$missing openmpi-bin"; \
+	/usr/bin/python3 -c "import mpi4py" 2>/dev/null || missing="$$missing python3-mpi4py"; \
 	if [ -n "$$missing" ]; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing Debian packages:$$missing ..."; \
