@@ -40,10 +40,33 @@ def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
         k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
         return a + gx * (x - u) + gy * (y - v) + b * erf(d1 * k) * erf(d2 * k)
 
+    def jacobian(p):
+        """The model's derivatives (n, 9), in closed form (erf' = 2/sqrt(pi) exp(-t^2))."""
+        cx, cy, a1, a2, sig, a, b, gx, gy = p
+        c1, s1_, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
+        dx, dy = x - cx, y - cy
+        d1, d2 = dx * c1 + dy * s1_, dx * c2 + dy * s2
+        k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
+        e1, e2 = erf(d1 * k), erf(d2 * k)
+        g1 = b * e2 * (2.0 / np.sqrt(np.pi)) * np.exp(-((d1 * k) ** 2))  # d(b e1 e2)/d(d1 k)
+        g2 = b * e1 * (2.0 / np.sqrt(np.pi)) * np.exp(-((d2 * k) ** 2))
+        dk = -k / sig if abs(sig) > 0.2 else 0.0
+        J = np.empty((len(x), 9))
+        J[:, 0] = -(g1 * c1 + g2 * c2) * k
+        J[:, 1] = -(g1 * s1_ + g2 * s2) * k
+        J[:, 2] = g1 * k * (-dx * s1_ + dy * c1)
+        J[:, 3] = g2 * k * (-dx * s2 + dy * c2)
+        J[:, 4] = (g1 * d1 + g2 * d2) * dk
+        J[:, 5] = 1.0
+        J[:, 6] = e1 * e2
+        J[:, 7] = x - u
+        J[:, 8] = y - v
+        return J
+
     s1 = np.sign(((x - u) * np.cos(t1) + (y - v) * np.sin(t1)) * ((x - u) * np.cos(t2) + (y - v) * np.sin(t2)))
     b0 = float(np.mean(z * s1)) if np.any(s1) else 1.0
     p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0, 0.0, 0.0]
-    fit = least_squares(lambda p: model(p) - z, p0, method="lm", max_nfev=200)
+    fit = least_squares(lambda p: model(p) - z, p0, jac=jacobian, method="lm", max_nfev=200)
     cx, cy = fit.x[0], fit.x[1]
     if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
         return None
@@ -80,7 +103,8 @@ def refine_corners(image, pts, spec, *, model_fit=True):
     start = pts.reshape(-1, 2).astype(np.float64)
     # the local mean (a square's scale) taken out: a warm body's edge, a hand or
     # vignetting would otherwise pull cornerSubPix's gradients off the corner
-    lin = (raw - cv2.GaussianBlur(raw, (0, 0), max(1.0, float(spacing)))).astype(np.float32)
+    raw32 = raw.astype(np.float32)  # cornerSubPix works in float32; the wide blur is 4x faster in it
+    lin = raw32 - cv2.GaussianBlur(raw32, (0, 0), max(1.0, float(spacing)))
     half = int(np.clip(round(spacing / 3.0), 2, 15))
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
     refined = cv2.cornerSubPix(lin, start.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
