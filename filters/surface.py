@@ -61,6 +61,14 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     vtkPolyData of triangles with point ``Normals`` pointing outwards.
     """
 
+    contour = _contour(image, mode)
+    contour.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, array)
+    return _finish(contour, smoothing_iterations, passband)
+
+
+def _contour(image, mode):
+    """Flying edges of a 0/1 occupancy image: at 0.5 (``continuous``) or of label 1
+    (``discrete``), points only."""
     if mode not in ("continuous", "discrete"):
         msg = f"mode must be 'continuous' or 'discrete', got {mode!r}"
         raise InputError(msg)
@@ -71,11 +79,10 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
         contour = vtkDiscreteFlyingEdges3D()
         contour.SetValue(0, 1)
     contour.SetInputData(image)
-    contour.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, array)
     contour.ComputeNormalsOff()
     contour.ComputeGradientsOff()
     contour.ComputeScalarsOff()
-    return _finish(contour, smoothing_iterations, passband)
+    return contour
 
 
 def _finish(last, smoothing_iterations, passband):
@@ -145,16 +152,7 @@ def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband
         arr = numpy_to_vtk(np.ascontiguousarray(block.transpose(2, 1, 0)).ravel(), deep=True)
         arr.SetName("Occupancy")
         image.GetPointData().SetScalars(arr)
-        if mode == "continuous":
-            contour = vtkFlyingEdges3D()
-            contour.SetValue(0, 0.5)
-        else:
-            contour = vtkDiscreteFlyingEdges3D()
-            contour.SetValue(0, 1)
-        contour.SetInputData(image)
-        contour.ComputeNormalsOff()
-        contour.ComputeGradientsOff()
-        contour.ComputeScalarsOff()
+        contour = _contour(image, mode)
         contour.Update()
         piece = contour.GetOutput()
         if piece.GetNumberOfCells():

@@ -14,7 +14,7 @@ from ..materials import adiabatic_temperature_rise, get_material
 from ..vtkglue.arrays import cell_array, make_points
 from .shapes import RevolvedProfile
 
-__all__ = ["DeepDrawnCup", "write_fea_vtu"]
+__all__ = ["DeepDrawnCup", "write_fea_vtu", "write_shell_vtu"]
 
 
 class DeepDrawnCup(RevolvedProfile):
@@ -192,18 +192,22 @@ def write_fea_vtu(cup, path, *, n_around=120):
     """Write the defect-free cup as an FEA-like ``.vtu`` in the part's own frame (mm):
     shell cells of the mid-surface with point arrays ``EffectivePlasticStrain``,
     ``PredictedTemperature`` (°C) and ``Thickness`` (mm)."""
-
-
     points, quads, tris, strain, temperature = cup.fea_mesh(n_around=n_around)
+    return write_shell_vtu(path, points, tris, quads, strain, temperature, cup.thickness)
+
+
+def write_shell_vtu(path, points, triangles, quads, strain, temperature, thickness):
+    """An FEA-like shell ``.vtu``: triangles and quads of a mid-surface with point arrays
+    ``EffectivePlasticStrain``, ``PredictedTemperature`` (°C) and ``Thickness`` (mm)."""
     grid = vtkUnstructuredGrid()
     grid.SetPoints(make_points(points))
-    cells = cell_array([*tris, *quads])
-    types = np.concatenate([np.full(len(tris), VTK_TRIANGLE), np.full(len(quads), VTK_QUAD)]).astype(np.uint8)
+    cells = cell_array([*triangles, *quads])
+    types = np.concatenate([np.full(len(triangles), VTK_TRIANGLE), np.full(len(quads), VTK_QUAD)]).astype(np.uint8)
     grid.SetCells(numpy_to_vtk(types, deep=True, array_type=3), cells)
     for name, values in (
         ("EffectivePlasticStrain", strain),
         ("PredictedTemperature", temperature),
-        ("Thickness", np.full(len(points), cup.thickness)),
+        ("Thickness", np.full(len(points), thickness)),
     ):
         arr = numpy_to_vtk(np.ascontiguousarray(values, dtype=np.float64), deep=True)
         arr.SetName(name)

@@ -14,16 +14,11 @@ its temperature is evaluated from the exact height field, not from the mesh.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
-from vtkmodules.util.numpy_support import numpy_to_vtk
-from vtkmodules.vtkCommonDataModel import VTK_QUAD, vtkUnstructuredGrid
-from vtkmodules.vtkIOXML import vtkXMLUnstructuredGridWriter
 
 from ..errors import SimulationError
 from ..materials import adiabatic_temperature_rise, get_material
-from ..vtkglue.arrays import cell_array, make_points
+from .cup import write_shell_vtu
 from .mesh_object import TriangleMeshObject
 
 __all__ = ["DrawnPanel", "write_panel_fea_vtu"]
@@ -170,19 +165,4 @@ def write_panel_fea_vtu(panel, path, *, spacing=10.0):
     mid-surface with ``EffectivePlasticStrain``, ``PredictedTemperature`` (°C) and
     ``Thickness`` (mm)."""
     points, quads, strain, temperature = panel.fea_mesh(spacing=spacing)
-    grid = vtkUnstructuredGrid()
-    grid.SetPoints(make_points(points))
-    grid.SetCells(numpy_to_vtk(np.full(len(quads), VTK_QUAD, dtype=np.uint8), deep=True, array_type=3), cell_array(quads))
-    for name, values in (("EffectivePlasticStrain", strain), ("PredictedTemperature", temperature),
-                         ("Thickness", np.full(len(points), panel.thickness))):
-        arr = numpy_to_vtk(np.ascontiguousarray(values, dtype=np.float64), deep=True)
-        arr.SetName(name)
-        grid.GetPointData().AddArray(arr)
-    writer = vtkXMLUnstructuredGridWriter()
-    writer.SetFileName(str(path))
-    writer.SetInputData(grid)
-    writer.SetDataModeToBinary()
-    if writer.Write() != 1:
-        msg = f"{path}: could not write the FEA file"
-        raise OSError(msg)
-    return Path(path)
+    return write_shell_vtu(path, points, np.zeros((0, 3), dtype=np.int64), quads, strain, temperature, panel.thickness)
