@@ -178,20 +178,10 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, _keep_octree=F
 
 
 def write_hyper_tree_grid(grid, path):
-    """Write a vtkHyperTreeGrid (``.htg``) under a temporary name, then rename it."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
+    """Write a vtkHyperTreeGrid (``.htg``) as :func:`write_polydata` writes a mesh."""
     writer = vtkXMLHyperTreeGridWriter()
-    writer.SetFileName(str(tmp))
-    writer.SetInputData(grid)
     writer.SetDataModeToAppended()
-    if writer.Write() != 1:
-        tmp.unlink(missing_ok=True)
-        msg = f"{path}: could not write the octree"
-        raise OSError(msg)
-    os.replace(tmp, path)
-    return path
+    return _write_whole(writer, grid, path, "the octree")
 
 
 def mirror_to_user_frame(mesh):
@@ -220,17 +210,23 @@ def mirror_to_user_frame(mesh):
 def write_polydata(mesh, path):
     """Write a ``.vtp`` under a temporary name beside ``path``, then rename it: a run
     killed while writing leaves the previous file (or none), never a truncated one."""
+    writer = vtkXMLPolyDataWriter()
+    writer.SetDataModeToBinary()
+    writer.SetCompressorTypeToLZ4()  # several times faster to write than zlib, a little larger
+    return _write_whole(writer, mesh, path, "the mesh")
+
+
+def _write_whole(writer, data, path, what):
+    """``writer`` writes ``data`` under a temporary name beside ``path``, flushed to disk,
+    then renamed to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    writer = vtkXMLPolyDataWriter()
     writer.SetFileName(str(tmp))
-    writer.SetInputData(mesh)
-    writer.SetDataModeToBinary()
-    writer.SetCompressorTypeToLZ4()  # several times faster to write than zlib, a little larger
+    writer.SetInputData(data)
     if writer.Write() != 1:
         tmp.unlink(missing_ok=True)
-        msg = f"{path}: could not write the mesh"
+        msg = f"{path}: could not write {what}"
         raise OSError(msg)
     with open(tmp, "rb") as fh:
         os.fsync(fh.fileno())
