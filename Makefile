@@ -8,11 +8,22 @@ PVVENV := .venv-pv
 PV_SITE := $(CURDIR)/thermocarve/_paraview_site
 DEMO_OUT ?= demo-output
 
-.PHONY: all demo test lint test-pypi test-paraview setup setup-paraview paraview-system benchmark clean
+.PHONY: all compiler demo test lint test-pypi test-paraview setup setup-paraview paraview-system benchmark clean
 
 all: test
 
-$(VENV)/.installed: pyproject.toml requirements/pypi.txt
+# A C compiler builds thermocarve/_ckernels.c at the install (installed when missing, as root)
+compiler:
+	@if ! command -v cc >/dev/null || ! [ -e /usr/include/stdint.h ]; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing Debian packages: gcc libc6-dev ..."; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq gcc libc6-dev >/dev/null; \
+	  else \
+	    echo "no C compiler: the numpy kernels are used (sudo apt-get install gcc libc6-dev for the compiled ones)" >&2; \
+	  fi; \
+	fi
+
+$(VENV)/.installed: pyproject.toml requirements/pypi.txt thermocarve/_ckernels.c | compiler
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --upgrade pip
 	$(VENV)/bin/pip install -q -r requirements/pypi.txt
@@ -46,7 +57,7 @@ paraview-system:
 
 # The ParaView world: Debian's Python with system site-packages (ParaView's VTK,
 # Debian's numpy 1.24), never the PyPI vtk wheel.
-$(PVVENV)/.installed: pyproject.toml requirements/paraview.txt requirements/paraview-constraints.txt requirements/paraview-nodeps.txt | paraview-system
+$(PVVENV)/.installed: pyproject.toml requirements/paraview.txt requirements/paraview-constraints.txt requirements/paraview-nodeps.txt thermocarve/_ckernels.c | paraview-system compiler
 	/usr/bin/python3 -m venv --system-site-packages $(PVVENV)
 	$(PVVENV)/bin/pip install -q -c requirements/paraview-constraints.txt -r requirements/paraview.txt
 	$(PVVENV)/bin/pip install -q --no-deps -r requirements/paraview-nodeps.txt
@@ -81,7 +92,7 @@ test: lint test-pypi test-paraview
 # Benchmarks run in their own environment: Open3D (a baseline) brings packages that
 # must not reach the test environment.
 BENCHVENV := .venv-bench
-$(BENCHVENV)/.installed: requirements/pypi.txt requirements/bench.txt
+$(BENCHVENV)/.installed: pyproject.toml requirements/pypi.txt requirements/bench.txt thermocarve/_ckernels.c | compiler
 	@if [ "$$(id -u)" = 0 ] && ! dpkg -s libusb-1.0-0 >/dev/null 2>&1; then apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0 libgomp1 >/dev/null; fi
 	$(PYTHON) -m venv $(BENCHVENV)
 	$(BENCHVENV)/bin/pip install -q --upgrade pip

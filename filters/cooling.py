@@ -309,16 +309,23 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
             keep = np.asarray(nd) % stride == 0
             sub.add(obs.times[i], nd[keep], vals[keep], wts[keep])
         view, nodes, y, w = sub.flat()
-    t = times[view] - t_ref
+    t_view = times - t_ref
     excess = y - ambient
+    # the samples' vertices numbered compactly: the sums run over the fitted vertices only
+    # (the same sums, in the same order, as over all n)
+    fitted, local = np.unique(nodes, return_inverse=True)
+    local = local.reshape(-1)
+    m = len(fitted)
 
     def solve(tau):
-        g = np.ones_like(t) if not np.isfinite(tau) else np.exp(-t / tau)
-        num = np.bincount(nodes, w * g * excess, minlength=n)
-        den = np.bincount(nodes, w * g * g, minlength=n)
+        # one decay factor per view, gathered to its samples (the same bits as per sample)
+        g = np.ones(len(view)) if not np.isfinite(tau) else np.exp(-t_view / tau)[view]
+        wg = w * g
+        num = np.bincount(local, wg * excess, minlength=m)
+        den = np.bincount(local, wg * g, minlength=m)
         with np.errstate(invalid="ignore", divide="ignore"):
             theta = np.where(den > 0, num / den, np.nan)
-        return _trimmed_ms(excess - theta[nodes] * g), theta
+        return _trimmed_ms(excess - theta[local] * g), theta
 
     static_cost, static_theta = solve(np.inf)
     if tau_s is not None:
@@ -343,6 +350,9 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
                 fb = solve(np.exp(b))[0]
         tau = float(np.exp(0.5 * (a + b)))
         cost, theta = solve(tau)
+    full = np.full(n, np.nan)
+    full[fitted] = theta
+    theta = full
     if stride > 1:
         num, den = np.zeros(n), np.zeros(n)
         for i, (nd, vals, wts) in enumerate(zip(obs.nodes, obs.values, obs.weights)):

@@ -5,7 +5,11 @@ FEA's predicted temperature into the camera.
 """
 from __future__ import annotations
 
+import ctypes
+
 import numpy as np
+
+from ..kernels import library, pointer
 
 __all__ = ["rasterise"]
 
@@ -29,13 +33,41 @@ def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=
     centre (``inf`` where none covers it), and, with ``values``, the attribute (height,
     width) of that triangle there (NaN where none); else ``None``.
     """
-    u, v, z = (np.asarray(a, dtype=np.float64) for a in (u, v, z))
-    tri = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    u, v, z = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1) for a in (u, v, z))
+    tri = np.ascontiguousarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(tri) and (tri.min() < 0 or tri.max() >= len(z) or len(u) != len(z) or len(v) != len(z)):
+        msg = "triangles must index u, v and z, which must have one length"
+        raise ValueError(msg)
+    lib = library()
+    if lib is not None:
+        return _rasterise_compiled(lib, u, v, z, tri, width, height, values, cull_backfaces, max_pixels_per_triangle)
+    return _rasterise_numpy(u, v, z, tri, width, height, values, cull_backfaces, max_pixels_per_triangle)
+
+
+def _rasterise_compiled(lib, u, v, z, tri, width, height, values, cull_backfaces, max_pixels_per_triangle):
+    """:func:`rasterise` by the compiled kernel: the same arithmetic and order, the same bits."""
+    depth = np.full(height * width, np.inf)
+    value = None
+    if values is not None:
+        values = np.ascontiguousarray(values, dtype=np.float64).reshape(-1)
+        if len(values) != len(z):
+            msg = "values must have one entry per vertex"
+            raise ValueError(msg)
+        value = np.full(height * width, np.nan)
+    dp = ctypes.c_double
+    lib.tc_rasterise(pointer(u, dp), pointer(v, dp), pointer(z, dp), pointer(tri, ctypes.c_int64), len(tri), int(width), int(height),
+                     pointer(values, dp), int(bool(cull_backfaces)), int(max_pixels_per_triangle), pointer(depth, dp), pointer(value, dp))
+    return depth.reshape(height, width), None if value is None else value.reshape(height, width)
+
+
+def _rasterise_numpy(u, v, z, tri, width, height, values, cull_backfaces, max_pixels_per_triangle):
+    """:func:`rasterise` in numpy: the reference of the compiled kernel."""
     t0, t1, t2 = tri[:, 0], tri[:, 1], tri[:, 2]
     za, zb, zc = z[t0], z[t1], z[t2]
     ua, ub, uc = u[t0], u[t1], u[t2]
     va, vb, vc = v[t0], v[t1], v[t2]
     keep = (za > 1e-9) & (zb > 1e-9) & (zc > 1e-9) & np.isfinite(ua) & np.isfinite(ub) & np.isfinite(uc)
+    keep &= np.isfinite(va) & np.isfinite(vb) & np.isfinite(vc)
     if cull_backfaces:
         keep &= (ub - ua) * (vc - va) - (vb - va) * (uc - ua) < 0
     sel = np.nonzero(keep)[0]
@@ -75,7 +107,7 @@ def _fill(depth, value, group, counts, u0, v0, w, us, vs, zt, vals, width):
         inv = 1.0 / area
         l0 = ((bx - px) * (cy - py) - (by - py) * (cx - px)) * inv
         l1 = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) * inv
-    l2 = 1.0 - l0 - l1
+        l2 = 1.0 - l0 - l1  # (inf - inf where a triangle is degenerate: left out below)
     eps = -1e-9
     inside = np.nonzero((np.abs(area) > 1e-12) & (l0 >= eps) & (l1 >= eps) & (l2 >= eps))[0]
     t = tid[inside]

@@ -1,0 +1,72 @@
+"""The compiled kernels: built by the install, and bit for bit their numpy references."""
+import numpy as np
+import pytest
+
+from thermocarve import kernels
+from thermocarve.filters import rasterise as raster
+
+
+def test_the_compiled_kernels_are_built_and_can_be_turned_off(monkeypatch):
+    # the install builds them (a C compiler is part of the set-up): the suite runs the
+    # compiled paths, and the numpy ones wherever a test turns them off
+    assert kernels.available(), "thermocarve/_ckernels.c was not built: pip install -e . (needs a C compiler)"
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    assert not kernels.available() and kernels.library() is None
+
+
+def _lat_long_sphere(radius, n_lon, n_lat):
+    lon, lat = np.meshgrid(np.linspace(0, 2 * np.pi, n_lon, endpoint=False), np.linspace(-np.pi / 2, np.pi / 2, n_lat))
+    pts = radius * np.column_stack([(np.cos(lat) * np.cos(lon)).ravel(), (np.cos(lat) * np.sin(lon)).ravel(), np.sin(lat).ravel()])
+    i, j = np.meshgrid(np.arange(n_lat - 1), np.arange(n_lon), indexing="ij")
+    a, b = i * n_lon + j, i * n_lon + (j + 1) % n_lon
+    c, d = a + n_lon, b + n_lon
+    tris = np.concatenate([np.column_stack([a.ravel(), b.ravel(), d.ravel()]), np.column_stack([a.ravel(), d.ravel(), c.ravel()])])
+    return pts, tris
+
+
+def _scene(rng, n_tri):
+    # triangles of every size: sub-pixel ones, ones larger than the image, some behind
+    # the camera, some with a vertex that does not project (NaN), in both windings
+    n = 3 * n_tri
+    u = rng.uniform(-40, 100, n)
+    v = rng.uniform(-40, 90, n)
+    scale = rng.choice([0.3, 3.0, 30.0, 300.0], n_tri).repeat(3)
+    centre_u, centre_v = rng.uniform(-10, 70, n_tri).repeat(3), rng.uniform(-10, 60, n_tri).repeat(3)
+    u = centre_u + (u - 30) / 140 * scale
+    v = centre_v + (v - 25) / 130 * scale
+    z = rng.uniform(50, 200, n)
+    z[rng.random(n) < 0.02] = -5.0
+    u[rng.random(n) < 0.01] = np.nan
+    values = rng.normal(30, 10, n)
+    tris = np.arange(n).reshape(-1, 3)
+    return u, v, z, tris, values
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_compiled_rasteriser_gives_the_numpy_bits(seed):
+    lib = kernels.library()
+    assert lib is not None
+    u, v, z, tris, values = _scene(np.random.default_rng(seed), 3000)
+    # a closed mesh too: its triangles meet on edges, where fragments of equal depth tie
+    pts, mesh_tris = _lat_long_sphere(40.0, 60, 30)
+    f = 50.0
+    mz = pts[:, 2] + 150.0
+    cases = [(u, v, z, tris, values), (f * pts[:, 0] / mz + 40, f * pts[:, 1] / mz + 30, mz, mesh_tris, pts[:, 0].copy())]
+    for uu, vv, zz, tt, vals in cases:
+        for cull in (False, True):
+            for budget in (4096, 40, 1):
+                for with_values in (False, True):
+                    a = raster._rasterise_numpy(uu, vv, zz, tt, 80, 60, vals if with_values else None, cull, budget)
+                    b = raster._rasterise_compiled(lib, uu, vv, zz, tt, 80, 60, vals if with_values else None, cull, budget)
+                    assert np.isfinite(a[0]).sum() > 500
+                    assert np.array_equal(a[0], b[0], equal_nan=True)
+                    if with_values:
+                        assert np.array_equal(a[1], b[1], equal_nan=True)
+                    else:
+                        assert a[1] is None and b[1] is None
+
+
+def test_rasteriser_rejects_indices_outside_the_vertices():
+    u = v = z = np.ones(3)
+    with pytest.raises(ValueError, match="must index"):
+        raster.rasterise(u, v, z, np.array([[0, 1, 3]]), 8, 8)

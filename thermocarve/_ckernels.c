@@ -1,0 +1,101 @@
+/* ThermoCarve's compiled kernels, loaded with ctypes (thermocarve/kernels.py).
+ *
+ * Plain C99 without Python's or numpy's headers, so that one build serves the PyPI
+ * Python and Debian's (ParaView's) alike. Every kernel does, operation for operation,
+ * what its numpy reference in the Python module does, in IEEE double precision
+ * (built with -ffp-contract=off: no fused multiply-adds), so that both give the same
+ * bits; the tests compare them.
+ */
+#include <math.h>
+#include <stdint.h>
+
+static inline double min3(double a, double b, double c)
+{
+    double m = a < b ? a : b;
+    return m < c ? m : c;
+}
+
+static inline double max3(double a, double b, double c)
+{
+    double m = a > b ? a : b;
+    return m > c ? m : c;
+}
+
+/* max(ceil(x), 0) for a finite x below 2**62 */
+static inline int64_t ceil_clamped(double x)
+{
+    if (!(x > 0))
+        return 0;
+    const int64_t t = (int64_t)x;
+    return t + ((double)t < x);
+}
+
+/* filters/rasterise.py: rasterise() and _fill(). depth (height*width) holds +inf and
+ * value (or NULL) NaN on entry. pass 0 rasterises the triangles that cover at most
+ * max_pixels pixels, pass 1 the others (the numpy version's order, which decides
+ * between fragments of equal depth). Returns the number of triangles rasterised. */
+int64_t tc_rasterise(const double *u, const double *v, const double *z, const int64_t *tri, int64_t ntri,
+                     int64_t width, int64_t height, const double *values, int cull, int64_t max_pixels,
+                     double *depth, double *value)
+{
+    const double eps = -1e-9;
+    int64_t drawn = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+        for (int64_t t = 0; t < ntri; ++t) {
+            const int64_t i0 = tri[3 * t], i1 = tri[3 * t + 1], i2 = tri[3 * t + 2];
+            const double za = z[i0], zb = z[i1], zc = z[i2];
+            const double ax = u[i0], bx = u[i1], cx = u[i2];
+            const double ay = v[i0], by = v[i1], cy = v[i2];
+            if (!(za > 1e-9 && zb > 1e-9 && zc > 1e-9))
+                continue;
+            if (!(isfinite(ax) && isfinite(bx) && isfinite(cx) && isfinite(ay) && isfinite(by) && isfinite(cy)))
+                continue;
+            if (cull && !((bx - ax) * (cy - ay) - (by - ay) * (cx - ax) < 0))
+                continue;
+            /* the pixel box [u0, u1] x [v0, v1]: ceil of the lowest, floor of the highest
+             * coordinate, clamped to the image (an empty box where it misses the image) */
+            const double ulo = min3(ax, bx, cx), uhi = max3(ax, bx, cx);
+            const double vlo = min3(ay, by, cy), vhi = max3(ay, by, cy);
+            if (!(ulo < (double)width && vlo < (double)height && uhi >= 0 && vhi >= 0))
+                continue;
+            const int64_t u0 = ceil_clamped(ulo), v0 = ceil_clamped(vlo);
+            const int64_t u1 = uhi >= (double)(width - 1) ? width - 1 : (int64_t)uhi;
+            const int64_t v1 = vhi >= (double)(height - 1) ? height - 1 : (int64_t)vhi;
+            const int64_t w = u1 - u0 + 1;
+            const int64_t count = (w > 0 && v1 >= v0) ? w * (v1 - v0 + 1) : 0;
+            /* the depth alone does not depend on the order: one pass */
+            if (count == 0 || (values ? (count > max_pixels) != (pass == 1) : pass == 1))
+                continue;
+            ++drawn;
+            const double area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
+            if (!(fabs(area) > 1e-12))
+                continue;
+            const double inv = 1.0 / area;
+            const double va = values ? values[i0] : 0.0, vb = values ? values[i1] : 0.0, vc = values ? values[i2] : 0.0;
+            for (int64_t iy = v0; iy <= v1; ++iy) {
+                const double py = (double)iy;
+                for (int64_t ix = u0; ix <= u1; ++ix) {
+                    const double px = (double)ix;
+                    const double l0 = ((bx - px) * (cy - py) - (by - py) * (cx - px)) * inv;
+                    const double l1 = ((cx - px) * (ay - py) - (cy - py) * (ax - px)) * inv;
+                    const double l2 = 1.0 - l0 - l1;
+                    if (!(l0 >= eps && l1 >= eps && l2 >= eps))
+                        continue;
+                    const double iz = l0 / za + l1 / zb + l2 / zc;
+                    const double d = 1.0 / iz;
+                    const int64_t pix = iy * width + ix;
+                    const double cur = depth[pix];
+                    if (!values) {
+                        /* np.minimum.at: a NaN, once there, stays */
+                        if (!isnan(cur) && !(d >= cur))
+                            depth[pix] = d;
+                    } else if (d < cur) {
+                        depth[pix] = d;
+                        value[pix] = d * (l0 * va / za + l1 * vb / zb + l2 * vc / zc);
+                    }
+                }
+            }
+        }
+    }
+    return drawn;
+}
