@@ -239,7 +239,11 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
         # extent published by RequestInformation)
         i, j, k = (int(x) for x in result.offset)
         a, b, c = occ.shape
-        output.SetExtent(i, i + a - 1, j, j + b - 1, k, k + c - 1)
+        extent = (i, i + a - 1, j, j + b - 1, k, k + c - 1)
+        output.SetExtent(*extent)
+        # the hull's crop is the whole of what there is: consumers that ask for the whole
+        # extent from now on ask for it (else each of their updates would carve again)
+        self.GetOutputInformation(0).Set(vtkStreamingDemandDrivenPipeline.WHOLE_EXTENT(), *extent)
         output.SetSpacing(result.spacing, result.spacing, result.spacing)
         output.SetOrigin(*(np.asarray(result.origin, dtype=float) - np.array([i, j, k]) * result.spacing))
         arr = numpy_to_vtk(np.ascontiguousarray(occ.transpose(2, 1, 0), dtype=np.uint8).ravel(), deep=True)

@@ -95,6 +95,39 @@ def test_vtk_pipeline_chains_and_never_modifies_its_input(cup_scan):
     assert fus.GetOutputDataObject(0).GetNumberOfPoints() < n_points
 
 
+def test_carving_runs_once_however_often_its_consumers_update(cup_scan):
+    # the carving's image is the hull's crop of the level's grid: a consumer's update
+    # must not carve again (nor a ParaView view's render), until something changed
+    calls = []
+
+    class Counted(OctreeCarvingFilter):
+        def execute(self, inInfo, output):
+            calls.append(1)
+            super().execute(inInfo, output)
+
+    reader = ScanReader()
+    reader.SetFileName(str(cup_scan / "scan.json"))
+    sil = SilhouetteFilter()
+    sil.SetInputConnection(reader.GetOutputPort())
+    carve = Counted()
+    carve.SetInputConnection(sil.GetOutputPort())
+    carve.SetMaxLevel(5)
+    carve.Update()
+    surf = SurfaceFilter()
+    surf.SetInputConnection(carve.GetOutputPort())
+    surf.Update()
+    surf.SetSmoothingIterations(5)
+    surf.Update()
+    carve.Update()
+    assert len(calls) == 1
+    assert surf.GetOutputDataObject(0).GetNumberOfPoints() > 100
+    carve.SetMaxLevel(6)  # a change carves again, once
+    surf.Update()
+    surf.Update()
+    assert len(calls) == 2
+    assert carve.GetOutputDataObject(0).GetExtent()[1] > 32
+
+
 def test_cli_reconstruct(cup_scan, tmp_path):
     out = tmp_path / "cup.vtp"
     summary = tmp_path / "summary.json"
