@@ -15,7 +15,6 @@ from dataclasses import asdict, dataclass
 
 import cv2
 import numpy as np
-from scipy.ndimage import binary_fill_holes
 
 from ..errors import InputError
 
@@ -158,6 +157,19 @@ def silhouette_stats(mask):
     return SilhouetteStats(area, area / mask.size, touches, area == 0, area == mask.size, bbox)
 
 
+def fill_holes_4(mask):
+    """``scipy.ndimage.binary_fill_holes`` with its default (4-connected) structure: the
+    background that cannot reach the image's border through 4-connected background
+    pixels joins the mask; by one OpenCV flood fill from a frame of background around
+    the image."""
+    mask = np.asarray(mask, dtype=bool)
+    h, w = mask.shape
+    work = np.zeros((h + 2, w + 2), dtype=np.uint8)
+    work[1:-1, 1:-1] = mask
+    cv2.floodFill(work, None, (0, 0), 2, flags=4)
+    return work[1:-1, 1:-1] != 2
+
+
 def extract_silhouette(
     frame,
     *,
@@ -276,7 +288,7 @@ def extract_silhouette(
         m = cv2.erode(m, k, borderType=cv2.BORDER_REPLICATE)
     out = m.astype(bool)
     if fill_holes:
-        out = binary_fill_holes(out)
+        out = fill_holes_4(out)
     if keep_largest:
         out = _largest_component(out)
     stats = silhouette_stats(out)

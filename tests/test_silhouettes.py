@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from thermocarve.filters.silhouettes import SilhouetteWarning, evaluate_expression, extract_silhouette, silhouette_stats
+from thermocarve.filters.silhouettes import SilhouetteWarning, evaluate_expression, extract_silhouette, fill_holes_4, silhouette_stats
 from thermocarve.scan import load_scan
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
@@ -89,3 +89,16 @@ def test_invalid_input():
     for kwargs, message in cases:
         with pytest.raises(ValueError, match=message):
             extract_silhouette(frame, **kwargs)
+
+
+@pytest.mark.parametrize("density", [0.3, 0.45, 0.55, 0.7, 0.9])
+def test_hole_filling_is_scipys(density):
+    # scipy's binary_fill_holes (4-connected background) is the reference; random masks
+    # have holes of every shape, ones that touch the border and ones that do not
+    from scipy.ndimage import binary_fill_holes
+
+    rng = np.random.default_rng(int(density * 100))
+    mask = rng.random((67, 91)) < density
+    filled = fill_holes_4(mask)
+    assert np.array_equal(filled, binary_fill_holes(mask))
+    assert filled.sum() > mask.sum()
