@@ -10,6 +10,7 @@ pixels mix object and background) can be excluded. A vertex no view sees gets Na
 """
 from __future__ import annotations
 
+import ctypes
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
@@ -18,6 +19,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..kernels import library, pointer
 from ..radiometry import SURFACES, correct_directional
 from .rasterise import rasterise
 
@@ -92,7 +94,27 @@ class FusionView:
 def _depth_edges(zbuf, focal, radius, jump=8.0):
     """Pixels within ``radius`` of a depth step: neighbours whose depths differ by more than
     ``jump`` pixel footprints, or of which one is empty."""
+    lib = library()
+    if lib is not None:
+        edges = _depth_steps_compiled(lib, zbuf, focal, jump)
+    else:
+        edges = _depth_steps_numpy(zbuf, focal, jump)
+    if radius > 0:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+        edges = cv2.dilate(edges.astype(np.uint8), k).astype(bool)
+    return edges
 
+
+def _depth_steps_compiled(lib, zbuf, focal, jump):
+    """The pixels on either side of a depth step, by the compiled kernel (the numpy bits)."""
+    z = np.ascontiguousarray(zbuf, dtype=np.float64)
+    edges = np.zeros(z.shape, dtype=np.uint8)
+    lib.tc_depth_steps(pointer(z, ctypes.c_double), z.shape[0], z.shape[1], float(focal), float(jump), pointer(edges, ctypes.c_uint8))
+    return edges.view(bool)
+
+
+def _depth_steps_numpy(zbuf, focal, jump):
+    """The pixels on either side of a depth step: the compiled kernel's reference."""
     finite = np.isfinite(zbuf)
     z = np.where(finite, zbuf, 0.0)
     edges = np.zeros(zbuf.shape, dtype=bool)
@@ -105,9 +127,6 @@ def _depth_edges(zbuf, focal, radius, jump=8.0):
         else:
             edges[1:, :] |= step
             edges[:-1, :] |= step
-    if radius > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
-        edges = cv2.dilate(edges.astype(np.uint8), k).astype(bool)
     return edges
 
 

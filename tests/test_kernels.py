@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 from thermocarve import kernels
+from thermocarve.filters import fusion
 from thermocarve.filters import rasterise as raster
 
 
@@ -70,3 +71,15 @@ def test_rasteriser_rejects_indices_outside_the_vertices():
     u = v = z = np.ones(3)
     with pytest.raises(ValueError, match="must index"):
         raster.rasterise(u, v, z, np.array([[0, 1, 3]]), 8, 8)
+
+
+def test_compiled_depth_steps_give_the_numpy_bits():
+    lib = kernels.library()
+    rng = np.random.default_rng(5)
+    u, v, z, tris, _ = _scene(rng, 2000)
+    zbuf, _ = raster.rasterise(u, v, z, tris, 80, 60)
+    zbuf[rng.random(zbuf.shape) < 0.01] = np.nan  # what no rasteriser gives, yet both must agree on
+    for jump in (0.5, 8.0, 100.0):
+        a = fusion._depth_steps_numpy(zbuf, 60.0, jump)
+        b = fusion._depth_steps_compiled(lib, zbuf, 60.0, jump)
+        assert 0 < a.sum() < a.size and np.array_equal(a, b)

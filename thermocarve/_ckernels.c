@@ -40,7 +40,8 @@ int64_t tc_rasterise(const double *u, const double *v, const double *z, const in
 {
     const double eps = -1e-9;
     int64_t drawn = 0;
-    for (int pass = 0; pass < 2; ++pass) {
+    /* the depth alone does not depend on the order: one pass */
+    for (int pass = 0; pass < (values ? 2 : 1); ++pass) {
         for (int64_t t = 0; t < ntri; ++t) {
             const int64_t i0 = tri[3 * t], i1 = tri[3 * t + 1], i2 = tri[3 * t + 2];
             const double za = z[i0], zb = z[i1], zc = z[i2];
@@ -63,8 +64,7 @@ int64_t tc_rasterise(const double *u, const double *v, const double *z, const in
             const int64_t v1 = vhi >= (double)(height - 1) ? height - 1 : (int64_t)vhi;
             const int64_t w = u1 - u0 + 1;
             const int64_t count = (w > 0 && v1 >= v0) ? w * (v1 - v0 + 1) : 0;
-            /* the depth alone does not depend on the order: one pass */
-            if (count == 0 || (values ? (count > max_pixels) != (pass == 1) : pass == 1))
+            if (count == 0 || (values && (count > max_pixels) != (pass == 1)))
                 continue;
             ++drawn;
             const double area = (bx - ax) * (cy - ay) - (by - ay) * (cx - ax);
@@ -98,4 +98,33 @@ int64_t tc_rasterise(const double *u, const double *v, const double *z, const in
         }
     }
     return drawn;
+}
+
+/* filters/fusion.py: _depth_edges() before its dilation. zbuf (h*w) depths (+inf where
+ * empty); edges (h*w) zeroed on entry, set to 1 on both pixels of each horizontal or
+ * vertical pair that is a step: one of them empty, or their depths more than
+ * jump * min(a, b) / focal apart. */
+void tc_depth_steps(const double *zbuf, int64_t h, int64_t w, double focal, double jump, uint8_t *edges)
+{
+    for (int64_t y = 0; y < h; ++y) {
+        for (int64_t x = 0; x < w; ++x) {
+            const int64_t p = y * w + x;
+            const double a = zbuf[p];
+            const int fa = isfinite(a);
+            if (x + 1 < w) {
+                const double b = zbuf[p + 1];
+                const int fb = isfinite(b);
+                const double m = a < b ? a : b;
+                if (fa != fb || (fa && fb && fabs(a - b) > jump * m / focal))
+                    edges[p] = edges[p + 1] = 1;
+            }
+            if (y + 1 < h) {
+                const double b = zbuf[p + w];
+                const int fb = isfinite(b);
+                const double m = a < b ? a : b;
+                if (fa != fb || (fa && fb && fabs(a - b) > jump * m / focal))
+                    edges[p] = edges[p + w] = 1;
+            }
+        }
+    }
 }

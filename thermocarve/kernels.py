@@ -30,6 +30,8 @@ def _load():
         lib.tc_rasterise.restype = ctypes.c_int64
         lib.tc_rasterise.argtypes = [_DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _INT64_P, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
                                      _DOUBLE_P, ctypes.c_int, ctypes.c_int64, _DOUBLE_P, _DOUBLE_P]
+        lib.tc_depth_steps.restype = None
+        lib.tc_depth_steps.argtypes = [_DOUBLE_P, ctypes.c_int64, ctypes.c_int64, ctypes.c_double, ctypes.c_double, ctypes.POINTER(ctypes.c_uint8)]
         return lib
     return None
 
