@@ -110,7 +110,7 @@ def case(tmp, name, defect, settings, **compare):
             "tau_s": c.get("tau_s"), "tau_error_percent": None if c.get("model") != "heat" else 100 * (c["tau_s"] / 185.0 - 1),
             "delay_s": c.get("delay_s"), "ambient_error_c": None if not c else c["ambient_c"] - 22.0,
             "rms_outside_defect_c": float(np.sqrt(np.mean(diff[outside] ** 2))), "max_difference_c": float(np.nanmax(diff)),
-            "compare_s": elapsed, "cooling_model": c.get("model")}
+            "compare_s": elapsed, "fit_s": c.get("fit_s"), "cooling_model": c.get("model")}
 
 
 def case_without_fea(tmp, name, settings):
@@ -161,7 +161,7 @@ def main():
     for k, v in solver.items():
         print(f"{k:62} {v:10.4f}")
     print()
-    cols = ("cooling_model", "tau_error_percent", "delay_s", "ambient_error_c", "rms_outside_defect_c", "max_difference_c", "regions", "defect_distance_mm", "compare_s")
+    cols = ("cooling_model", "tau_error_percent", "delay_s", "ambient_error_c", "rms_outside_defect_c", "max_difference_c", "regions", "defect_distance_mm", "fit_s", "compare_s")
     print(f"{'case':62} " + " ".join(f"{c[:10]:>10}" for c in cols))
     for name, row in cases.items():
         cells = []
@@ -176,7 +176,7 @@ def main():
     out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "cpu_count": os.cpu_count()},
            "ccx": shutil.which("ccx"), "solver": solver, "cases": cases, "without_fea": no_fea,
            "targets": {"tau_error_percent": "within 10", "ambient_error_c": "within 0.3", "rms_outside_defect_c": "<= 0.5", "regions (no defect)": 0,
-                       "without_fea median_abs_error_c": "<= 0.3"}}
+                       "without_fea median_abs_error_c": "<= 0.3", "fit_s (the demo: heat solves and cooling fit)": "<= 1"}}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
     print(f"written: {args.out}")

@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import ComparisonError
 from ..heat import ShellHeat, film_coefficient, plate_time_constant, radiation_coefficient
 from ..images import background_temperature
+from ..threads import ordered_map
 
 __all__ = ["Observations", "CoolingFit", "fit_cooling", "fused_residual", "frames_ambient", "COOLING_MIN_SPAN_S"]
 
@@ -220,7 +221,9 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         # (the cost is smooth there), then the solve at its vertex; the best of the four
         a = np.log(1.12)
         xs = [-a, 0.0, a]
-        tried = [(full(float(np.clip(tau0 * np.exp(x), tau_min, tau_max))), float(np.clip(tau0 * np.exp(x), tau_min, tau_max))) for x in xs]
+        taus3 = [float(np.clip(tau0 * np.exp(x), tau_min, tau_max)) for x in xs]
+        heat.prefactor([h_of_tau(t) for t in taus3], ambient=ambient, dt=step)  # side by side, without Python's lock
+        tried = [(full(t), t) for t in taus3]
         c = [t[0][0] for t in tried]
         curvature = c[0] - 2 * c[1] + c[2]
         if curvature > 0:
@@ -333,7 +336,7 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
         cost, theta = solve(tau)
     else:
         grid = np.geomspace(TAU_RANGE_S[0], TAU_RANGE_S[1], 40)
-        costs = [solve(x)[0] for x in grid]
+        costs = ordered_map(lambda x: solve(x)[0], grid)  # independent: side by side
         k = int(np.argmin(costs))
         lo, hi = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, len(grid) - 1)])
         g = (np.sqrt(5) - 1) / 2

@@ -11,7 +11,6 @@ pixels mix object and background) can be excluded. A vertex no view sees gets Na
 from __future__ import annotations
 
 import ctypes
-import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, replace
 
@@ -21,6 +20,7 @@ import numpy as np
 from ..errors import InputError
 from ..kernels import library, pointer
 from ..radiometry import SURFACES, correct_directional
+from ..threads import worker_count
 from .rasterise import rasterise
 
 __all__ = ["FusionView", "FusionOptions", "fuse_temperatures", "fuse_colours", "FUSION_ARRAYS", "COLOUR_ARRAYS"]
@@ -176,13 +176,11 @@ def _prepare(points, triangles, normals, views, options, overrides):
 
 
 def fusion_workers(n_views):
-    """Views whose visibility is worked out side by side: numpy releases the GIL in its
-    array loops, so a few threads use the machine's cores (``THERMOCARVE_THREADS``
-    overrides; 1: one view at a time). The results are accumulated in view order, so
-    they do not depend on it."""
-    wanted = os.environ.get("THERMOCARVE_THREADS")
-    n = int(wanted) if wanted and wanted.isdigit() and int(wanted) > 0 else min(4, os.cpu_count() or 1)
-    return max(1, min(n, n_views))
+    """Views whose visibility is worked out side by side: numpy and the compiled
+    rasteriser release Python's lock, so a few threads use the machine's cores
+    (:func:`thermocarve.threads.worker_count`; ``THERMOCARVE_THREADS=1``: one view at a
+    time). The results are accumulated in view order, so they do not depend on it."""
+    return worker_count(n_views)
 
 
 def _visible_samples(points, triangles, normals, views, options, channels, share=None):

@@ -37,6 +37,20 @@ def test_uniform_plate_cools_as_the_exact_exponential():
     assert err1 < 0.4 * err2
 
 
+def test_factorisations_made_beforehand_are_the_ones_the_solves_use():
+    pts, tris = plate(100, 5)
+    model = ShellHeat(pts, tris, 1.0, emissivity=0.9, **STEEL)
+    initial = 22.0 + 50.0 * np.exp(-np.sum(pts**2, axis=1) / 400.0)
+    model.prefactor([4.0, 9.0], ambient=22.0, dt=2.0)
+    ready = dict(model._lu)
+    assert len(ready) == 4
+    out = [model.solve(initial, [10.0, 40.0], h=h, ambient=22.0, dt=2.0) for h in (4.0, 9.0)]
+    assert model._lu == ready  # nothing factorised again
+    fresh = ShellHeat(pts, tris, 1.0, emissivity=0.9, **STEEL)
+    for h, o in zip((4.0, 9.0), out):
+        assert np.array_equal(o, fresh.solve(initial, [10.0, 40.0], h=h, ambient=22.0, dt=2.0))
+
+
 def test_gaussian_spot_spreads_as_two_dimensional_diffusion():
     pts, tris = plate(400, 4)
     model = ShellHeat(pts, tris, 1.0, emissivity=0.0, **STEEL)

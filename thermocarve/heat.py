@@ -25,6 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from .errors import InputError
+from .threads import ordered_map
 
 __all__ = ["SIGMA", "ShellHeat", "CoolingParameters", "film_coefficient", "radiation_coefficient", "plate_time_constant"]
 
@@ -155,16 +156,32 @@ class ShellHeat:
         """The heat (J) above the ambient that the sheet holds."""
         return float(np.sum(self.capacity * (np.asarray(temperature, dtype=np.float64) - ambient)))
 
+    CACHE = 9  # factorisations kept for the next solves
+
+    def _new_factor(self, scale, h_lin):
+        A = sp.diags(scale * self.capacity + 2.0 * self.area * h_lin) + self.K
+        # symmetric positive definite: a symmetric ordering and no pivoting
+        return splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
+
     def _factor(self, key, scale, h_lin):
         lu = self._lu.get(key)
         if lu is None:
-            A = sp.diags(scale * self.capacity + 2.0 * self.area * h_lin) + self.K
-            # symmetric positive definite: a symmetric ordering and no pivoting
-            lu = splu(sp.csc_matrix(A), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0, options={"SymmetricMode": True})
-            if len(self._lu) > 8:
+            lu = self._new_factor(scale, h_lin)
+            if len(self._lu) >= self.CACHE:
                 self._lu.clear()
             self._lu[key] = lu
         return lu
+
+    def prefactor(self, hs, *, ambient, dt=2.0):
+        """Factorise beforehand, side by side in threads (SuperLU runs without Python's
+        lock), the matrices that :meth:`solve` with each convection coefficient of ``hs``
+        (and this ``ambient`` and ``dt``) will need; the solves then find them ready."""
+        h_rad = radiation_coefficient(self.emissivity, ambient)
+        jobs = [(("euler", dt, h + h_rad), 1.0 / dt, h + h_rad) for h in hs] + [(("bdf2", dt, h + h_rad), 1.5 / dt, h + h_rad) for h in hs]
+        jobs = [j for j in jobs if j[0] not in self._lu][: self.CACHE - len(self._lu)]
+        factors = ordered_map(lambda j: self._new_factor(j[1], j[2]), jobs)
+        for (key, _, _), lu in zip(jobs, factors):
+            self._lu[key] = lu
 
     def solve(self, initial, times, *, h, ambient, dt=2.0, nodes=None, progress=None):
         """The temperature at ``times`` (s after the initial field; >= 0, any order).
