@@ -86,6 +86,9 @@ def _run(alg):
         warnings.warn(w, type(w) if isinstance(w, Warning) else UserWarning, stacklevel=3)
 
 
+TIMINGS = ("read", "silhouettes", "carving", "surface", "fusion", "cooling", "total")  # summary["timings"], seconds
+
+
 def reconstruct(scan, *, level=8, progress=None, multiblock=None, _keep_octree=False, **options):
     """Reconstruct a scan: silhouettes, octree carving, surface, vertex fusion.
 
@@ -104,7 +107,8 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, _keep_octree=F
     Returns
     -------
     ``(mesh, summary)``: the fused vtkPolyData and a dict with ``timings`` (seconds:
-    silhouettes, carving, surface, fusion, total), ``volume``, ``area``, ``n_points``,
+    read, silhouettes, carving, surface, fusion (visibility and sampling), cooling (the
+    fit that brings the temperatures to one time), total), ``volume``, ``area``, ``n_points``,
     ``observed_fraction``, ``level``, ``views`` (per-view silhouette statistics) and
     ``carving_stats``.
     """
@@ -136,8 +140,12 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, _keep_octree=F
         if progress is not None:
             progress(i + 1, len(pipe.stages))
     timings["total"] = time.perf_counter() - t_start
-    timings = {k: timings[k] for k in ("read", "silhouettes", "carving", "surface", "fusion", "total")}
     mesh = stages[-1][1].GetOutputDataObject(0)
+    cooling = get_json(mesh.GetFieldData(), "Cooling", None) if thermal else None
+    # the fusion filter's cooling fit, given apart: "fusion" is the visibility and the sampling
+    timings["cooling"] = float((cooling or {}).get("fit_s", 0.0))
+    timings["fusion"] = max(timings["fusion"] - timings["cooling"], 0.0)
+    timings = {k: timings[k] for k in TIMINGS}
     occupancy = pipe.carving.GetOutputDataObject(0)
     rows = get_field(occupancy.GetFieldData(), "CarvingStats", np.zeros(0)).reshape(-1, 5)
     carving_stats = [dict(zip(("level", "tested", "outside", "inside", "ambiguous"), (int(x) for x in row))) for row in rows]
@@ -168,7 +176,7 @@ def reconstruct(scan, *, level=8, progress=None, multiblock=None, _keep_octree=F
         "length_unit": scan.units.get("length", "mm"),
         "views": get_json(pipe.silhouettes.GetOutputDataObject(0).GetFieldData(), "SilhouetteStats", []),
         "carving_stats": carving_stats,
-        "cooling": get_json(mesh.GetFieldData(), "Cooling", None) if thermal else None,
+        "cooling": cooling,
     }
     if _keep_octree:
         summary["_octree"] = occupancy

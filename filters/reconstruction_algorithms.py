@@ -8,6 +8,7 @@ modifies its input. An error leaves an empty output (never a stale one); it is r
 """
 from __future__ import annotations
 
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -470,8 +471,10 @@ class FusionFilter(ThermoCarveAlgorithm):
         out = fuse_temperatures(pts, tris, nrm, fviews, self.options, progress=self.progress, observations=obs, share=share)
         cooling = {"model": "off", "source": "off" if self.cooling == "off" else f"off: the views span {span:.3g} s, one instant"}
         if obs is not None and obs.nodes:
+            t0 = time.perf_counter()
             compensated, cooling = compensate_newton(obs, len(pts), ambient=frames_ambient(thermal), tau_s=None if self.cooling == "auto" else self.cooling,
                                                      reference=self.reference, only_if_better=0.8 if self.cooling == "auto" else None)
+            cooling["fit_s"] = time.perf_counter() - t0  # (the reconstruction's timings give it apart from the fusion's)
             if compensated is not None:
                 out["TemperatureUncompensated"] = out["Temperature"]
                 out["Temperature"] = np.where(out["Observed"], compensated, np.nan)

@@ -137,7 +137,9 @@ def test_cli_reconstruct(cup_scan, tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     data = json.loads(summary.read_text())
-    assert set(data["timings"]) == {"read", "silhouettes", "carving", "surface", "fusion", "total"}
+    assert set(data["timings"]) == {"read", "silhouettes", "carving", "surface", "fusion", "cooling", "total"}
+    stages = sum(v for k, v in data["timings"].items() if k != "total")
+    assert 0.9 * data["timings"]["total"] <= stages <= data["timings"]["total"]
     for key in ("volume", "area", "n_points", "observed_fraction", "level", "views"):
         assert key in data
     assert len(data["views"]) == 12 and data["level"] == 6
