@@ -224,8 +224,7 @@ def _visible_samples(points, triangles, normals, views, options, channels, share
 
 
 def _view_samples(index, view, points, triangles, normals, options, channels, edge):
-    min_cosine, border_margin, silhouette_margin = options.min_cosine, options.border_margin, options.silhouette_margin
-    depth_tolerance, two_sided, occlusion_margin = options.depth_tolerance, options.two_sided, options.occlusion_margin
+    silhouette_margin, two_sided, occlusion_margin = options.silhouette_margin, options.two_sided, options.occlusion_margin
     cull_backfaces = options.cull_backfaces and not two_sided  # a two-sided shell has no back faces
     cam = view.camera
     frame = np.asarray(view.frame)
@@ -237,38 +236,83 @@ def _view_samples(index, view, points, triangles, normals, options, channels, ed
     if cam.width is not None and (W, H) != (cam.width, cam.height):
         msg = f"view {index}: frame is {W}x{H} but the camera's image is {cam.width}x{cam.height}"
         raise InputError(msg)
+    if view.mask is not None and np.shape(view.mask) != (H, W):
+        msg = f"view {index}: the mask is {np.shape(view.mask)[::-1]} but the frame is {W}x{H}"
+        raise InputError(msg)
     uv, z = cam.project(points, return_depth=True)
-    u, v = uv[:, 0], uv[:, 1]
+    u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
     zbuf, _ = rasterise(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
-    direction = points - cam.center
-    cosine = -np.einsum("ij,ij->i", normals, direction) / np.sqrt(np.einsum("ij,ij->i", direction, direction))
-    if two_sided:
-        cosine = np.abs(cosine)
-    m = float(border_margin)
-    ok = (z > 0) & np.isfinite(u) & (u >= m) & (u <= W - 1 - m) & (v >= m) & (v <= H - 1 - m) & (cosine >= max(min_cosine, 1e-6))
-    idx = np.nonzero(ok)[0]
-    iu = np.clip(np.floor(u[idx] + 0.5).astype(np.int64), 0, W - 1)
-    iv = np.clip(np.floor(v[idx] + 0.5).astype(np.int64), 0, H - 1)
-    footprint = z[idx] / cam.K[0, 0]
-    tol = depth_tolerance if depth_tolerance is not None else 2.0 * edge + 1.5 * footprint / np.maximum(cosine[idx], 0.1)
-    visible = z[idx] <= zbuf[iv, iu] + tol
-    if occlusion_margin and occlusion_margin > 0:
-        # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
-        # outline) mix two surfaces: a vertex that samples them is not used
-        edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin)))
-        visible &= ~edges[iv, iu]
-    if view.mask is not None and silhouette_margin and silhouette_margin > 0:
-        dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3)
-        visible &= dist[iv, iu] > silhouette_margin
-    idx = idx[visible]
+    # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
+    # outline) mix two surfaces: a vertex that samples them is not used
+    edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin))) if occlusion_margin and occlusion_margin > 0 else None
+    use_mask = view.mask is not None and silhouette_margin and silhouette_margin > 0
+    dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3) if use_mask else None
+    test = (points, normals, cam, u, v, z, zbuf, edges, dist, options, edge)
+    lib = library()
+    idx, weights = _visible_compiled(lib, *test) if lib is not None else _visible_numpy(*test)
     if channels == 1:
-        values = _bilinear(frame, u[idx], v[idx]) if idx.size else np.zeros(0)
+        values = (_bilinear_compiled(lib, frame, u, v, idx) if lib is not None else _bilinear(frame, u[idx], v[idx])) if idx.size else np.zeros(0)
         finite = np.isfinite(values)
     else:
         values = np.column_stack([_bilinear(frame[..., c], u[idx], v[idx]) for c in range(3)]) if idx.size else np.zeros((0, 3))
         finite = np.isfinite(values).all(axis=1)
-    idx, values = idx[finite], values[finite]
-    return index, view, idx, cosine[idx], values
+    return index, view, idx[finite], weights[finite], values[finite]
+
+
+def _visible_numpy(points, normals, cam, u, v, z, zbuf, edges, dist, options, edge):
+    """The vertices a view sees (index order) and their cosines: the compiled kernel's reference."""
+    H, W = zbuf.shape
+    d = points - cam.center
+    # the dot products summed x, y, z in that order (the compiled kernel's order; einsum's is its own)
+    dot = normals[:, 0] * d[:, 0] + normals[:, 1] * d[:, 1] + normals[:, 2] * d[:, 2]
+    cosine = -dot / np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+    if options.two_sided:
+        cosine = np.abs(cosine)
+    m = float(options.border_margin)
+    ok = (z > 0) & np.isfinite(u) & (u >= m) & (u <= W - 1 - m) & (v >= m) & (v <= H - 1 - m) & (cosine >= max(options.min_cosine, 1e-6))
+    idx = np.nonzero(ok)[0]
+    iu = np.clip(np.floor(u[idx] + 0.5).astype(np.int64), 0, W - 1)
+    iv = np.clip(np.floor(v[idx] + 0.5).astype(np.int64), 0, H - 1)
+    footprint = z[idx] / cam.K[0, 0]
+    tol = options.depth_tolerance if options.depth_tolerance is not None else 2.0 * edge + 1.5 * footprint / np.maximum(cosine[idx], 0.1)
+    visible = z[idx] <= zbuf[iv, iu] + tol
+    if edges is not None:
+        visible &= ~edges[iv, iu]
+    if dist is not None:
+        visible &= dist[iv, iu] > options.silhouette_margin
+    idx = idx[visible]
+    return idx, cosine[idx]
+
+
+def _visible_compiled(lib, points, normals, cam, u, v, z, zbuf, edges, dist, options, edge):
+    """:func:`_visible_numpy` by the compiled kernel, to the bit."""
+    H, W = zbuf.shape
+    points = np.ascontiguousarray(points, dtype=np.float64)
+    normals = np.ascontiguousarray(normals, dtype=np.float64)
+    centre = np.ascontiguousarray(cam.center, dtype=np.float64)
+    z = np.ascontiguousarray(z, dtype=np.float64)
+    zb = np.ascontiguousarray(zbuf, dtype=np.float64)
+    ed = None if edges is None else np.ascontiguousarray(edges).view(np.uint8)
+    di = None if dist is None else np.ascontiguousarray(dist, dtype=np.float32)
+    n = len(points)
+    idx = np.empty(n, dtype=np.int64)
+    w = np.empty(n)
+    dp = ctypes.c_double
+    k = lib.tc_visible(n, pointer(points, dp), pointer(normals, dp), pointer(centre, dp), pointer(u, dp), pointer(v, dp), pointer(z, dp), W, H,
+                       float(options.border_margin), float(max(options.min_cosine, 1e-6)), int(bool(options.two_sided)), float(cam.K[0, 0]), float(edge),
+                       float(options.depth_tolerance or 0.0), pointer(zb, dp), pointer(ed, ctypes.c_uint8), pointer(di, ctypes.c_float),
+                       float(options.silhouette_margin), pointer(idx, ctypes.c_int64), pointer(w, dp))
+    return idx[:k].copy(), w[:k].copy()
+
+
+def _bilinear_compiled(lib, frame, u, v, idx):
+    """:func:`_bilinear` of a (H, W) frame at the vertices ``idx`` by the compiled kernel."""
+    img = np.ascontiguousarray(frame, dtype=np.float64)
+    uu, vv = np.ascontiguousarray(u[idx]), np.ascontiguousarray(v[idx])
+    out = np.empty(len(idx))
+    dp = ctypes.c_double
+    lib.tc_bilinear(pointer(img, dp), img.shape[0], img.shape[1], pointer(uu, dp), pointer(vv, dp), len(idx), pointer(out, dp))
+    return out
 
 
 def fuse_colours(points, triangles, normals, views, options=None, *, progress=None, share=None, **overrides):

@@ -1,10 +1,16 @@
 """The compiled kernels: built by the install, and bit for bit their numpy references."""
 import numpy as np
 import pytest
+from vtkmodules.util.numpy_support import vtk_to_numpy
 
 from thermocarve import kernels
 from thermocarve.filters import fusion
 from thermocarve.filters import rasterise as raster
+from thermocarve.filters.fusion import FusionView, fuse_temperatures
+from thermocarve.filters.pipeline import reconstruct
+from thermocarve.scan import load_scan
+from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
+from thermocarve.vtkglue.arrays import polydata_arrays
 
 
 def test_the_compiled_kernels_are_built_and_can_be_turned_off(monkeypatch):
@@ -83,3 +89,34 @@ def test_compiled_depth_steps_give_the_numpy_bits():
         a = fusion._depth_steps_numpy(zbuf, 60.0, jump)
         b = fusion._depth_steps_compiled(lib, zbuf, 60.0, jump)
         assert 0 < a.sum() < a.size and np.array_equal(a, b)
+
+
+@pytest.fixture(scope="module")
+def small_scan(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sphere")
+    simulate_scan(folder, kind="sphere", settings=SimulationSettings(size=(200, 150), rings=[RingSpec(0.0, 315.0, 8)], noise=0.2))
+    scan = load_scan(folder)
+    mesh, _ = reconstruct(scan, level=6)
+    pts, tris = polydata_arrays(mesh)
+    nrm = vtk_to_numpy(mesh.GetPointData().GetNormals()).astype(np.float64)
+    nrm /= np.linalg.norm(nrm, axis=1, keepdims=True)
+    return scan, pts, tris, nrm
+
+
+@pytest.mark.parametrize("options", [{}, {"two_sided": True, "min_cosine": 0.3}, {"depth_tolerance": 0.5, "occlusion_margin": 0.0, "silhouette_margin": 0.0},
+                                     {"border_margin": 7.5, "silhouette_margin": 3.2, "occlusion_margin": 2.5}])
+def test_compiled_fusion_gives_the_numpy_temperatures_to_the_bit(small_scan, monkeypatch, options):
+    scan, pts, tris, nrm = small_scan
+    views = []
+    for i, v in enumerate(scan.views):
+        frame = scan.frame(v).astype(np.float32 if i % 2 else np.float64)
+        if i == 3:
+            frame = frame.copy()
+            frame[40:60, 80:120] = np.nan  # samples that are not finite are dropped
+        views.append(FusionView(frame, scan.camera(v), float(i), scan.mask(v)))
+    compiled = fuse_temperatures(pts, tris, nrm, views, **options)
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    reference = fuse_temperatures(pts, tris, nrm, views, **options)
+    assert 0.3 < reference["Observed"].mean() < 1.0
+    for name, values in reference.items():
+        assert np.array_equal(values, compiled[name], equal_nan=True), name

@@ -128,3 +128,65 @@ void tc_depth_steps(const double *zbuf, int64_t h, int64_t w, double focal, doub
         }
     }
 }
+
+/* filters/fusion.py: _view_samples() after the depth buffer. Per vertex i (in order):
+ * the cosine -n.d/|d| (d from the camera centre to the vertex; its absolute value for a
+ * two-sided shell), then the tests: in front, inside the image by border_margin, cosine at
+ * least min_cosine, within the depth tolerance of the depth buffer at its pixel (tol > 0:
+ * that tolerance; else 2 edge + 1.5 z / focal / max(cosine, 0.1)), not on a depth step
+ * (edges, or NULL), at least sil_margin inside the silhouette (dist, float32, or NULL).
+ * Writes the vertices that pass and their cosines; returns how many. */
+int64_t tc_visible(int64_t n, const double *points, const double *normals, const double *centre, const double *u, const double *v,
+                   const double *z, int64_t width, int64_t height, double border_margin, double min_cosine, int two_sided, double focal,
+                   double edge, double tol, const double *zbuf, const uint8_t *edges, const float *dist, double sil_margin,
+                   int64_t *out_idx, double *out_w)
+{
+    const double umax = (double)(width - 1) - border_margin, vmax = (double)(height - 1) - border_margin;
+    const float sil = (float)sil_margin;
+    int64_t k = 0;
+    for (int64_t i = 0; i < n; ++i) {
+        const double zi = z[i], ui = u[i], vi = v[i];
+        if (!(zi > 0 && isfinite(ui) && ui >= border_margin && ui <= umax && vi >= border_margin && vi <= vmax))
+            continue;
+        const double d0 = points[3 * i] - centre[0], d1 = points[3 * i + 1] - centre[1], d2 = points[3 * i + 2] - centre[2];
+        const double dot = normals[3 * i] * d0 + normals[3 * i + 1] * d1 + normals[3 * i + 2] * d2;
+        const double dd = d0 * d0 + d1 * d1 + d2 * d2;
+        double c = -dot / sqrt(dd);
+        if (two_sided)
+            c = fabs(c);
+        if (!(c >= min_cosine))
+            continue;
+        int64_t iu = (int64_t)floor(ui + 0.5), iv = (int64_t)floor(vi + 0.5);
+        iu = iu < 0 ? 0 : (iu > width - 1 ? width - 1 : iu);
+        iv = iv < 0 ? 0 : (iv > height - 1 ? height - 1 : iv);
+        const int64_t pix = iv * width + iu;
+        const double t = tol > 0 ? tol : 2.0 * edge + 1.5 * (zi / focal) / (c > 0.1 ? c : 0.1);
+        if (!(zi <= zbuf[pix] + t))
+            continue;
+        if (edges && edges[pix])
+            continue;
+        if (dist && !(dist[pix] > sil))
+            continue;
+        out_idx[k] = i;
+        out_w[k] = c;
+        ++k;
+    }
+    return k;
+}
+
+/* filters/fusion.py: _bilinear() of one channel (height*width doubles) at the k points. */
+void tc_bilinear(const double *image, int64_t height, int64_t width, const double *u, const double *v, int64_t k, double *out)
+{
+    for (int64_t i = 0; i < k; ++i) {
+        int64_t x0 = (int64_t)floor(u[i]), y0 = (int64_t)floor(v[i]);
+        x0 = x0 < 0 ? 0 : (x0 > width - 2 ? width - 2 : x0);
+        y0 = y0 < 0 ? 0 : (y0 > height - 2 ? height - 2 : y0);
+        double fx = u[i] - (double)x0, fy = v[i] - (double)y0;
+        fx = fx < 0.0 ? 0.0 : (fx > 1.0 ? 1.0 : fx);
+        fy = fy < 0.0 ? 0.0 : (fy > 1.0 ? 1.0 : fy);
+        const double *row = image + y0 * width + x0;
+        const double top = row[0] * (1.0 - fx) + row[1] * fx;
+        const double bottom = row[width] * (1.0 - fx) + row[width + 1] * fx;
+        out[i] = top * (1.0 - fy) + bottom * fy;
+    }
+}

@@ -32,6 +32,12 @@ def _load():
                                      _DOUBLE_P, ctypes.c_int, ctypes.c_int64, _DOUBLE_P, _DOUBLE_P]
         lib.tc_depth_steps.restype = None
         lib.tc_depth_steps.argtypes = [_DOUBLE_P, ctypes.c_int64, ctypes.c_int64, ctypes.c_double, ctypes.c_double, ctypes.POINTER(ctypes.c_uint8)]
+        i64, dbl = ctypes.c_int64, ctypes.c_double
+        lib.tc_visible.restype = i64
+        lib.tc_visible.argtypes = [i64, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
+                                   _DOUBLE_P, ctypes.POINTER(ctypes.c_uint8), ctypes.POINTER(ctypes.c_float), dbl, _INT64_P, _DOUBLE_P]
+        lib.tc_bilinear.restype = None
+        lib.tc_bilinear.argtypes = [_DOUBLE_P, i64, i64, _DOUBLE_P, _DOUBLE_P, i64, _DOUBLE_P]
         return lib
     return None
 
