@@ -23,6 +23,7 @@ within the bounds are kept (:func:`carve_grid`).
 """
 from __future__ import annotations
 
+import ctypes
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -31,6 +32,8 @@ import cv2
 import numpy as np
 
 from ..errors import CarvingError
+from ..kernels import library, pointer
+from ..threads import ordered_map
 
 __all__ = ["CarveResult", "CarvingError", "CarvingWarning", "carve_grid", "octree_carve", "bounds_from_cameras", "OUTSIDE_IMAGE"]
 
@@ -131,7 +134,16 @@ def _crop_of(cubes, max_level, n, pad=1):
 
 def _dense_occupancy(cubes, max_level, off, end):
     """The kept cubes expanded into a dense bool crop ``off .. end`` of the finest grid."""
-    occ = np.zeros(tuple(end - off), dtype=bool)
+    occ = np.zeros(tuple(int(x) for x in end - off), dtype=bool)
+    lib = library()
+    if lib is not None:
+        o = np.ascontiguousarray(off, dtype=np.int64)
+        shape = np.array(occ.shape, dtype=np.int64)
+        for level, c in cubes:
+            c = np.ascontiguousarray(c, dtype=np.int32)
+            lib.tc_fill_cubes(len(c), pointer(c, ctypes.c_int32), 2 ** (max_level - level), pointer(o, ctypes.c_int64), pointer(shape, ctypes.c_int64),
+                              pointer(occ.view(np.uint8), ctypes.c_uint8))
+        return occ
     for level, c in cubes:
         if not len(c):
             continue
@@ -164,23 +176,37 @@ def carve_grid(bounds, level):
 
 
 def _integral(mask):
-    """Summed-area table (H+1, W+1) int32 of a bool mask."""
+    """``(sat, box)``: the summed-area table (h+1, w+1) int32 of the bool mask's bounding box
+    of silhouette pixels ``box = (u0, v0, w, h)`` (beyond it the mask is empty: the table
+    is no larger than the part's image, whose memory costs more than its sums)."""
+    rows, cols = np.nonzero(mask.any(axis=1))[0], np.nonzero(mask.any(axis=0))[0]
+    if not len(rows):
+        return np.zeros((2, 2), dtype=np.int32), (0, 0, 1, 1)
+    v0, v1, u0, u1 = int(rows[0]), int(rows[-1]), int(cols[0]), int(cols[-1])
+    crop = np.ascontiguousarray(mask[v0 : v1 + 1, u0 : u1 + 1], dtype=np.uint8)
+    return cv2.integral(crop, sdepth=cv2.CV_32S), (u0, v0, u1 - u0 + 1, v1 - v0 + 1)
 
-    return cv2.integral(mask.astype(np.uint8), sdepth=cv2.CV_32S)
 
-
-def _box_sums(sat, u0, v0, u1, v1):
-    return sat[v1 + 1, u1 + 1] - sat[v0, u1 + 1] - sat[v1 + 1, u0] + sat[v0, u0]
+def _box_sums(sat, box, u0, v0, u1, v1):
+    """Silhouette pixels in the image boxes ``u0..u1 x v0..v1`` (inclusive, within the image)."""
+    bu, bv, bw, bh = box
+    x0, x1 = np.maximum(u0 - bu, 0), np.minimum(u1 - bu, bw - 1)
+    y0, y1 = np.maximum(v0 - bv, 0), np.minimum(v1 - bv, bh - 1)
+    empty = (x0 > x1) | (y0 > y1)
+    x0, x1, y0, y1 = (np.where(empty, 0, a) for a in (x0, x1, y0, y1))
+    s = sat[y1 + 1, x1 + 1] - sat[y0, x1 + 1] - sat[y1 + 1, x0] + sat[y0, x0]
+    return np.where(empty, 0, s)
 
 
 class _View:
     def __init__(self, mask, camera, keep_outside):
         self.mask = np.ascontiguousarray(mask, dtype=bool)
         self.H, self.W = self.mask.shape
-        self.sat = _integral(self.mask)
+        self.sat, self.box = _integral(self.mask)
+        self.box_array = np.array(self.box, dtype=np.int64)
         self.P = camera.P
-        self.M = self.P[:, :3].copy()
-        self.p4 = self.P[:, 3].copy()
+        self.M = np.ascontiguousarray(self.P[:, :3], dtype=np.float64)
+        self.p4 = np.ascontiguousarray(self.P[:, 3], dtype=np.float64)
         self.camera = camera
         self.distorted = camera.has_distortion
         self.keep_outside = keep_outside
@@ -204,6 +230,18 @@ class _View:
 
     def classify_boxes(self, centres, half):
         """Per cube: 0 ambiguous, 1 outside, 2 inside."""
+        lib = None if self.distorted else library()
+        if lib is not None:
+            c = np.ascontiguousarray(centres, dtype=np.float64)
+            out = np.empty(len(c), dtype=np.int8)
+            lib.tc_classify_boxes(len(c), pointer(c, ctypes.c_double), float(half), pointer(self.M, ctypes.c_double), pointer(self.p4, ctypes.c_double),
+                                  self.W, self.H, pointer(self.sat, ctypes.c_int32), pointer(self.box_array, ctypes.c_int64), int(self.keep_outside),
+                                  pointer(out, ctypes.c_int8))
+            return out
+        return self._classify_boxes_numpy(centres, half)
+
+    def _classify_boxes_numpy(self, centres, half):
+        """:meth:`classify_boxes` in numpy (distorted cameras; the compiled kernel's reference)."""
         n = len(centres)
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
         off = half * signs @ self.M.T  # (8, 3)
@@ -230,7 +268,7 @@ class _View:
         visible = (iu1 >= 0) & (iu0 <= self.W - 1) & (iv1 >= 0) & (iv0 <= self.H - 1)
         cu0, cu1 = np.clip(iu0, 0, self.W - 1), np.clip(iu1, 0, self.W - 1)
         cv0, cv1 = np.clip(iv0, 0, self.H - 1), np.clip(iv1, 0, self.H - 1)
-        s = np.where(visible, _box_sums(self.sat, cu0, cv0, cu1, cv1), 0)
+        s = np.where(visible, _box_sums(self.sat, self.box, cu0, cv0, cu1, cv1), 0)
         if self.keep_outside:
             area_in = np.where(visible, (cu1 - cu0 + 1) * (cv1 - cv0 + 1), 0)
             s = s + (total - area_in)
@@ -241,6 +279,17 @@ class _View:
 
     def centre_outside(self, centres):
         """Per point: True where this view says outside (the centre test)."""
+        lib = None if self.distorted else library()
+        if lib is not None:
+            c = np.ascontiguousarray(centres, dtype=np.float64)
+            out = np.empty(len(c), dtype=np.uint8)
+            lib.tc_centre_outside(len(c), pointer(c, ctypes.c_double), pointer(self.M, ctypes.c_double), pointer(self.p4, ctypes.c_double),
+                                  self.W, self.H, pointer(self.mask.view(np.uint8), ctypes.c_uint8), int(self.keep_outside), pointer(out, ctypes.c_uint8))
+            return out.view(bool)
+        return self._centre_outside_numpy(centres)
+
+    def _centre_outside_numpy(self, centres):
+        """:meth:`centre_outside` in numpy (distorted cameras; the compiled kernel's reference)."""
         u, v, z = self.pixels(self.project_h(centres))
         iu = np.floor(np.clip(u, -1e7, 1e7) + 0.5).astype(np.int64)
         iv = np.floor(np.clip(v, -1e7, 1e7) + 0.5).astype(np.int64)
@@ -363,7 +412,7 @@ def octree_carve(
     if border_views is None:
         border_views = [bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in masks]
     keep = [outside_image == "keep" or (outside_image == "auto" and bv) for bv in border_views]
-    views = [_View(m, c, k) for m, c, k in zip(masks, cameras, keep)]
+    views = ordered_map(lambda args: _View(*args), list(zip(masks, cameras, keep)))  # (OpenCV's summed-area tables side by side)
     V = len(views)
     k_out = int(tolerance)
 
@@ -520,6 +569,46 @@ def _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax):
         hi_a = centres[:, a] + 0.5 * h
         alive &= (hi_a > bmin[a]) & (lo_a < bmax[a])
         partial |= (lo_a < bmin[a]) | (hi_a > bmax[a])
+    if not _carve_compiled(views, centres, h, pending, outs, k_out, alive, leaf=False, conservative=False):
+        _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive)
+    ambiguous = alive & (pending.any(axis=0) | partial)
+    return alive & ~ambiguous, ambiguous
+
+
+def _carve_compiled(views, centres, h, pending, outs, k_out, alive, *, leaf, conservative):
+    """The views' tests of a chunk of cubes by the compiled kernel, cube by cube (the same
+    decisions as view by view); ``False`` (nothing done) where it is not built or a camera
+    is distorted."""
+    lib = library()
+    if lib is None or any(v.distorted for v in views) or not len(centres):
+        return lib is not None and not any(v.distorted for v in views)
+    V = len(views)
+    c = np.ascontiguousarray(centres, dtype=np.float64)
+    P = np.ascontiguousarray([v.P for v in views], dtype=np.float64)
+    widths = np.array([v.W for v in views], dtype=np.int64)
+    heights = np.array([v.H for v in views], dtype=np.int64)
+    sats = (ctypes.POINTER(ctypes.c_int32) * V)(*[pointer(v.sat, ctypes.c_int32) for v in views])
+    boxes = np.ascontiguousarray([v.box for v in views], dtype=np.int64)
+    masks = (ctypes.POINTER(ctypes.c_uint8) * V)(*[pointer(v.mask.view(np.uint8), ctypes.c_uint8) for v in views])
+    keep = np.array([v.keep_outside for v in views], dtype=np.uint8)
+    pend = np.ascontiguousarray(pending)
+    out_count = np.ascontiguousarray(outs, dtype=np.int16)
+    live = np.ascontiguousarray(alive)
+    status = lib.tc_carve_cubes(len(c), pointer(c, ctypes.c_double), 0.5 * h, V, pointer(P, ctypes.c_double), pointer(widths, ctypes.c_int64),
+                                pointer(heights, ctypes.c_int64), sats, pointer(boxes, ctypes.c_int64), masks, pointer(keep, ctypes.c_uint8), int(leaf), int(conservative),
+                                pointer(pend.view(np.uint8), ctypes.c_uint8), pointer(out_count, ctypes.c_int16), int(k_out),
+                                pointer(live.view(np.uint8), ctypes.c_uint8))
+    if status != 0:
+        raise MemoryError("the carving kernel could not allocate its view tables")
+    for mine, theirs in ((pending, pend), (outs, out_count), (alive, live)):
+        if mine is not theirs:
+            mine[...] = theirs
+    return True
+
+
+def _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive):
+    """The views' tests of a chunk of cubes above the finest level, view by view (the
+    compiled kernel's reference)."""
     for vi, view in enumerate(views):
         idx = np.nonzero(pending[vi] & alive)[0]
         if idx.size == 0:
@@ -530,8 +619,6 @@ def _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax):
         out_idx = idx[cls == 1]
         outs[out_idx] += 1
         alive[out_idx[outs[out_idx] >= k_out]] = False
-    ambiguous = alive & (pending.any(axis=0) | partial)
-    return alive & ~ambiguous, ambiguous
 
 
 def _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, conservative):
@@ -541,6 +628,8 @@ def _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, conser
     alive = np.ones(len(centres), dtype=bool)
     for a in range(3):
         alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
+    if _carve_compiled(views, centres, h, pending, outs, k_out, alive, leaf=True, conservative=conservative):
+        return alive
     for vi, view in enumerate(views):
         idx = np.nonzero(pending[vi] & alive)[0]
         if idx.size == 0:

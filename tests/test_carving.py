@@ -21,11 +21,19 @@ def sphere(tmp_path_factory):
     return _scan(tmp_path_factory, "sphere")
 
 
+@pytest.fixture(params=["compiled", "numpy"])
+def kernel(request, monkeypatch):
+    """Both carving paths: the compiled kernels and their numpy references."""
+    if request.param == "numpy":
+        monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    return request.param
+
+
 def iou(a, b):
     return (a & b).sum() / (a | b).sum()
 
 
-def test_sphere_level8_equals_dense_centre_test(sphere):
+def test_sphere_level8_equals_dense_centre_test(sphere, kernel):
     scan, masks, cams = sphere
     result = octree_carve(masks, cams, scan.bounds, max_level=8)
     dense, h = dense_carve(masks, cams, scan.bounds, 8)
@@ -55,7 +63,7 @@ def test_torus_and_cup_iou_against_dense(tmp_path_factory, kind):
     assert iou(result.full_occupancy(), dense) >= 0.999
 
 
-def test_tolerance_forgives_a_broken_mask(sphere):
+def test_tolerance_forgives_a_broken_mask(sphere, kernel):
     scan, masks, cams = sphere
     broken = [m.copy() for m in masks]
     vs, us = np.nonzero(broken[3])
@@ -69,7 +77,7 @@ def test_tolerance_forgives_a_broken_mask(sphere):
     assert tolerant.volume >= reference.volume
 
 
-def test_views_that_cannot_see_do_not_carve(sphere):
+def test_views_that_cannot_see_do_not_carve(sphere, kernel):
     scan, masks, cams = sphere
     cropped = [m.copy() for m in masks]
     # view 0 loses its left half: its silhouette now touches the image border

@@ -6,6 +6,7 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from thermocarve import kernels
 from thermocarve.filters import fusion
 from thermocarve.filters import rasterise as raster
+from thermocarve.filters.carving import octree_carve
 from thermocarve.filters.fusion import FusionView, fuse_temperatures
 from thermocarve.filters.pipeline import reconstruct
 from thermocarve.scan import load_scan
@@ -120,3 +121,20 @@ def test_compiled_fusion_gives_the_numpy_temperatures_to_the_bit(small_scan, mon
     assert 0.3 < reference["Observed"].mean() < 1.0
     for name, values in reference.items():
         assert np.array_equal(values, compiled[name], equal_nan=True), name
+
+
+@pytest.mark.filterwarnings("ignore::thermocarve.filters.carving.CarvingWarning")  # (keeping what no view sees reaches the bounds)
+@pytest.mark.parametrize(("tolerance", "outside_image"), [(1, "auto"), (3, "keep"), (2, "carve")])
+def test_compiled_carving_takes_the_numpy_decisions(small_scan, monkeypatch, tolerance, outside_image):
+    # not only the same hull: the same cubes decided at every level (the statistics)
+    scan = small_scan[0]
+    masks = [scan.mask(v) for v in scan.views]
+    vs, us = np.nonzero(masks[2])
+    masks[2] = masks[2].copy()
+    masks[2][vs.min() : vs.min() + 25, :] = False  # a bite out of one silhouette
+    cams = [scan.camera(v) for v in scan.views]
+    compiled = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image)
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    reference = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image)
+    assert reference.stats == compiled.stats
+    assert np.array_equal(reference.occupancy, compiled.occupancy) and reference.n_voxels > 10_000

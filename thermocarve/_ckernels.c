@@ -8,6 +8,7 @@
  */
 #include <math.h>
 #include <stdint.h>
+#include <stdlib.h>
 
 static inline double min3(double a, double b, double c)
 {
@@ -188,5 +189,194 @@ void tc_bilinear(const double *image, int64_t height, int64_t width, const doubl
         const double top = row[0] * (1.0 - fx) + row[1] * fx;
         const double bottom = row[width] * (1.0 - fx) + row[width + 1] * fx;
         out[i] = top * (1.0 - fy) + bottom * fy;
+    }
+}
+
+/* filters/carving.py: _View.classify_boxes() for an undistorted camera. Per cube (centre,
+ * half side): the bounding box of its eight projected corners (P = [M | p4]) widened by
+ * 1e-6 px, rounded to pixels; 1 (outside: no silhouette pixel in the box), 2 (inside:
+ * only silhouette pixels) or 0 (ambiguous, or not wholly in front of the camera), by the
+ * summed-area table sat of the mask's bounding box of silhouette pixels (box: u0, v0, w, h;
+ * the table (h+1) x (w+1)). keep_outside: the box's pixels beyond the image count as
+ * silhouette. off: the corners' offsets, from corner_offsets(). */
+static void corner_offsets(double half, const double *M, double off[8][3])
+{
+    for (int k = 0; k < 8; ++k) {
+        const double sx = (k & 4) ? 1.0 : -1.0, sy = (k & 2) ? 1.0 : -1.0, sz = (k & 1) ? 1.0 : -1.0;
+        for (int a = 0; a < 3; ++a)
+            off[k][a] = half * sx * M[3 * a] + half * sy * M[3 * a + 1] + half * sz * M[3 * a + 2];
+    }
+}
+
+static inline int8_t classify_box(const double *centre, const double off[8][3], const double *M, const double *p4, int64_t width,
+                                  int64_t height, const int32_t *sat, const int64_t *box, int keep_outside)
+{
+    const double x = centre[0], y = centre[1], zc = centre[2];
+    double hc[3];
+    for (int a = 0; a < 3; ++a)
+        hc[a] = M[3 * a] * x + M[3 * a + 1] * y + M[3 * a + 2] * zc + p4[a];
+    double umin = INFINITY, umax = -INFINITY, vmin = INFINITY, vmax = -INFINITY, zmin = INFINITY;
+    for (int k = 0; k < 8; ++k) {
+        const double h0 = hc[0] + off[k][0], h1 = hc[1] + off[k][1], h2 = hc[2] + off[k][2];
+        const double r = 1.0 / (h2 > 1e-12 ? h2 : 1.0); /* (one division a corner: the box has a 1e-6 px margin) */
+        const double uu = h0 * r, vv = h1 * r;
+        umin = uu < umin ? uu : umin;
+        umax = uu > umax ? uu : umax;
+        vmin = vv < vmin ? vv : vmin;
+        vmax = vv > vmax ? vv : vmax;
+        zmin = h2 < zmin ? h2 : zmin;
+    }
+    if (!(zmin > 1e-9))
+        return 0;
+    const double lim = 1e7, eps = 1e-6;
+    umin -= eps;
+    umax += eps;
+    vmin -= eps;
+    vmax += eps;
+    umin = umin < -lim ? -lim : (umin > lim ? lim : umin);
+    umax = umax < -lim ? -lim : (umax > lim ? lim : umax);
+    vmin = vmin < -lim ? -lim : (vmin > lim ? lim : vmin);
+    vmax = vmax < -lim ? -lim : (vmax > lim ? lim : vmax);
+    const int64_t iu0 = (int64_t)floor(umin + 0.5), iu1 = (int64_t)floor(umax + 0.5);
+    const int64_t iv0 = (int64_t)floor(vmin + 0.5), iv1 = (int64_t)floor(vmax + 0.5);
+    const int64_t total = (iu1 - iu0 + 1) * (iv1 - iv0 + 1);
+    const int visible = iu1 >= 0 && iu0 <= width - 1 && iv1 >= 0 && iv0 <= height - 1;
+    int64_t s = 0;
+    if (visible) {
+        const int64_t cu0 = iu0 < 0 ? 0 : iu0, cu1 = iu1 > width - 1 ? width - 1 : iu1;
+        const int64_t cv0 = iv0 < 0 ? 0 : iv0, cv1 = iv1 > height - 1 ? height - 1 : iv1;
+        /* the image box within the silhouette's box: outside it there is no silhouette pixel */
+        int64_t x0 = cu0 - box[0], x1 = cu1 - box[0], y0 = cv0 - box[1], y1 = cv1 - box[1];
+        x0 = x0 < 0 ? 0 : x0;
+        y0 = y0 < 0 ? 0 : y0;
+        x1 = x1 > box[2] - 1 ? box[2] - 1 : x1;
+        y1 = y1 > box[3] - 1 ? box[3] - 1 : y1;
+        if (x0 <= x1 && y0 <= y1) {
+            const int64_t sw = box[2] + 1;
+            s = (int64_t)sat[(y1 + 1) * sw + x1 + 1] - sat[y0 * sw + x1 + 1] - sat[(y1 + 1) * sw + x0] + sat[y0 * sw + x0];
+        }
+        if (keep_outside)
+            s += total - (cu1 - cu0 + 1) * (cv1 - cv0 + 1);
+    } else if (keep_outside) {
+        s = total;
+    }
+    return s == 0 ? 1 : (s == total ? 2 : 0);
+}
+
+void tc_classify_boxes(int64_t n, const double *centres, double half, const double *M, const double *p4, int64_t width, int64_t height,
+                       const int32_t *sat, const int64_t *box, int keep_outside, int8_t *out)
+{
+    double off[8][3];
+    corner_offsets(half, M, off);
+    for (int64_t i = 0; i < n; ++i)
+        out[i] = classify_box(centres + 3 * i, off, M, p4, width, height, sat, box, keep_outside);
+}
+
+/* filters/carving.py: _View.centre_outside() for an undistorted camera: 1 where the pixel
+ * of the point's projection is outside the silhouette (mask, height x width bytes), and
+ * where it falls beyond the image (or behind the camera) unless keep_outside. */
+static inline int centre_outside(const double *centre, const double *M, const double *p4, int64_t width, int64_t height, const uint8_t *mask,
+                                 int keep_outside)
+{
+    const double x = centre[0], y = centre[1], zc = centre[2];
+    const double h0 = M[0] * x + M[1] * y + M[2] * zc + p4[0];
+    const double h1 = M[3] * x + M[4] * y + M[5] * zc + p4[1];
+    const double h2 = M[6] * x + M[7] * y + M[8] * zc + p4[2];
+    const double safe = h2 > 1e-12 ? h2 : 1.0;
+    double uu = h0 / safe, vv = h1 / safe;
+    uu = uu < -1e7 ? -1e7 : (uu > 1e7 ? 1e7 : uu);
+    vv = vv < -1e7 ? -1e7 : (vv > 1e7 ? 1e7 : vv);
+    const int64_t iu = (int64_t)floor(uu + 0.5), iv = (int64_t)floor(vv + 0.5);
+    if (h2 > 1e-9 && iu >= 0 && iu < width && iv >= 0 && iv < height)
+        return !mask[iv * width + iu];
+    return !keep_outside;
+}
+
+void tc_centre_outside(int64_t n, const double *centres, const double *M, const double *p4, int64_t width, int64_t height,
+                       const uint8_t *mask, int keep_outside, uint8_t *out)
+{
+    for (int64_t i = 0; i < n; ++i)
+        out[i] = (uint8_t)centre_outside(centres + 3 * i, M, p4, width, height, mask, keep_outside);
+}
+
+/* filters/carving.py: _classify_cubes() (leaf 0) and _classify_leaves() (leaf 1) with every
+ * view undistorted. Views: P (V x 12, row-major 3x4), sizes, summed-area tables and their
+ * boxes (V x 4), masks,
+ * keep_outside. pending (V x n) and outs (n) are updated; alive (n, in: inside the bounds)
+ * ends 1 for the cubes no k_out views call outside. Above the leaves a view that decides
+ * a cube (inside or outside) is no longer pending for it; at the leaves the centre's
+ * pixel decides (conservative: only a whole box outside). Returns -1 when out of memory. */
+int tc_carve_cubes(int64_t n, const double *centres, double half, int64_t nviews, const double *P, const int64_t *widths, const int64_t *heights,
+                    const int32_t *const *sats, const int64_t *boxes, const uint8_t *const *masks, const uint8_t *keep, int leaf, int conservative,
+                    uint8_t *pending, int16_t *outs, int64_t k_out, uint8_t *alive)
+{
+    double(*M)[9] = malloc(sizeof(double[9]) * (size_t)nviews);
+    double(*p4)[3] = malloc(sizeof(double[3]) * (size_t)nviews);
+    double(*off)[8][3] = malloc(sizeof(double[8][3]) * (size_t)nviews);
+    if (!M || !p4 || !off) {
+        free(M);
+        free(p4);
+        free(off);
+        return -1;
+    }
+    for (int64_t vi = 0; vi < nviews; ++vi) {
+        for (int a = 0; a < 3; ++a) {
+            for (int b = 0; b < 3; ++b)
+                M[vi][3 * a + b] = P[12 * vi + 4 * a + b];
+            p4[vi][a] = P[12 * vi + 4 * a + 3];
+        }
+        corner_offsets(half, M[vi], off[vi]);
+    }
+    /* view by view (one view's table stays in the cache); each cube's decisions depend on
+     * its own earlier views only */
+    for (int64_t vi = 0; vi < nviews; ++vi) {
+        uint8_t *pend = pending + vi * n;
+        for (int64_t i = 0; i < n; ++i) {
+            if (!alive[i] || !pend[i])
+                continue;
+            const double *c = centres + 3 * i;
+            int out;
+            if (leaf && !conservative) {
+                out = centre_outside(c, M[vi], p4[vi], widths[vi], heights[vi], masks[vi], keep[vi]);
+            } else {
+                const int8_t cls = classify_box(c, off[vi], M[vi], p4[vi], widths[vi], heights[vi], sats[vi], boxes + 4 * vi, keep[vi]);
+                if (!leaf && cls != 0)
+                    pend[i] = 0;
+                out = cls == 1;
+            }
+            if (out && ++outs[i] >= k_out)
+                alive[i] = 0;
+        }
+    }
+    free(M);
+    free(p4);
+    free(off);
+    return 0;
+}
+
+/* filters/carving.py: _dense_occupancy() of one level's cubes. occ (nx*ny*nz bytes,
+ * C order, the crop starting at the finest grid's voxel off) gets 1 in the scale^3
+ * voxels of each cube ijk (n*3 int32, cube ijk covering voxels ijk*scale ..
+ * ijk*scale + scale - 1), clipped to the crop. */
+void tc_fill_cubes(int64_t n, const int32_t *ijk, int64_t scale, const int64_t *off, const int64_t *shape, uint8_t *occ)
+{
+    for (int64_t c = 0; c < n; ++c) {
+        int64_t lo[3], hi[3];
+        int empty = 0;
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = (int64_t)ijk[3 * c + a] * scale - off[a];
+            hi[a] = lo[a] + scale;
+            lo[a] = lo[a] < 0 ? 0 : lo[a];
+            hi[a] = hi[a] > shape[a] ? shape[a] : hi[a];
+            empty |= hi[a] <= lo[a];
+        }
+        if (empty)
+            continue;
+        for (int64_t i = lo[0]; i < hi[0]; ++i)
+            for (int64_t j = lo[1]; j < hi[1]; ++j) {
+                uint8_t *row = occ + (i * shape[1] + j) * shape[2];
+                for (int64_t k = lo[2]; k < hi[2]; ++k)
+                    row[k] = 1;
+            }
     }
 }

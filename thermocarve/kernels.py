@@ -16,8 +16,6 @@ from pathlib import Path
 __all__ = ["available", "library", "pointer"]
 
 _HERE = Path(__file__).resolve().parent
-_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
-_INT64_P = ctypes.POINTER(ctypes.c_int64)
 
 
 @cache
@@ -25,21 +23,33 @@ def _load():
     for path in sorted(_HERE.glob("_ckernels*.so")) + sorted(_HERE.glob("_ckernels*.pyd")):
         try:
             lib = ctypes.CDLL(str(path))
-        except OSError:
+            _declare(lib)
+        except (OSError, AttributeError):  # not loadable, or a build older than this module
             continue
-        lib.tc_rasterise.restype = ctypes.c_int64
-        lib.tc_rasterise.argtypes = [_DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _INT64_P, ctypes.c_int64, ctypes.c_int64, ctypes.c_int64,
-                                     _DOUBLE_P, ctypes.c_int, ctypes.c_int64, _DOUBLE_P, _DOUBLE_P]
-        lib.tc_depth_steps.restype = None
-        lib.tc_depth_steps.argtypes = [_DOUBLE_P, ctypes.c_int64, ctypes.c_int64, ctypes.c_double, ctypes.c_double, ctypes.POINTER(ctypes.c_uint8)]
-        i64, dbl = ctypes.c_int64, ctypes.c_double
-        lib.tc_visible.restype = i64
-        lib.tc_visible.argtypes = [i64, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, _DOUBLE_P, i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
-                                   _DOUBLE_P, ctypes.POINTER(ctypes.c_uint8), ctypes.POINTER(ctypes.c_float), dbl, _INT64_P, _DOUBLE_P]
-        lib.tc_bilinear.restype = None
-        lib.tc_bilinear.argtypes = [_DOUBLE_P, i64, i64, _DOUBLE_P, _DOUBLE_P, i64, _DOUBLE_P]
         return lib
     return None
+
+
+def _declare(lib):
+    """The kernels' C signatures (an ``AttributeError`` where the build lacks one)."""
+    i64, i32, i16, i8, u8, f32, dbl = (ctypes.c_int64, ctypes.c_int32, ctypes.c_int16, ctypes.c_int8, ctypes.c_uint8, ctypes.c_float, ctypes.c_double)
+    p = ctypes.POINTER
+    signatures = {
+        "tc_rasterise": (i64, [p(dbl), p(dbl), p(dbl), p(i64), i64, i64, i64, p(dbl), ctypes.c_int, i64, p(dbl), p(dbl)]),
+        "tc_depth_steps": (None, [p(dbl), i64, i64, dbl, dbl, p(u8)]),
+        "tc_visible": (i64, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
+                             p(dbl), p(u8), p(f32), dbl, p(i64), p(dbl)]),
+        "tc_bilinear": (None, [p(dbl), i64, i64, p(dbl), p(dbl), i64, p(dbl)]),
+        "tc_classify_boxes": (None, [i64, p(dbl), dbl, p(dbl), p(dbl), i64, i64, p(i32), p(i64), ctypes.c_int, p(i8)]),
+        "tc_centre_outside": (None, [i64, p(dbl), p(dbl), p(dbl), i64, i64, p(u8), ctypes.c_int, p(u8)]),
+        "tc_carve_cubes": (ctypes.c_int, [i64, p(dbl), dbl, i64, p(dbl), p(i64), p(i64), p(p(i32)), p(i64), p(p(u8)), p(u8), ctypes.c_int, ctypes.c_int,
+                                          p(u8), p(i16), i64, p(u8)]),
+        "tc_fill_cubes": (None, [i64, p(i32), i64, p(i64), p(i64), p(u8)]),
+    }
+    for name, (restype, argtypes) in signatures.items():
+        fn = getattr(lib, name)
+        fn.restype = restype
+        fn.argtypes = argtypes
 
 
 def library():
