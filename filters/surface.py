@@ -4,8 +4,12 @@ optional pymeshlab clean-up. This stage is VTK by nature (it is VTK's algorithms
 """
 from __future__ import annotations
 
+import os
+from contextlib import contextmanager
+
 import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonCore import vtkSMPTools, vtkVersion
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData, vtkPolyData
 from vtkmodules.vtkCommonTransforms import vtkTransform
 from vtkmodules.vtkFiltersCore import (
@@ -23,6 +27,7 @@ from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D, vtkTransformF
 from thermocarve.vtkglue.arrays import polydata_arrays
 
 from ..errors import InputError
+from ..threads import worker_count
 
 __all__ = ["occupancy_image", "extract_surface", "band_surface", "BrickGrid", "clean_mesh", "mesh_volume_area"]
 
@@ -85,8 +90,34 @@ def _contour(image, mode):
     return contour
 
 
+@contextmanager
+def vtk_threads():
+    """VTK's own threads for the surface filters (vtkSMPTools' ``STDThread`` backend) where
+    VTK runs them on one (the PyPI wheel's default ``Sequential``): windowed-sinc
+    smoothing twice as fast on two cores. Only from VTK 9.3, whose filters give the same
+    bits on any number of threads (9.2's normals do not); never over a backend chosen by
+    the environment (``VTK_SMP_BACKEND_IN_USE``) or with ``THERMOCARVE_THREADS=1``.
+    The previous backend is restored."""
+    before = vtkSMPTools.GetBackend()
+    new = (vtkVersion.GetVTKMajorVersion(), vtkVersion.GetVTKMinorVersion()) >= (9, 3) and before == "Sequential"
+    new = new and "VTK_SMP_BACKEND_IN_USE" not in os.environ and worker_count(2) > 1
+    if new and vtkSMPTools.SetBackend("STDThread"):
+        vtkSMPTools.Initialize(worker_count(64))
+        try:
+            yield
+        finally:
+            vtkSMPTools.SetBackend(before)
+    else:
+        yield
+
+
 def _finish(last, smoothing_iterations, passband):
     """Windowed-sinc smoothing, triangles and outward point normals of a contour."""
+    with vtk_threads():
+        return _smooth_and_orient(last, smoothing_iterations, passband)
+
+
+def _smooth_and_orient(last, smoothing_iterations, passband):
     if smoothing_iterations and smoothing_iterations > 0:
         smooth = vtkWindowedSincPolyDataFilter()
         smooth.SetInputConnection(last.GetOutputPort())

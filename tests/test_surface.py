@@ -85,3 +85,20 @@ def test_fea_through_meshio_keeps_point_and_cell_data(tmp_path):
     # vertex 0 is in the first cell only, vertex 1 in both
     strain = vtk_to_numpy(data.GetPointData().GetArray("EffectivePlasticStrain"))
     assert strain[0] == pytest.approx(0.1) and strain[1] == pytest.approx(0.2)
+
+
+def test_surface_is_the_same_on_any_number_of_threads(monkeypatch):
+    # VTK's own threads (where this VTK's filters give the same bits on any number)
+    n = 64
+    c = np.arange(n) - (n - 1) / 2.0
+    x, y, z = np.meshgrid(c, c, c, indexing="ij")
+    occ = ((np.sqrt(x**2 + y**2) - 16.0) ** 2 + z**2 <= 7.0**2) | (x**2 + (y - 10) ** 2 + z**2 <= 9.0**2)
+    image = occupancy_image(CarveResult(occ, np.full(3, c[0]), 1.0, 6, np.zeros(3, int), n))
+    surfaces = []
+    for threads in ("1", "2"):
+        monkeypatch.setenv("THERMOCARVE_THREADS", threads)
+        mesh = extract_surface(image)
+        surfaces.append([vtk_to_numpy(a).copy() for a in (mesh.GetPoints().GetData(), mesh.GetPointData().GetNormals(), mesh.GetPolys().GetConnectivityArray())])
+    assert len(surfaces[0][0]) > 5000
+    for a, b in zip(*surfaces):
+        assert np.array_equal(a, b)
