@@ -17,6 +17,7 @@ predicted at each view's own time: the cooling is gone from it.
 """
 from __future__ import annotations
 
+import ctypes
 from dataclasses import asdict, dataclass, field
 
 import cv2
@@ -25,6 +26,7 @@ import numpy as np
 from ..errors import ComparisonError
 from ..heat import ShellHeat, film_coefficient, plate_time_constant, radiation_coefficient
 from ..images import background_temperature
+from ..kernels import library, pointer
 from ..threads import ordered_map
 
 __all__ = ["Observations", "CoolingFit", "fit_cooling", "fused_residual", "frames_ambient", "COOLING_MIN_SPAN_S"]
@@ -115,7 +117,11 @@ FIT_SAMPLES = 200_000  # the most samples a Newton cooling fit searches its time
 def _trimmed_ms(r, trim=TRIM):
     """Mean of the squares of the residuals (along the last axis), the largest ``trim``
     fraction left out."""
-    r2 = r * r
+    return _trimmed_mean(r * r, trim)
+
+
+def _trimmed_mean(r2, trim=TRIM):
+    """Mean of ``r2`` (along the last axis), the largest ``trim`` fraction left out."""
     keep = max(1, int(r2.shape[-1] * (1.0 - trim)))
     out = np.mean(np.partition(r2, keep - 1, axis=-1)[..., :keep], axis=-1)
     return float(out) if np.ndim(out) == 0 else out
@@ -320,9 +326,21 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
     local = local.reshape(-1)
     m = len(fitted)
 
+    lib = library()
+    if lib is not None:
+        args = [np.ascontiguousarray(a, dtype=d) for a, d in ((local, np.int64), (view, np.int64), (w, np.float64), (excess, np.float64))]
+        ptrs = [pointer(a, ctypes.c_int64 if a.dtype == np.int64 else ctypes.c_double) for a in args]
+
     def solve(tau):
         # one decay factor per view, gathered to its samples (the same bits as per sample)
-        g = np.ones(len(view)) if not np.isfinite(tau) else np.exp(-t_view / tau)[view]
+        g_view = np.ones(len(times)) if not np.isfinite(tau) else np.exp(-t_view / tau)
+        if lib is not None:  # the same sums in the same order, the same bits
+            num, den, theta, r2 = np.empty(m), np.empty(m), np.empty(m), np.empty(len(local))
+            dp = ctypes.c_double
+            lib.tc_newton_residuals(len(local), m, ptrs[0], ptrs[1], pointer(g_view, dp), ptrs[2], ptrs[3], pointer(num, dp), pointer(den, dp),
+                                    pointer(theta, dp), pointer(r2, dp))
+            return _trimmed_mean(r2), theta
+        g = g_view[view]
         wg = w * g
         num = np.bincount(local, wg * excess, minlength=m)
         den = np.bincount(local, wg * g, minlength=m)

@@ -7,6 +7,7 @@ from thermocarve import kernels
 from thermocarve.filters import fusion
 from thermocarve.filters import rasterise as raster
 from thermocarve.filters.carving import octree_carve
+from thermocarve.filters.cooling import Observations, compensate_newton
 from thermocarve.filters.fusion import FusionView, fuse_temperatures
 from thermocarve.filters.pipeline import reconstruct
 from thermocarve.scan import load_scan
@@ -138,3 +139,20 @@ def test_compiled_carving_takes_the_numpy_decisions(small_scan, monkeypatch, tol
     reference = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image)
     assert reference.stats == compiled.stats
     assert np.array_equal(reference.occupancy, compiled.occupancy) and reference.n_voxels > 10_000
+
+
+@pytest.mark.parametrize("per_view", [3000, 16000])  # (the second: more samples than the fit searches on)
+def test_compiled_newton_fit_gives_the_numpy_bits(monkeypatch, per_view):
+    rng = np.random.default_rng(per_view)
+    n = 20000
+    theta = rng.uniform(5, 60, n)
+    obs = Observations()
+    for i in range(14):
+        t = 20.0 * i
+        nodes = np.sort(rng.choice(n, per_view, replace=False))
+        obs.add(t, nodes, 22.0 + theta[nodes] * np.exp(-t / 240.0) + rng.normal(0, 0.2, per_view), rng.uniform(0.2, 1.0, per_view))
+    compiled, fit = compensate_newton(obs, n, ambient=22.0)
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    reference, ref_fit = compensate_newton(obs, n, ambient=22.0)
+    assert abs(ref_fit["tau_s"] / 240.0 - 1) < 0.05
+    assert ref_fit == fit and np.array_equal(reference, compiled, equal_nan=True)

@@ -380,3 +380,27 @@ void tc_fill_cubes(int64_t n, const int32_t *ijk, int64_t scale, const int64_t *
             }
     }
 }
+
+/* filters/cooling.py: compensate_newton()'s solve(tau) but its trimmed mean. Samples s
+ * (n): vertex local[s] (of m), view view[s] (decay g = g_view[view[s]]), weight w[s],
+ * excess excess[s]. theta (m) = sum w g excess / sum w g g over each vertex's samples (in
+ * sample order, as numpy's bincount adds them; NaN for none); r2[s] = (excess - theta
+ * g)^2. num and den (m) are scratch. */
+void tc_newton_residuals(int64_t n, int64_t m, const int64_t *local, const int64_t *view, const double *g_view, const double *w,
+                         const double *excess, double *num, double *den, double *theta, double *r2)
+{
+    for (int64_t j = 0; j < m; ++j)
+        num[j] = den[j] = 0.0;
+    for (int64_t s = 0; s < n; ++s) {
+        const double g = g_view[view[s]];
+        const double wg = w[s] * g;
+        num[local[s]] += wg * excess[s];
+        den[local[s]] += wg * g;
+    }
+    for (int64_t j = 0; j < m; ++j)
+        theta[j] = den[j] > 0 ? num[j] / den[j] : NAN;
+    for (int64_t s = 0; s < n; ++s) {
+        const double r = excess[s] - theta[local[s]] * g_view[view[s]];
+        r2[s] = r * r;
+    }
+}
