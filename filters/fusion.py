@@ -239,8 +239,7 @@ def _view_samples(index, view, points, triangles, normals, options, channels, ed
     if view.mask is not None and np.shape(view.mask) != (H, W):
         msg = f"view {index}: the mask is {np.shape(view.mask)[::-1]} but the frame is {W}x{H}"
         raise InputError(msg)
-    uv, z = cam.project(points, return_depth=True)
-    u, v = np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1])
+    u, v, z = _project(cam, points)
     zbuf, _ = rasterise(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
     # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
     # outline) mix two surfaces: a vertex that samples them is not used
@@ -257,6 +256,22 @@ def _view_samples(index, view, points, triangles, normals, options, channels, ed
         values = np.column_stack([_bilinear(frame[..., c], u[idx], v[idx]) for c in range(3)]) if idx.size else np.zeros((0, 3))
         finite = np.isfinite(values).all(axis=1)
     return index, view, idx[finite], weights[finite], values[finite]
+
+
+def _project(cam, points):
+    """``(u, v, z)`` contiguous: :meth:`~thermocarve.camera.Camera.project`, its pinhole
+    division by the compiled kernel for an undistorted camera (the same bits)."""
+    lib = library()
+    if lib is None or cam.has_distortion:
+        uv, z = cam.project(points, return_depth=True)
+        return np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1]), np.ascontiguousarray(z)
+    xc = np.ascontiguousarray(cam.to_camera(points))
+    K = cam.K
+    k = np.array([K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]], dtype=np.float64)
+    u, v, z = np.empty(len(xc)), np.empty(len(xc)), np.empty(len(xc))
+    dp = ctypes.c_double
+    lib.tc_pinhole(len(xc), pointer(xc, dp), pointer(k, dp), pointer(u, dp), pointer(v, dp), pointer(z, dp))
+    return u, v, z
 
 
 def _visible_numpy(points, normals, cam, u, v, z, zbuf, edges, dist, options, edge):

@@ -404,3 +404,17 @@ void tc_newton_residuals(int64_t n, int64_t m, const int64_t *local, const int64
         r2[s] = r * r;
     }
 }
+
+/* thermocarve/camera.py: Camera.project() of an undistorted camera after the rotation:
+ * camera-frame points xc (n*3) to pixels u, v (NaN behind the camera) and depths z.
+ * k: K[0,0], K[0,1], K[0,2], K[1,1], K[1,2]. */
+void tc_pinhole(int64_t n, const double *xc, const double *k, double *u, double *v, double *z)
+{
+    for (int64_t i = 0; i < n; ++i) {
+        const double zi = xc[3 * i + 2];
+        const double x = zi > 0 ? xc[3 * i] / zi : NAN, y = zi > 0 ? xc[3 * i + 1] / zi : NAN;
+        u[i] = k[0] * x + k[1] * y + k[2];
+        v[i] = k[3] * y + k[4];
+        z[i] = zi;
+    }
+}

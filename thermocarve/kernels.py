@@ -44,6 +44,7 @@ def _declare(lib):
         "tc_centre_outside": (None, [i64, p(dbl), p(dbl), p(dbl), i64, i64, p(u8), ctypes.c_int, p(u8)]),
         "tc_carve_cubes": (ctypes.c_int, [i64, p(dbl), dbl, i64, p(dbl), p(i64), p(i64), p(p(i32)), p(i64), p(p(u8)), p(u8), ctypes.c_int, ctypes.c_int,
                                           p(u8), p(i16), i64, p(u8)]),
+        "tc_pinhole": (None, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_fill_cubes": (None, [i64, p(i32), i64, p(i64), p(i64), p(u8)]),
         "tc_newton_residuals": (None, [i64, i64, p(i64), p(i64), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
     }
