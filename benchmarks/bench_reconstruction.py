@@ -2,8 +2,10 @@
 Open3D's VoxelGrid.carve_silhouette on the same grid, and the whole reconstruct.
 
 Case (issue: reconstruction): sphere and torus, 18 views 640x480, level 8 (and level 9
-for carving). All timings come from this one run on this machine; the ratios are what
-the targets are about. Prints a table and writes benchmarks/results/reconstruction.json.
+for carving). The whole reconstruct is timed by stage, and once more on the numpy
+references of the compiled kernels (``THERMOCARVE_KERNELS=numpy``), whose fused
+temperatures must be the same. All timings come from this one run on this machine; the
+ratios are what the targets are about. Prints a table and writes benchmarks/results/reconstruction.json.
 
     python benchmarks/bench_reconstruction.py [--quick] [--no-open3d] [--no-level9]
 """
@@ -11,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 import tempfile
@@ -26,7 +29,9 @@ sys.path.insert(0, str(HERE))
 from dense_carving import dense_centre_carve
 from open3d_carving import available as open3d_available
 from open3d_carving import open3d_carve
+from vtkmodules.util.numpy_support import vtk_to_numpy
 
+from thermocarve import kernels
 from thermocarve.filters.carving import carve_grid, octree_carve
 from thermocarve.filters.pipeline import reconstruct
 from thermocarve.scan import load_scan
@@ -57,12 +62,25 @@ def run_case(kind, folder, *, size, views, level, repeat, with_open3d, with_leve
         t_o3d, _ = best_of(lambda: open3d_carve(masks, cams, origin, side, n), 1)
         row.update(open3d_s=t_o3d, speedup_vs_open3d=t_o3d / t_oct)
     t_rec, (mesh, summary) = best_of(lambda: reconstruct(scan, level=level), repeat)
+    temps = vtk_to_numpy(mesh.GetPointData().GetArray("Temperature")).copy()
     row.update(
         reconstruct_s=t_rec,
         reconstruct_fraction_of_dense=t_rec / t_dense,
-        reconstruct_stages={k: summary["timings"][k] for k in ("carving", "surface", "fusion")},
+        reconstruct_stages={k: v for k, v in summary["timings"].items() if k != "total"},
         n_points=summary["n_points"],
+        kernels="compiled" if kernels.available() else "numpy",
     )
+    # the same reconstruction on the numpy references of the compiled kernels: their
+    # speed-up, and the fused temperatures they give (the same, to the bit)
+    os.environ["THERMOCARVE_KERNELS"] = "numpy"
+    try:
+        t_np, (mesh_np, summary_np) = best_of(lambda: reconstruct(scan, level=level), 1)
+    finally:
+        del os.environ["THERMOCARVE_KERNELS"]
+    temps_np = vtk_to_numpy(mesh_np.GetPointData().GetArray("Temperature"))
+    row.update(numpy_reconstruct_s=t_np, numpy_stages={k: v for k, v in summary_np["timings"].items() if k != "total"},
+               kernel_speedup=t_np / t_rec, fused_max_difference_c=float(np.nanmax(np.abs(temps_np - temps))) if temps.size == temps_np.size else None,
+               fused_identical=bool(np.array_equal(temps_np, temps, equal_nan=True)))
     if with_level9:
         t9, r9 = best_of(lambda: octree_carve(masks, cams, scan.bounds, max_level=level + 1), repeat)
         tracemalloc.start()  # a separate run: tracing slows numpy's allocations down
@@ -93,19 +111,29 @@ def main(argv=None):
     with tempfile.TemporaryDirectory() as tmp:
         for kind in ("sphere", "torus"):
             rows.append(run_case(kind, Path(tmp) / kind, size=size, views=18, level=level, repeat=args.repeat, with_open3d=with_o3d, with_level9=not args.no_level9))
-    header = (f"{'case':8} {'octree s':>9} {'dense s':>8} {'x dense':>8} {'open3d s':>9} {'x o3d':>7} {'recon s':>8} {'recon/dense':>11} "
-              f"{'L9 oct s':>9} {'L9 x dense':>10} {'L9 MB':>7}")
+    header = (f"{'case':8} {'octree s':>9} {'dense s':>8} {'x dense':>8} {'open3d s':>9} {'x o3d':>7} {'L9 oct s':>9} {'L9 x dense':>10} {'L9 MB':>7} {'exact':>6}")
     print(header)
     print("-" * len(header))
     for r in rows:
         print(
             f"{r['case']:8} {r['octree_s']:9.3f} {r['dense_s']:8.2f} {r['speedup_vs_dense']:8.1f} "
             f"{r.get('open3d_s', float('nan')):9.2f} {r.get('speedup_vs_open3d', float('nan')):7.1f} "
-            f"{r['reconstruct_s']:8.3f} {r['reconstruct_fraction_of_dense']:11.3f} "
-            f"{r.get('level9_octree_s', float('nan')):9.3f} {r.get('level9_speedup', float('nan')):10.1f} {r.get('level9_peak_memory_mb', float('nan')):7.0f}"
+            f"{r.get('level9_octree_s', float('nan')):9.3f} {r.get('level9_speedup', float('nan')):10.1f} {r.get('level9_peak_memory_mb', float('nan')):7.0f} "
+            f"{r['identical_to_dense'] and r.get('level9_identical', True)!s:>6}"
         )
-    targets = {"speedup_vs_dense": ">= 30", "speedup_vs_open3d": ">= 50", "reconstruct_fraction_of_dense": "< 1/6", "level9_speedup": ">= 60", "level9_peak_memory_mb": "< 1536"}
-    out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "cpu_count": __import__("os").cpu_count()},
+    print()
+    stages = ("read", "silhouettes", "carving", "surface", "fusion", "cooling")
+    header = f"{'reconstruct':12} " + " ".join(f"{k[:11]:>11}" for k in stages) + f" {'total s':>8} {'/dense':>7} {'numpy s':>8} {'x numpy':>8} {'same T':>7}"
+    print(header)
+    print("-" * len(header))
+    for r in rows:
+        st = r["reconstruct_stages"]
+        print(f"{r['case']:12} " + " ".join(f"{st[k]:11.3f}" for k in stages)
+              + f" {r['reconstruct_s']:8.3f} {r['reconstruct_fraction_of_dense']:7.3f} {r['numpy_reconstruct_s']:8.3f} {r['kernel_speedup']:8.2f} {r['fused_identical']!s:>7}")
+    targets = {"speedup_vs_dense": ">= 100 (sphere), >= 50 (torus)", "speedup_vs_open3d": ">= 150 (sphere)", "fusion s": "<= 0.2",
+               "reconstruct_s": "<= 0.4", "reconstruct_fraction_of_dense": "<= 1/25", "level9_speedup": ">= 60", "level9_peak_memory_mb": "< 1536",
+               "fused_identical": "the compiled kernels give the numpy references' temperatures"}
+    out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "cpu_count": os.cpu_count()},
            "targets": targets, "quick": args.quick, "rows": rows}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
