@@ -229,19 +229,7 @@ class _View:
         return K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2], z
 
     def classify_boxes(self, centres, half):
-        """Per cube: 0 ambiguous, 1 outside, 2 inside."""
-        lib = None if self.distorted else library()
-        if lib is not None:
-            c = np.ascontiguousarray(centres, dtype=np.float64)
-            out = np.empty(len(c), dtype=np.int8)
-            lib.tc_classify_boxes(len(c), pointer(c, ctypes.c_double), float(half), pointer(self.M, ctypes.c_double), pointer(self.p4, ctypes.c_double),
-                                  self.W, self.H, pointer(self.sat, ctypes.c_int32), pointer(self.box_array, ctypes.c_int64), int(self.keep_outside),
-                                  pointer(out, ctypes.c_int8))
-            return out
-        return self._classify_boxes_numpy(centres, half)
-
-    def _classify_boxes_numpy(self, centres, half):
-        """:meth:`classify_boxes` in numpy (distorted cameras; the compiled kernel's reference)."""
+        """Per cube: 0 ambiguous, 1 outside, 2 inside (the compiled carving's reference)."""
         n = len(centres)
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
         off = half * signs @ self.M.T  # (8, 3)
@@ -278,18 +266,8 @@ class _View:
         return out
 
     def centre_outside(self, centres):
-        """Per point: True where this view says outside (the centre test)."""
-        lib = None if self.distorted else library()
-        if lib is not None:
-            c = np.ascontiguousarray(centres, dtype=np.float64)
-            out = np.empty(len(c), dtype=np.uint8)
-            lib.tc_centre_outside(len(c), pointer(c, ctypes.c_double), pointer(self.M, ctypes.c_double), pointer(self.p4, ctypes.c_double),
-                                  self.W, self.H, pointer(self.mask.view(np.uint8), ctypes.c_uint8), int(self.keep_outside), pointer(out, ctypes.c_uint8))
-            return out.view(bool)
-        return self._centre_outside_numpy(centres)
-
-    def _centre_outside_numpy(self, centres):
-        """:meth:`centre_outside` in numpy (distorted cameras; the compiled kernel's reference)."""
+        """Per point: True where this view says outside (the centre test; the compiled
+        carving's reference)."""
         u, v, z = self.pixels(self.project_h(centres))
         iu = np.floor(np.clip(u, -1e7, 1e7) + 0.5).astype(np.int64)
         iv = np.floor(np.clip(v, -1e7, 1e7) + 0.5).astype(np.int64)
@@ -580,8 +558,10 @@ def _carve_compiled(views, centres, h, pending, outs, k_out, alive, *, leaf, con
     decisions as view by view); ``False`` (nothing done) where it is not built or a camera
     is distorted."""
     lib = library()
-    if lib is None or any(v.distorted for v in views) or not len(centres):
-        return lib is not None and not any(v.distorted for v in views)
+    if lib is None or any(v.distorted for v in views):
+        return False
+    if not len(centres):
+        return True
     V = len(views)
     c = np.ascontiguousarray(centres, dtype=np.float64)
     P = np.ascontiguousarray([v.P for v in views], dtype=np.float64)

@@ -192,8 +192,8 @@ void tc_bilinear(const double *image, int64_t height, int64_t width, const doubl
     }
 }
 
-/* filters/carving.py: _View.classify_boxes() for an undistorted camera. Per cube (centre,
- * half side): the bounding box of its eight projected corners (P = [M | p4]) widened by
+/* filters/carving.py: _View.classify_boxes() of one cube (centre, half side) for an
+ * undistorted camera: the bounding box of its eight projected corners (P = [M | p4]) widened by
  * 1e-6 px, rounded to pixels; 1 (outside: no silhouette pixel in the box), 2 (inside:
  * only silhouette pixels) or 0 (ambiguous, or not wholly in front of the camera), by the
  * summed-area table sat of the mask's bounding box of silhouette pixels (box: u0, v0, w, h;
@@ -263,17 +263,8 @@ static inline int8_t classify_box(const double *centre, const double off[8][3], 
     return s == 0 ? 1 : (s == total ? 2 : 0);
 }
 
-void tc_classify_boxes(int64_t n, const double *centres, double half, const double *M, const double *p4, int64_t width, int64_t height,
-                       const int32_t *sat, const int64_t *box, int keep_outside, int8_t *out)
-{
-    double off[8][3];
-    corner_offsets(half, M, off);
-    for (int64_t i = 0; i < n; ++i)
-        out[i] = classify_box(centres + 3 * i, off, M, p4, width, height, sat, box, keep_outside);
-}
-
-/* filters/carving.py: _View.centre_outside() for an undistorted camera: 1 where the pixel
- * of the point's projection is outside the silhouette (mask, height x width bytes), and
+/* filters/carving.py: _View.centre_outside() of one point for an undistorted camera: 1 where
+ * the pixel of its projection is outside the silhouette (mask, height x width bytes), and
  * where it falls beyond the image (or behind the camera) unless keep_outside. */
 static inline int centre_outside(const double *centre, const double *M, const double *p4, int64_t width, int64_t height, const uint8_t *mask,
                                  int keep_outside)
@@ -290,13 +281,6 @@ static inline int centre_outside(const double *centre, const double *M, const do
     if (h2 > 1e-9 && iu >= 0 && iu < width && iv >= 0 && iv < height)
         return !mask[iv * width + iu];
     return !keep_outside;
-}
-
-void tc_centre_outside(int64_t n, const double *centres, const double *M, const double *p4, int64_t width, int64_t height,
-                       const uint8_t *mask, int keep_outside, uint8_t *out)
-{
-    for (int64_t i = 0; i < n; ++i)
-        out[i] = (uint8_t)centre_outside(centres + 3 * i, M, p4, width, height, mask, keep_outside);
 }
 
 /* filters/carving.py: _classify_cubes() (leaf 0) and _classify_leaves() (leaf 1) with every

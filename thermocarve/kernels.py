@@ -32,7 +32,7 @@ def _load():
 
 def _declare(lib):
     """The kernels' C signatures (an ``AttributeError`` where the build lacks one)."""
-    i64, i32, i16, i8, u8, f32, dbl = (ctypes.c_int64, ctypes.c_int32, ctypes.c_int16, ctypes.c_int8, ctypes.c_uint8, ctypes.c_float, ctypes.c_double)
+    i64, i32, i16, u8, f32, dbl = ctypes.c_int64, ctypes.c_int32, ctypes.c_int16, ctypes.c_uint8, ctypes.c_float, ctypes.c_double
     p = ctypes.POINTER
     signatures = {
         "tc_rasterise": (i64, [p(dbl), p(dbl), p(dbl), p(i64), i64, i64, i64, p(dbl), ctypes.c_int, i64, p(dbl), p(dbl)]),
@@ -40,8 +40,6 @@ def _declare(lib):
         "tc_visible": (i64, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
                              p(dbl), p(u8), p(f32), dbl, p(i64), p(dbl)]),
         "tc_bilinear": (None, [p(dbl), i64, i64, p(dbl), p(dbl), i64, p(dbl)]),
-        "tc_classify_boxes": (None, [i64, p(dbl), dbl, p(dbl), p(dbl), i64, i64, p(i32), p(i64), ctypes.c_int, p(i8)]),
-        "tc_centre_outside": (None, [i64, p(dbl), p(dbl), p(dbl), i64, i64, p(u8), ctypes.c_int, p(u8)]),
         "tc_carve_cubes": (ctypes.c_int, [i64, p(dbl), dbl, i64, p(dbl), p(i64), p(i64), p(p(i32)), p(i64), p(p(u8)), p(u8), ctypes.c_int, ctypes.c_int,
                                           p(u8), p(i16), i64, p(u8)]),
         "tc_pinhole": (None, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
