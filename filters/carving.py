@@ -203,7 +203,6 @@ class _View:
         self.mask = np.ascontiguousarray(mask, dtype=bool)
         self.H, self.W = self.mask.shape
         self.sat, self.box = _integral(self.mask)
-        self.box_array = np.array(self.box, dtype=np.int64)
         self.P = camera.P
         self.M = np.ascontiguousarray(self.P[:, :3], dtype=np.float64)
         self.p4 = np.ascontiguousarray(self.P[:, 3], dtype=np.float64)
@@ -391,6 +390,7 @@ def octree_carve(
         border_views = [bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in masks]
     keep = [outside_image == "keep" or (outside_image == "auto" and bv) for bv in border_views]
     views = ordered_map(lambda args: _View(*args), list(zip(masks, cameras, keep)))  # (OpenCV's summed-area tables side by side)
+    kernel = _KernelViews.of(views)  # the compiled tests (None: the numpy ones)
     V = len(views)
     k_out = int(tolerance)
 
@@ -428,12 +428,12 @@ def octree_carve(
             centres = cube_origin + (ijk + 0.5) * h
             tested = len(ijk)
             if level < max_level:
-                inside, ambiguous = _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax)
+                inside, ambiguous = _classify_cubes(views, kernel, centres, h, pending, outs, k_out, bmin, bmax)
                 sel = np.nonzero(ambiguous)[0]
                 if len(sel):
                     next_parts.append((ijk[sel], pending[:, sel], outs[sel]))
             else:
-                inside = _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, _conservative_leaves)
+                inside = _classify_leaves(views, kernel, centres, h, pending, outs, k_out, bmin, bmax, _conservative_leaves)
                 ambiguous = np.zeros(0, dtype=bool)
             if tree is not None:
                 status = inside.astype(np.uint8)
@@ -534,7 +534,7 @@ def tree_from_cubes(cubes, start_level, max_level):
     return {"start_level": start_level, "levels": levels}
 
 
-def _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax):
+def _classify_cubes(views, kernel, centres, h, pending, outs, k_out, bmin, bmax):
     """One chunk of a level above the finest: ``(inside, ambiguous)`` bools per cube;
     ``pending`` (views still to decide) and ``outs`` (views that said outside) are
     updated in place. Cubes with no voxel centre inside the bounds go; cubes only partly
@@ -547,43 +547,55 @@ def _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax):
         hi_a = centres[:, a] + 0.5 * h
         alive &= (hi_a > bmin[a]) & (lo_a < bmax[a])
         partial |= (lo_a < bmin[a]) | (hi_a > bmax[a])
-    if not _carve_compiled(views, centres, h, pending, outs, k_out, alive, leaf=False, conservative=False):
+    if kernel is not None:
+        kernel.carve(centres, h, pending, outs, k_out, alive, leaf=False, conservative=False)
+    else:
         _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive)
     ambiguous = alive & (pending.any(axis=0) | partial)
     return alive & ~ambiguous, ambiguous
 
 
-def _carve_compiled(views, centres, h, pending, outs, k_out, alive, *, leaf, conservative):
-    """The views' tests of a chunk of cubes by the compiled kernel, cube by cube (the same
-    decisions as view by view); ``False`` (nothing done) where it is not built or a camera
-    is distorted."""
-    lib = library()
-    if lib is None or any(v.distorted for v in views):
-        return False
-    if not len(centres):
-        return True
-    V = len(views)
-    c = np.ascontiguousarray(centres, dtype=np.float64)
-    P = np.ascontiguousarray([v.P for v in views], dtype=np.float64)
-    widths = np.array([v.W for v in views], dtype=np.int64)
-    heights = np.array([v.H for v in views], dtype=np.int64)
-    sats = (ctypes.POINTER(ctypes.c_int32) * V)(*[pointer(v.sat, ctypes.c_int32) for v in views])
-    boxes = np.ascontiguousarray([v.box for v in views], dtype=np.int64)
-    masks = (ctypes.POINTER(ctypes.c_uint8) * V)(*[pointer(v.mask.view(np.uint8), ctypes.c_uint8) for v in views])
-    keep = np.array([v.keep_outside for v in views], dtype=np.uint8)
-    pend = np.ascontiguousarray(pending)
-    out_count = np.ascontiguousarray(outs, dtype=np.int16)
-    live = np.ascontiguousarray(alive)
-    status = lib.tc_carve_cubes(len(c), pointer(c, ctypes.c_double), 0.5 * h, V, pointer(P, ctypes.c_double), pointer(widths, ctypes.c_int64),
-                                pointer(heights, ctypes.c_int64), sats, pointer(boxes, ctypes.c_int64), masks, pointer(keep, ctypes.c_uint8), int(leaf), int(conservative),
-                                pointer(pend.view(np.uint8), ctypes.c_uint8), pointer(out_count, ctypes.c_int16), int(k_out),
-                                pointer(live.view(np.uint8), ctypes.c_uint8))
-    if status != 0:
-        raise MemoryError("the carving kernel could not allocate its view tables")
-    for mine, theirs in ((pending, pend), (outs, out_count), (alive, live)):
-        if mine is not theirs:
-            mine[...] = theirs
-    return True
+class _KernelViews:
+    """The views as the compiled carving kernel takes them (their cameras, sizes,
+    summed-area tables and masks), made once per carving; :meth:`of` gives ``None`` where
+    the kernels are not built or a camera is distorted (the numpy path then)."""
+
+    @classmethod
+    def of(cls, views):
+        lib = library()
+        return None if lib is None or any(v.distorted for v in views) else cls(lib, views)
+
+    def __init__(self, lib, views):
+        self.lib = lib
+        self.views = views  # (keeps the tables the pointers point into)
+        V = len(views)
+        self.P = np.ascontiguousarray([v.P for v in views], dtype=np.float64)
+        self.widths = np.array([v.W for v in views], dtype=np.int64)
+        self.heights = np.array([v.H for v in views], dtype=np.int64)
+        self.sats = (ctypes.POINTER(ctypes.c_int32) * V)(*[pointer(v.sat, ctypes.c_int32) for v in views])
+        self.boxes = np.ascontiguousarray([v.box for v in views], dtype=np.int64)
+        self.masks = (ctypes.POINTER(ctypes.c_uint8) * V)(*[pointer(v.mask.view(np.uint8), ctypes.c_uint8) for v in views])
+        self.keep = np.array([v.keep_outside for v in views], dtype=np.uint8)
+
+    def carve(self, centres, h, pending, outs, k_out, alive, *, leaf, conservative):
+        """The views' tests of a chunk of cubes, view by view as the numpy path takes them;
+        ``pending``, ``outs`` and ``alive`` are updated in place."""
+        if not len(centres):
+            return
+        c = np.ascontiguousarray(centres, dtype=np.float64)
+        pend = np.ascontiguousarray(pending)
+        out_count = np.ascontiguousarray(outs, dtype=np.int16)
+        live = np.ascontiguousarray(alive)
+        status = self.lib.tc_carve_cubes(
+            len(c), pointer(c, ctypes.c_double), 0.5 * h, len(self.views), pointer(self.P, ctypes.c_double), pointer(self.widths, ctypes.c_int64),
+            pointer(self.heights, ctypes.c_int64), self.sats, pointer(self.boxes, ctypes.c_int64), self.masks, pointer(self.keep, ctypes.c_uint8),
+            int(leaf), int(conservative), pointer(pend.view(np.uint8), ctypes.c_uint8), pointer(out_count, ctypes.c_int16), int(k_out),
+            pointer(live.view(np.uint8), ctypes.c_uint8))
+        if status != 0:
+            raise MemoryError("the carving kernel could not allocate its view tables")
+        for mine, theirs in ((pending, pend), (outs, out_count), (alive, live)):
+            if mine is not theirs:
+                mine[...] = theirs
 
 
 def _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive):
@@ -601,14 +613,15 @@ def _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive):
         alive[out_idx[outs[out_idx] >= k_out]] = False
 
 
-def _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, conservative):
+def _classify_leaves(views, kernel, centres, h, pending, outs, k_out, bmin, bmax, conservative):
     """One chunk of the finest level: the kept voxels (bool per cube), decided by the
     voxel centre's pixel in every view still pending (``conservative``: only a whole
     cube outside a silhouette goes)."""
     alive = np.ones(len(centres), dtype=bool)
     for a in range(3):
         alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
-    if _carve_compiled(views, centres, h, pending, outs, k_out, alive, leaf=True, conservative=conservative):
+    if kernel is not None:
+        kernel.carve(centres, h, pending, outs, k_out, alive, leaf=True, conservative=conservative)
         return alive
     for vi, view in enumerate(views):
         idx = np.nonzero(pending[vi] & alive)[0]

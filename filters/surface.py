@@ -100,9 +100,10 @@ def vtk_threads():
     The previous backend is restored."""
     before = vtkSMPTools.GetBackend()
     new = (vtkVersion.GetVTKMajorVersion(), vtkVersion.GetVTKMinorVersion()) >= (9, 3) and before == "Sequential"
-    new = new and "VTK_SMP_BACKEND_IN_USE" not in os.environ and worker_count(2) > 1
+    threads = worker_count(64)
+    new = new and "VTK_SMP_BACKEND_IN_USE" not in os.environ and threads > 1
     if new and vtkSMPTools.SetBackend("STDThread"):
-        vtkSMPTools.Initialize(worker_count(64))
+        vtkSMPTools.Initialize(threads)
         try:
             yield
         finally:
