@@ -5,9 +5,14 @@ thesis (section 3.5, Fig. 3.10): a root cube around the part is projected into e
 view and classified as (1) outside the silhouette, (2) inside it, or (3) ambiguous;
 ambiguous cubes are split into eight, level by level, down to ``max_level``.
 
-Implementation notes (why it is fast in numpy):
+Implementation notes (why it is fast):
 
-* all cubes of a level are classified together, one view at a time;
+* a level is one call of a compiled kernel (``tc_carve_level``: the children made, their
+  tests, the next level's cubes compacted; the views tried first from the one that last
+  removed a cube, and the eight children's box tests from the 27 projected points of the
+  parent's grid); its numpy reference (:class:`_NumpyLevels`, also the path of distorted
+  cameras) classifies all cubes of a level together, one view at a time, and takes the
+  same decisions;
 * a cube's projection lies inside the bounding box of its eight projected corners,
   so a summed-area table of the mask answers "no silhouette pixel in the box"
   (outside) and "only silhouette pixels" (inside) in O(1) per cube;
@@ -40,6 +45,7 @@ __all__ = ["CarveResult", "CarvingError", "CarvingWarning", "carve_grid", "octre
 OUTSIDE_IMAGE = ("auto", "carve", "keep")
 MAX_LEVEL = 12
 CHUNK_CUBES = 400_000  # cubes classified at once: bounds the temporaries (about 200 bytes a cube)
+VIEWS_ON_THREADS = 20_000_000  # mask pixels from which the views' tables are made on threads
 # a cube's children in VTK's hyper tree order (x fastest): child c is (c & 1, c >> 1 & 1, c >> 2)
 CHILDREN = np.array([[c & 1, (c >> 1) & 1, c >> 2] for c in range(8)], dtype=np.int32)
 
@@ -76,10 +82,11 @@ class CarveResult:
 
     @property
     def n_voxels(self):
-        """Occupied voxels of the finest level."""
-        if self.occupancy is not None:
-            return int(self.occupancy.sum())
-        return int(sum(len(c) * 8 ** (self.level - lv) for lv, c in self.cubes))
+        """Occupied voxels of the finest level (counted from the kept cubes where there are
+        any: they never overlap and lie within the crop)."""
+        if self.cubes is not None:
+            return int(sum(len(c) * 8 ** (self.level - lv) for lv, c in self.cubes))
+        return int(self.occupancy.sum())
 
     @property
     def volume(self):
@@ -119,16 +126,28 @@ class CarveResult:
         return out
 
 
-def _crop_of(cubes, max_level, n, pad=1):
-    """``(off, end)`` (3,) each: the finest-level index box of the kept cubes, ``pad``
-    voxels wider on each side within the grid."""
-    lo_idx = np.full(3, n, dtype=np.int64)
+def _index_range(cubes, max_level):
+    """``(lo, hi)`` (3,) each: the finest-level voxel index box ``lo .. hi - 1`` of the kept
+    cubes (``lo > hi`` where there are none)."""
+    lo_idx = np.full(3, np.iinfo(np.int64).max, dtype=np.int64)
     hi_idx = np.zeros(3, dtype=np.int64)
     for level, c in cubes:
         if len(c):
             scale = 2 ** (max_level - level)
-            lo_idx = np.minimum(lo_idx, c.min(axis=0).astype(np.int64) * scale)
-            hi_idx = np.maximum(hi_idx, (c.max(axis=0).astype(np.int64) + 1) * scale)
+            for a in range(3):  # (one axis at a time: a reduction along the rows of an (n, 3) array is slow)
+                lo_idx[a] = min(lo_idx[a], int(c[:, a].min()) * scale)
+                hi_idx[a] = max(hi_idx[a], (int(c[:, a].max()) + 1) * scale)
+    return lo_idx, hi_idx
+
+
+def _crop_of(cubes, max_level, n, pad=1):
+    """``(off, end)`` (3,) each: the finest-level index box of the kept cubes, ``pad``
+    voxels wider on each side within the grid."""
+    return _padded(*_index_range(cubes, max_level), n, pad)
+
+
+def _padded(lo_idx, hi_idx, n, pad=1):
+    """The index box ``lo_idx .. hi_idx`` ``pad`` voxels wider on each side within the grid of ``n``."""
     return np.maximum(lo_idx - pad, 0), np.minimum(hi_idx + pad, n)
 
 
@@ -386,12 +405,16 @@ def octree_carve(
     if not np.all(np.isfinite(b)) or np.any(b[:, 1] <= b[:, 0]):
         msg = f"bounds must be finite [xmin, xmax, ymin, ymax, zmin, zmax] with min < max, got {np.ravel(bounds).tolist()}"
         raise CarvingError(msg)
+    touch_border = [bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in masks]
     if border_views is None:
-        border_views = [bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in masks]
+        border_views = touch_border
     keep = [outside_image == "keep" or (outside_image == "auto" and bv) for bv in border_views]
-    views = ordered_map(lambda args: _View(*args), list(zip(masks, cameras, keep)))  # (OpenCV's summed-area tables side by side)
-    kernel = _KernelViews.of(views)  # the compiled tests (None: the numpy ones)
-    V = len(views)
+    args = list(zip(masks, cameras, keep))
+    if sum(m.size for m in masks) > VIEWS_ON_THREADS:  # OpenCV's summed-area tables side by side
+        views = ordered_map(lambda a: _View(*a), args)
+    else:  # (a thread pool costs more than small tables)
+        views = [_View(*a) for a in args]
+    carver = _KernelViews.of(views) or _NumpyLevels(views)  # the compiled level kernel, or its numpy reference
     k_out = int(tolerance)
 
     cube_origin, side, _ = carve_grid(bounds, max_level)
@@ -406,55 +429,38 @@ def octree_carve(
         first = ((2 * first)[:, None, :] + CHILDREN[None]).reshape(-1, 3)
     if piece is not None:  # this rank's share of the first level's cubes
         first = first[int(piece[0]) :: int(piece[1])]
-    parents = (first, np.ones((V, len(first)), dtype=bool), np.zeros(len(first), dtype=np.int16))
+    parents = carver.parents(first)
     tree = [] if record_tree else None  # per level: status of every tested cube (0 out, 1 in, 2 split)
     expand = False
     full = []  # (level, ijk) of kept cubes
     stats = []
     for level in range(s0, max_level + 1):
         h = side / 2**level
+        leaf = level == max_level
         row = {"level": level, "tested": 0, "outside": 0, "inside": 0, "ambiguous": 0}
         next_parts = []
-        p_ijk, p_pending, p_outs = parents
         step = max(1, CHUNK_CUBES // 8) if expand else CHUNK_CUBES
-        for c0 in range(0, len(p_ijk), step):
-            c1 = c0 + step
-            if expand:
-                ijk = ((2 * p_ijk[c0:c1])[:, None, :] + CHILDREN[None]).reshape(-1, 3)
-                pending = np.repeat(p_pending[:, c0:c1], 8, axis=1)
-                outs = np.repeat(p_outs[c0:c1], 8)
-            else:
-                ijk, pending, outs = p_ijk[c0:c1], p_pending[:, c0:c1].copy(), p_outs[c0:c1].copy()
-            centres = cube_origin + (ijk + 0.5) * h
-            tested = len(ijk)
-            if level < max_level:
-                inside, ambiguous = _classify_cubes(views, kernel, centres, h, pending, outs, k_out, bmin, bmax)
-                sel = np.nonzero(ambiguous)[0]
-                if len(sel):
-                    next_parts.append((ijk[sel], pending[:, sel], outs[sel]))
-            else:
-                inside = _classify_leaves(views, kernel, centres, h, pending, outs, k_out, bmin, bmax, _conservative_leaves)
-                ambiguous = np.zeros(0, dtype=bool)
+        for c0 in range(0, len(parents[0]), step):
+            kept, ambiguous, status = carver.level(parents, c0, c0 + step, expand, leaf, cube_origin, h, k_out, bmin, bmax,
+                                                   conservative=_conservative_leaves, want_status=tree is not None)
+            if len(ambiguous[0]):
+                next_parts.append(ambiguous)
             if tree is not None:
-                status = inside.astype(np.uint8)
-                if len(ambiguous):
-                    status[ambiguous] = 2
                 tree.append((level, status))
-            kept = ijk[inside]
             if len(kept):
                 full.append((level, kept))
-            n_in, n_amb = int(inside.sum()), int(ambiguous.sum())
+            tested = (8 if expand else 1) * len(parents[0][c0 : c0 + step])
             row["tested"] += tested
-            row["inside"] += n_in
-            row["ambiguous"] += n_amb
-            row["outside"] += tested - n_in - n_amb
+            row["inside"] += len(kept)
+            row["ambiguous"] += len(ambiguous[0])
+            row["outside"] += tested - len(kept) - len(ambiguous[0])
         stats.append(row)
         if progress is not None:
             progress(level, max_level)
-        if level < max_level:
+        if not leaf:
             if not next_parts:
                 break
-            parents = tuple(np.concatenate(part, axis=-1 if i == 1 else 0) for i, part in enumerate(zip(*next_parts)))
+            parents = carver.join(next_parts)
             expand = True
 
     if gather is not None:  # the ranks' cubes joined: every rank goes on with the whole hull
@@ -469,7 +475,8 @@ def octree_carve(
 
     n = 2**max_level
     spacing = side / n
-    off, end = _crop_of(full, max_level, n)
+    lo_idx, hi_idx = _index_range(full, max_level)
+    off, end = _padded(lo_idx, hi_idx, n)  # (the index range serves the bounds check below too)
     occ = _dense_occupancy(full, max_level, off, end) if dense else None
     origin = cube_origin + (off + 0.5) * spacing
     result = CarveResult(occ, origin, spacing, max_level, off, n, stats, b.ravel().tolist(), cubes=full)
@@ -481,10 +488,10 @@ def octree_carve(
     if _check_bounds:
         idx_lo = np.ceil((bmin - cube_origin) / spacing - 0.5).astype(int)
         idx_hi = np.floor((bmax - cube_origin) / spacing - 0.5).astype(int)
-        touching = _faces_touched(full, max_level, idx_lo, idx_hi)
+        touching = _faces_touched(lo_idx, hi_idx, idx_lo, idx_hi)
         inside = [max(0, hi - lo + 1) for lo, hi in zip(idx_lo, idx_hi)]
         fill = float(result.n_voxels) / max(1, int(np.prod(inside)))
-        cut = sum(bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any()) for m in (np.asarray(x, dtype=bool) for x in masks))
+        cut = sum(touch_border)
         cause = ""
         if cut > len(masks) / 2:
             cause = (f"; the part touches the image border in {cut} of {len(masks)} views: the frames cut it off and the hull swells "
@@ -534,7 +541,48 @@ def tree_from_cubes(cubes, start_level, max_level):
     return {"start_level": start_level, "levels": levels}
 
 
-def _classify_cubes(views, kernel, centres, h, pending, outs, k_out, bmin, bmax):
+class _NumpyLevels:
+    """The levels of the carving in numpy (the compiled kernel's reference; distorted
+    cameras). A level's parents are ``(ijk (n, 3) int32, pending (V, n) bool, outs (n,)
+    int16)``."""
+
+    def __init__(self, views):
+        self.views = views
+
+    def parents(self, first):
+        return first, np.ones((len(self.views), len(first)), dtype=bool), np.zeros(len(first), dtype=np.int16)
+
+    @staticmethod
+    def join(parts):
+        return tuple(np.concatenate(part, axis=-1 if i == 1 else 0) for i, part in enumerate(zip(*parts)))
+
+    def level(self, parents, c0, c1, expand, leaf, cube_origin, h, k_out, bmin, bmax, *, conservative, want_status):
+        """One chunk of a level: the cubes of the parents ``c0:c1`` (their children when
+        ``expand``). Returns the kept cubes' ``ijk``, the ambiguous cubes as the next
+        level's parents, and the cubes' statuses (0 gone, 1 kept, 2 ambiguous; ``None``
+        unless ``want_status``)."""
+        p_ijk, p_pending, p_outs = parents
+        if expand:
+            ijk = ((2 * p_ijk[c0:c1])[:, None, :] + CHILDREN[None]).reshape(-1, 3)
+            pending = np.repeat(p_pending[:, c0:c1], 8, axis=1)
+            outs = np.repeat(p_outs[c0:c1], 8)
+        else:
+            ijk, pending, outs = p_ijk[c0:c1], p_pending[:, c0:c1].copy(), p_outs[c0:c1].copy()
+        centres = cube_origin + (ijk + 0.5) * h
+        if leaf:
+            inside = _classify_leaves(self.views, centres, h, pending, outs, k_out, bmin, bmax, conservative)
+            ambiguous = np.zeros(len(ijk), dtype=bool)
+        else:
+            inside, ambiguous = _classify_cubes(self.views, centres, h, pending, outs, k_out, bmin, bmax)
+        status = None
+        if want_status:
+            status = inside.astype(np.uint8)
+            status[ambiguous] = 2
+        sel = np.nonzero(ambiguous)[0]
+        return ijk[inside], (ijk[sel], pending[:, sel], outs[sel]), status
+
+
+def _classify_cubes(views, centres, h, pending, outs, k_out, bmin, bmax):
     """One chunk of a level above the finest: ``(inside, ambiguous)`` bools per cube;
     ``pending`` (views still to decide) and ``outs`` (views that said outside) are
     updated in place. Cubes with no voxel centre inside the bounds go; cubes only partly
@@ -547,18 +595,44 @@ def _classify_cubes(views, kernel, centres, h, pending, outs, k_out, bmin, bmax)
         hi_a = centres[:, a] + 0.5 * h
         alive &= (hi_a > bmin[a]) & (lo_a < bmax[a])
         partial |= (lo_a < bmin[a]) | (hi_a > bmax[a])
-    if kernel is not None:
-        kernel.carve(centres, h, pending, outs, k_out, alive, leaf=False, conservative=False)
-    else:
-        _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive)
+    for vi, view in enumerate(views):
+        idx = np.nonzero(pending[vi] & alive)[0]
+        if idx.size == 0:
+            continue
+        cls = view.classify_boxes(centres[idx], 0.5 * h)
+        decided = idx[cls != 0]
+        pending[vi, decided] = False
+        out_idx = idx[cls == 1]
+        outs[out_idx] += 1
+        alive[out_idx[outs[out_idx] >= k_out]] = False
     ambiguous = alive & (pending.any(axis=0) | partial)
     return alive & ~ambiguous, ambiguous
 
 
+def _classify_leaves(views, centres, h, pending, outs, k_out, bmin, bmax, conservative):
+    """One chunk of the finest level: the kept voxels (bool per cube), decided by the
+    voxel centre's pixel in every view still pending (``conservative``: only a whole
+    cube outside a silhouette goes)."""
+    alive = np.ones(len(centres), dtype=bool)
+    for a in range(3):
+        alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
+    for vi, view in enumerate(views):
+        idx = np.nonzero(pending[vi] & alive)[0]
+        if idx.size == 0:
+            continue
+        o = (view.classify_boxes(centres[idx], 0.5 * h) == 1) if conservative else view.centre_outside(centres[idx])
+        out_idx = idx[o]
+        outs[out_idx] += 1
+        alive[out_idx[outs[out_idx] >= k_out]] = False
+    return alive
+
+
 class _KernelViews:
-    """The views as the compiled carving kernel takes them (their cameras, sizes,
-    summed-area tables and masks), made once per carving; :meth:`of` gives ``None`` where
-    the kernels are not built or a camera is distorted (the numpy path then)."""
+    """The views as the compiled level kernel (``tc_carve_level``) takes them (their
+    cameras, sizes, summed-area tables and masks), made once per carving; :meth:`of`
+    gives ``None`` where the kernels are not built or a camera is distorted (the numpy
+    path then). A level's parents are ``(ijk (n, 3) int32, pending (n, V) uint8, outs
+    (n,) int16)``: a cube's pending views side by side."""
 
     @classmethod
     def of(cls, views):
@@ -577,78 +651,48 @@ class _KernelViews:
         self.masks = (ctypes.POINTER(ctypes.c_uint8) * V)(*[pointer(v.mask.view(np.uint8), ctypes.c_uint8) for v in views])
         self.keep = np.array([v.keep_outside for v in views], dtype=np.uint8)
 
-    def carve(self, centres, h, pending, outs, k_out, alive, *, leaf, conservative):
-        """The views' tests of a chunk of cubes, view by view as the numpy path takes them;
-        ``pending``, ``outs`` and ``alive`` are updated in place."""
-        if not len(centres):
-            return
-        c = np.ascontiguousarray(centres, dtype=np.float64)
-        pend = np.ascontiguousarray(pending)
-        out_count = np.ascontiguousarray(outs, dtype=np.int16)
-        live = np.ascontiguousarray(alive)
-        status = self.lib.tc_carve_cubes(
-            len(c), pointer(c, ctypes.c_double), 0.5 * h, len(self.views), pointer(self.P, ctypes.c_double), pointer(self.widths, ctypes.c_int64),
+    def parents(self, first):
+        return np.ascontiguousarray(first, dtype=np.int32), np.ones((len(first), len(self.views)), dtype=np.uint8), np.zeros(len(first), dtype=np.int16)
+
+    @staticmethod
+    def join(parts):
+        return tuple(np.concatenate(part) for part in zip(*parts))
+
+    def level(self, parents, c0, c1, expand, leaf, cube_origin, h, k_out, bmin, bmax, *, conservative, want_status):
+        """:meth:`_NumpyLevels.level` by the compiled kernel."""
+        p_ijk, p_pending, p_outs = (np.ascontiguousarray(x[c0:c1]) for x in parents)
+        n, V = len(p_ijk), len(self.views)
+        m = 8 * n if expand else n
+        kept = np.empty((m, 3), dtype=np.int32)
+        size = 0 if leaf else m
+        amb_ijk, amb_pending, amb_outs = np.empty((size, 3), dtype=np.int32), np.empty((size, V), dtype=np.uint8), np.empty(size, dtype=np.int16)
+        status = np.empty(m, dtype=np.uint8) if want_status else None
+        counts = np.zeros(2, dtype=np.int64)
+        f64, i32 = ctypes.c_double, ctypes.c_int32
+        tested = self.lib.tc_carve_level(
+            n, pointer(p_ijk, i32), pointer(p_pending, ctypes.c_uint8), pointer(p_outs, ctypes.c_int16), int(expand),
+            pointer(np.ascontiguousarray(cube_origin, dtype=np.float64), f64), h, pointer(np.ascontiguousarray(bmin, dtype=np.float64), f64),
+            pointer(np.ascontiguousarray(bmax, dtype=np.float64), f64), V, pointer(self.P, f64), pointer(self.widths, ctypes.c_int64),
             pointer(self.heights, ctypes.c_int64), self.sats, pointer(self.boxes, ctypes.c_int64), self.masks, pointer(self.keep, ctypes.c_uint8),
-            int(leaf), int(conservative), pointer(pend.view(np.uint8), ctypes.c_uint8), pointer(out_count, ctypes.c_int16), int(k_out),
-            pointer(live.view(np.uint8), ctypes.c_uint8))
-        if status != 0:
+            int(leaf), int(conservative), int(k_out), pointer(kept, i32), pointer(amb_ijk, i32), pointer(amb_pending, ctypes.c_uint8),
+            pointer(amb_outs, ctypes.c_int16), pointer(status, ctypes.c_uint8), pointer(counts, ctypes.c_int64))
+        if tested < 0:
             raise MemoryError("the carving kernel could not allocate its view tables")
-        for mine, theirs in ((pending, pend), (outs, out_count), (alive, live)):
-            if mine is not theirs:
-                mine[...] = theirs
+        n_kept, n_amb = int(counts[0]), int(counts[1])
+        return kept[:n_kept].copy(), (amb_ijk[:n_amb].copy(), amb_pending[:n_amb].copy(), amb_outs[:n_amb].copy()), status
 
 
-def _classify_cubes_numpy(views, centres, h, pending, outs, k_out, alive):
-    """The views' tests of a chunk of cubes above the finest level, view by view (the
-    compiled kernel's reference)."""
-    for vi, view in enumerate(views):
-        idx = np.nonzero(pending[vi] & alive)[0]
-        if idx.size == 0:
-            continue
-        cls = view.classify_boxes(centres[idx], 0.5 * h)
-        decided = idx[cls != 0]
-        pending[vi, decided] = False
-        out_idx = idx[cls == 1]
-        outs[out_idx] += 1
-        alive[out_idx[outs[out_idx] >= k_out]] = False
-
-
-def _classify_leaves(views, kernel, centres, h, pending, outs, k_out, bmin, bmax, conservative):
-    """One chunk of the finest level: the kept voxels (bool per cube), decided by the
-    voxel centre's pixel in every view still pending (``conservative``: only a whole
-    cube outside a silhouette goes)."""
-    alive = np.ones(len(centres), dtype=bool)
-    for a in range(3):
-        alive &= (centres[:, a] >= bmin[a]) & (centres[:, a] <= bmax[a])
-    if kernel is not None:
-        kernel.carve(centres, h, pending, outs, k_out, alive, leaf=True, conservative=conservative)
-        return alive
-    for vi, view in enumerate(views):
-        idx = np.nonzero(pending[vi] & alive)[0]
-        if idx.size == 0:
-            continue
-        o = (view.classify_boxes(centres[idx], 0.5 * h) == 1) if conservative else view.centre_outside(centres[idx])
-        out_idx = idx[o]
-        outs[out_idx] += 1
-        alive[out_idx[outs[out_idx] >= k_out]] = False
-    return alive
-
-
-def _faces_touched(cubes, max_level, idx_lo, idx_hi):
-    """The faces of the bounds (``xmin`` ...) whose first voxel layer inside holds a kept
-    voxel."""
+def _faces_touched(lo, hi, idx_lo, idx_hi):
+    """The faces of the bounds (``xmin`` ...) whose first voxel layer inside (voxel index
+    ``idx_lo`` or ``idx_hi`` of the finest grid) holds a kept voxel, from the kept voxels'
+    index box ``lo .. hi - 1`` (:func:`_index_range`): every kept voxel's centre lies
+    within the bounds, so that box reaches the layer."""
     touching = []
     for axis in range(3):
-        for face, plane in (("min", idx_lo[axis]), ("max", idx_hi[axis])):
-            hit = False
-            for level, c in cubes:
-                scale = 2 ** (max_level - level)
-                lo = c[:, axis].astype(np.int64) * scale
-                if np.any((lo <= plane) & (plane < lo + scale)):
-                    hit = True
-                    break
-            if hit:
-                touching.append(f"{'xyz'[axis]}{face}")
+        if lo[axis] <= idx_lo[axis]:
+            touching.append(f"{'xyz'[axis]}min")
+        if hi[axis] - 1 >= idx_hi[axis]:
+            touching.append(f"{'xyz'[axis]}max")
     return touching
 
 

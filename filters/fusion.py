@@ -18,7 +18,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
-from ..kernels import library, pointer
+from ..kernels import column_pointers, library, pointer
 from ..radiometry import SURFACES, correct_directional
 from ..threads import worker_count
 from .rasterise import rasterise
@@ -259,19 +259,30 @@ def _view_samples(index, view, points, triangles, normals, options, channels, ed
 
 
 def _project(cam, points):
-    """``(u, v, z)`` contiguous: :meth:`~thermocarve.camera.Camera.project`, its pinhole
-    division by the compiled kernel for an undistorted camera (the same bits)."""
-    lib = library()
-    if lib is None or cam.has_distortion:
+    """``(u, v, z)``: :meth:`~thermocarve.camera.Camera.project` with depth; for an
+    undistorted camera the camera frame's coordinates summed term by term (the compiled
+    kernel's order, to the bit), the three the columns of one ``(n, 3)`` array."""
+    if cam.has_distortion:
         uv, z = cam.project(points, return_depth=True)
         return np.ascontiguousarray(uv[:, 0]), np.ascontiguousarray(uv[:, 1]), np.ascontiguousarray(z)
-    xc = np.ascontiguousarray(cam.to_camera(points))
-    K = cam.K
+    points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    R, t, K = np.ascontiguousarray(cam.R, dtype=np.float64), np.ascontiguousarray(cam.t, dtype=np.float64).reshape(3), cam.K
     k = np.array([K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]], dtype=np.float64)
-    u, v, z = np.empty(len(xc)), np.empty(len(xc)), np.empty(len(xc))
-    dp = ctypes.c_double
-    lib.tc_pinhole(len(xc), pointer(xc, dp), pointer(k, dp), pointer(u, dp), pointer(v, dp), pointer(z, dp))
-    return u, v, z
+    uvz = np.empty((len(points), 3))
+    lib = library()
+    if lib is not None:
+        dp = ctypes.c_double
+        lib.tc_project_pinhole(len(points), pointer(points, dp), pointer(R, dp), pointer(t, dp), pointer(k, dp), pointer(uvz, dp))
+    else:
+        x, y, zw = points[:, 0], points[:, 1], points[:, 2]
+        xc, yc, z = (R[a, 0] * x + R[a, 1] * y + R[a, 2] * zw + t[a] for a in range(3))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = np.where(z > 0, xc / z, np.nan)
+            yn = np.where(z > 0, yc / z, np.nan)
+        uvz[:, 0] = k[0] * xn + k[1] * yn + k[2]
+        uvz[:, 1] = k[3] * yn + k[4]
+        uvz[:, 2] = z
+    return uvz[:, 0], uvz[:, 1], uvz[:, 2]
 
 
 def _visible_numpy(points, normals, cam, u, v, z, zbuf, edges, dist, options, edge):
@@ -305,7 +316,7 @@ def _visible_compiled(lib, points, normals, cam, u, v, z, zbuf, edges, dist, opt
     points = np.ascontiguousarray(points, dtype=np.float64)
     normals = np.ascontiguousarray(normals, dtype=np.float64)
     centre = np.ascontiguousarray(cam.center, dtype=np.float64)
-    z = np.ascontiguousarray(z, dtype=np.float64)
+    (pu, pv, pz), stride, _keep = column_pointers(u, v, z)
     zb = np.ascontiguousarray(zbuf, dtype=np.float64)
     ed = None if edges is None else np.ascontiguousarray(edges).view(np.uint8)
     di = None if dist is None else np.ascontiguousarray(dist, dtype=np.float32)
@@ -313,7 +324,7 @@ def _visible_compiled(lib, points, normals, cam, u, v, z, zbuf, edges, dist, opt
     idx = np.empty(n, dtype=np.int64)
     w = np.empty(n)
     dp = ctypes.c_double
-    k = lib.tc_visible(n, pointer(points, dp), pointer(normals, dp), pointer(centre, dp), pointer(u, dp), pointer(v, dp), pointer(z, dp), W, H,
+    k = lib.tc_visible(n, pointer(points, dp), pointer(normals, dp), pointer(centre, dp), pu, pv, pz, stride, W, H,
                        float(options.border_margin), float(max(options.min_cosine, 1e-6)), int(bool(options.two_sided)), float(cam.K[0, 0]), float(edge),
                        float(options.depth_tolerance or 0.0), pointer(zb, dp), pointer(ed, ctypes.c_uint8), pointer(di, ctypes.c_float),
                        float(options.silhouette_margin), pointer(idx, ctypes.c_int64), pointer(w, dp))

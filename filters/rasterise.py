@@ -9,7 +9,7 @@ import ctypes
 
 import numpy as np
 
-from ..kernels import library, pointer
+from ..kernels import column_pointers, library, pointer
 
 __all__ = ["rasterise"]
 
@@ -33,7 +33,7 @@ def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=
     centre (``inf`` where none covers it), and, with ``values``, the attribute (height,
     width) of that triangle there (NaN where none); else ``None``.
     """
-    u, v, z = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1) for a in (u, v, z))
+    u, v, z = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (u, v, z))  # (columns of one array stay views)
     tri = np.ascontiguousarray(triangles, dtype=np.int64).reshape(-1, 3)
     if len(tri) and (tri.min() < 0 or tri.max() >= len(z) or len(u) != len(z) or len(v) != len(z)):
         msg = "triangles must index u, v and z, which must have one length"
@@ -55,7 +55,8 @@ def _rasterise_compiled(lib, u, v, z, tri, width, height, values, cull_backfaces
             raise ValueError(msg)
         value = np.full(height * width, np.nan)
     dp = ctypes.c_double
-    lib.tc_rasterise(pointer(u, dp), pointer(v, dp), pointer(z, dp), pointer(tri, ctypes.c_int64), len(tri), int(width), int(height),
+    (pu, pv, pz), stride, _keep = column_pointers(u, v, z)
+    lib.tc_rasterise(pu, pv, pz, stride, pointer(tri, ctypes.c_int64), len(tri), int(width), int(height),
                      pointer(values, dp), int(bool(cull_backfaces)), int(max_pixels_per_triangle), pointer(depth, dp), pointer(value, dp))
     return depth.reshape(height, width), None if value is None else value.reshape(height, width)
 

@@ -4,6 +4,7 @@ optional pymeshlab clean-up. This stage is VTK by nature (it is VTK's algorithms
 """
 from __future__ import annotations
 
+import ctypes
 import os
 from contextlib import contextmanager
 
@@ -27,6 +28,7 @@ from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D, vtkTransformF
 from thermocarve.vtkglue.arrays import polydata_arrays
 
 from ..errors import InputError
+from ..kernels import library, pointer
 from ..threads import worker_count
 
 __all__ = ["occupancy_image", "extract_surface", "band_surface", "BrickGrid", "clean_mesh", "mesh_volume_area"]
@@ -314,9 +316,13 @@ class BrickGrid:
 
 
 def _signed_volume(poly):
-    """Signed volume of a closed triangle mesh: positive when its triangles wind outwards."""
-
+    """Signed volume of a closed triangle mesh: positive when its triangles wind outwards
+    (the compiled kernel, or its numpy reference: the same sum of a . (b x c) / 6 in
+    another order)."""
     pts, tris = polydata_arrays(poly)
+    lib = library()
+    if lib is not None:
+        return float(lib.tc_signed_volume(len(tris), pointer(pts, ctypes.c_double), pointer(np.ascontiguousarray(tris), ctypes.c_int64)))
     a, b, c = pts[tris[:, 0]], pts[tris[:, 1]], pts[tris[:, 2]]
     return float(np.einsum("ij,ij->i", a, np.cross(b, c)).sum() / 6.0)
 

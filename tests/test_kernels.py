@@ -6,13 +6,14 @@ from vtkmodules.util.numpy_support import vtk_to_numpy
 from thermocarve import kernels
 from thermocarve.filters import fusion
 from thermocarve.filters import rasterise as raster
-from thermocarve.filters.carving import octree_carve
+from thermocarve.filters.carving import bounds_from_cameras, octree_carve
 from thermocarve.filters.cooling import Observations, compensate_newton
 from thermocarve.filters.fusion import FusionView, fuse_temperatures
 from thermocarve.filters.pipeline import reconstruct
+from thermocarve.filters.surface import _signed_volume
 from thermocarve.scan import load_scan
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
-from thermocarve.vtkglue.arrays import polydata_arrays
+from thermocarve.vtkglue.arrays import polydata, polydata_arrays
 
 
 def test_the_compiled_kernels_are_built_and_can_be_turned_off(monkeypatch):
@@ -134,11 +135,18 @@ def test_compiled_carving_takes_the_numpy_decisions(small_scan, monkeypatch, tol
     masks[2] = masks[2].copy()
     masks[2][vs.min() : vs.min() + 25, :] = False  # a bite out of one silhouette
     cams = [scan.camera(v) for v in scan.views]
-    compiled = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image)
+    compiled = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image, record_tree=True)
+    compiled_bounds = bounds_from_cameras(cams, masks)  # (its leaves: only whole cubes outside a silhouette go)
+    compiled_one_level = octree_carve(masks, cams, scan.bounds, max_level=5, start_level=5, tolerance=tolerance, outside_image=outside_image)
     monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
-    reference = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image)
+    reference = octree_carve(masks, cams, scan.bounds, max_level=7, tolerance=tolerance, outside_image=outside_image, record_tree=True)
     assert reference.stats == compiled.stats
+    for (level, status), (level_c, status_c) in zip(reference.tree["levels"], compiled.tree["levels"], strict=True):
+        assert level == level_c and np.array_equal(status, status_c), level
     assert np.array_equal(reference.occupancy, compiled.occupancy) and reference.n_voxels > 10_000
+    assert bounds_from_cameras(cams, masks) == compiled_bounds
+    one_level = octree_carve(masks, cams, scan.bounds, max_level=5, start_level=5, tolerance=tolerance, outside_image=outside_image)
+    assert one_level.stats == compiled_one_level.stats and np.array_equal(one_level.occupancy, compiled_one_level.occupancy)
 
 
 @pytest.mark.parametrize("per_view", [3000, 16000])  # (the second: more samples than the fit searches on)
@@ -156,3 +164,18 @@ def test_compiled_newton_fit_gives_the_numpy_bits(monkeypatch, per_view):
     reference, ref_fit = compensate_newton(obs, n, ambient=22.0)
     assert abs(ref_fit["tau_s"] / 240.0 - 1) < 0.05
     assert ref_fit == fit and np.array_equal(reference, compiled, equal_nan=True)
+
+
+def test_compiled_signed_volume_gives_the_numpy_sum_and_the_orientation(monkeypatch):
+    # the unit corner tetrahedron, its faces wound outwards: +1/6; shifted, the same
+    tet = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    pts, tris = _lat_long_sphere(2.0, 80, 60)
+    meshes = [polydata(tet + [3.0, -1.0, 2.0], faces), polydata(tet, faces[:, ::-1].copy()), polydata(pts, tris), polydata(pts, tris[:, ::-1].copy())]
+    compiled = [_signed_volume(m) for m in meshes]
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    reference = [_signed_volume(m) for m in meshes]
+    assert compiled[:2] == pytest.approx([1 / 6, -1 / 6], rel=1e-12)
+    # a polyhedron inscribed in the ball of radius 2, either way round
+    assert 0.97 * 4 / 3 * np.pi * 8 < abs(compiled[2]) < 4 / 3 * np.pi * 8 and compiled[3] == pytest.approx(-compiled[2], rel=1e-12)
+    assert compiled == pytest.approx(reference, rel=1e-12)

@@ -22,6 +22,24 @@ static inline double max3(double a, double b, double c)
     return m > c ? m : c;
 }
 
+/* floor(x) of a finite x below 2**62 in magnitude, as an integer (without a call of
+ * libm's floor, which the baseline x86-64 target cannot inline) */
+static inline int64_t floor_i64(double x)
+{
+    const int64_t t = (int64_t)x;
+    return t - ((double)t > x);
+}
+
+static inline double fmin2(double a, double b)
+{
+    return a < b ? a : b;
+}
+
+static inline double fmax2(double a, double b)
+{
+    return a > b ? a : b;
+}
+
 /* max(ceil(x), 0) for a finite x below 2**62 */
 static inline int64_t ceil_clamped(double x)
 {
@@ -34,8 +52,9 @@ static inline int64_t ceil_clamped(double x)
 /* filters/rasterise.py: rasterise() and _fill(). depth (height*width) holds +inf and
  * value (or NULL) NaN on entry. pass 0 rasterises the triangles that cover at most
  * max_pixels pixels, pass 1 the others (the numpy version's order, which decides
- * between fragments of equal depth). Returns the number of triangles rasterised. */
-int64_t tc_rasterise(const double *u, const double *v, const double *z, const int64_t *tri, int64_t ntri,
+ * between fragments of equal depth). Vertex i's u, v and z are u[i * stride] ... (stride 1:
+ * three arrays; 3: one array of (u, v, z) rows). Returns the number of triangles rasterised. */
+int64_t tc_rasterise(const double *u, const double *v, const double *z, int64_t stride, const int64_t *tri, int64_t ntri,
                      int64_t width, int64_t height, const double *values, int cull, int64_t max_pixels,
                      double *depth, double *value)
 {
@@ -45,9 +64,10 @@ int64_t tc_rasterise(const double *u, const double *v, const double *z, const in
     for (int pass = 0; pass < (values ? 2 : 1); ++pass) {
         for (int64_t t = 0; t < ntri; ++t) {
             const int64_t i0 = tri[3 * t], i1 = tri[3 * t + 1], i2 = tri[3 * t + 2];
-            const double za = z[i0], zb = z[i1], zc = z[i2];
-            const double ax = u[i0], bx = u[i1], cx = u[i2];
-            const double ay = v[i0], by = v[i1], cy = v[i2];
+            const int64_t s0 = i0 * stride, s1 = i1 * stride, s2 = i2 * stride;
+            const double za = z[s0], zb = z[s1], zc = z[s2];
+            const double ax = u[s0], bx = u[s1], cx = u[s2];
+            const double ay = v[s0], by = v[s1], cy = v[s2];
             if (!(za > 1e-9 && zb > 1e-9 && zc > 1e-9))
                 continue;
             if (!(isfinite(ax) && isfinite(bx) && isfinite(cx) && isfinite(ay) && isfinite(by) && isfinite(cy)))
@@ -138,7 +158,7 @@ void tc_depth_steps(const double *zbuf, int64_t h, int64_t w, double focal, doub
  * (edges, or NULL), at least sil_margin inside the silhouette (dist, float32, or NULL).
  * Writes the vertices that pass and their cosines; returns how many. */
 int64_t tc_visible(int64_t n, const double *points, const double *normals, const double *centre, const double *u, const double *v,
-                   const double *z, int64_t width, int64_t height, double border_margin, double min_cosine, int two_sided, double focal,
+                   const double *z, int64_t stride, int64_t width, int64_t height, double border_margin, double min_cosine, int two_sided, double focal,
                    double edge, double tol, const double *zbuf, const uint8_t *edges, const float *dist, double sil_margin,
                    int64_t *out_idx, double *out_w)
 {
@@ -146,7 +166,7 @@ int64_t tc_visible(int64_t n, const double *points, const double *normals, const
     const float sil = (float)sil_margin;
     int64_t k = 0;
     for (int64_t i = 0; i < n; ++i) {
-        const double zi = z[i], ui = u[i], vi = v[i];
+        const double zi = z[i * stride], ui = u[i * stride], vi = v[i * stride];
         if (!(zi > 0 && isfinite(ui) && ui >= border_margin && ui <= umax && vi >= border_margin && vi <= vmax))
             continue;
         const double d0 = points[3 * i] - centre[0], d1 = points[3 * i + 1] - centre[1], d2 = points[3 * i + 2] - centre[2];
@@ -157,7 +177,7 @@ int64_t tc_visible(int64_t n, const double *points, const double *normals, const
             c = fabs(c);
         if (!(c >= min_cosine))
             continue;
-        int64_t iu = (int64_t)floor(ui + 0.5), iv = (int64_t)floor(vi + 0.5);
+        int64_t iu = floor_i64(ui + 0.5), iv = floor_i64(vi + 0.5);
         iu = iu < 0 ? 0 : (iu > width - 1 ? width - 1 : iu);
         iv = iv < 0 ? 0 : (iv > height - 1 ? height - 1 : iv);
         const int64_t pix = iv * width + iu;
@@ -179,7 +199,7 @@ int64_t tc_visible(int64_t n, const double *points, const double *normals, const
 void tc_bilinear(const double *image, int64_t height, int64_t width, const double *u, const double *v, int64_t k, double *out)
 {
     for (int64_t i = 0; i < k; ++i) {
-        int64_t x0 = (int64_t)floor(u[i]), y0 = (int64_t)floor(v[i]);
+        int64_t x0 = floor_i64(u[i]), y0 = floor_i64(v[i]);
         x0 = x0 < 0 ? 0 : (x0 > width - 2 ? width - 2 : x0);
         y0 = y0 < 0 ? 0 : (y0 > height - 2 ? height - 2 : y0);
         double fx = u[i] - (double)x0, fy = v[i] - (double)y0;
@@ -192,13 +212,8 @@ void tc_bilinear(const double *image, int64_t height, int64_t width, const doubl
     }
 }
 
-/* filters/carving.py: _View.classify_boxes() of one cube (centre, half side) for an
- * undistorted camera: the bounding box of its eight projected corners (P = [M | p4]) widened by
- * 1e-6 px, rounded to pixels; 1 (outside: no silhouette pixel in the box), 2 (inside:
- * only silhouette pixels) or 0 (ambiguous, or not wholly in front of the camera), by the
- * summed-area table sat of the mask's bounding box of silhouette pixels (box: u0, v0, w, h;
- * the table (h+1) x (w+1)). keep_outside: the box's pixels beyond the image count as
- * silhouette. off: the corners' offsets, from corner_offsets(). */
+/* the offsets (world to homogeneous image) of a cube's eight corners from its centre: half
+ * side half, P = [M | p4] */
 static void corner_offsets(double half, const double *M, double off[8][3])
 {
     for (int k = 0; k < 8; ++k) {
@@ -208,24 +223,11 @@ static void corner_offsets(double half, const double *M, double off[8][3])
     }
 }
 
-static inline int8_t classify_box(const double *centre, const double off[8][3], const double *M, const double *p4, int64_t width,
-                                  int64_t height, const int32_t *sat, const int64_t *box, int keep_outside)
+/* the tail of classify_box(): the class of the image box of corner extents umin..umax,
+ * vmin..vmax (pixels) with the nearest corner's depth zmin */
+static inline int8_t classify_extent(double umin, double umax, double vmin, double vmax, double zmin, int64_t width, int64_t height,
+                                     const int32_t *sat, const int64_t *box, int keep_outside)
 {
-    const double x = centre[0], y = centre[1], zc = centre[2];
-    double hc[3];
-    for (int a = 0; a < 3; ++a)
-        hc[a] = M[3 * a] * x + M[3 * a + 1] * y + M[3 * a + 2] * zc + p4[a];
-    double umin = INFINITY, umax = -INFINITY, vmin = INFINITY, vmax = -INFINITY, zmin = INFINITY;
-    for (int k = 0; k < 8; ++k) {
-        const double h0 = hc[0] + off[k][0], h1 = hc[1] + off[k][1], h2 = hc[2] + off[k][2];
-        const double r = 1.0 / (h2 > 1e-12 ? h2 : 1.0); /* (one division a corner: the box has a 1e-6 px margin) */
-        const double uu = h0 * r, vv = h1 * r;
-        umin = uu < umin ? uu : umin;
-        umax = uu > umax ? uu : umax;
-        vmin = vv < vmin ? vv : vmin;
-        vmax = vv > vmax ? vv : vmax;
-        zmin = h2 < zmin ? h2 : zmin;
-    }
     if (!(zmin > 1e-9))
         return 0;
     const double lim = 1e7, eps = 1e-6;
@@ -237,8 +239,8 @@ static inline int8_t classify_box(const double *centre, const double off[8][3], 
     umax = umax < -lim ? -lim : (umax > lim ? lim : umax);
     vmin = vmin < -lim ? -lim : (vmin > lim ? lim : vmin);
     vmax = vmax < -lim ? -lim : (vmax > lim ? lim : vmax);
-    const int64_t iu0 = (int64_t)floor(umin + 0.5), iu1 = (int64_t)floor(umax + 0.5);
-    const int64_t iv0 = (int64_t)floor(vmin + 0.5), iv1 = (int64_t)floor(vmax + 0.5);
+    const int64_t iu0 = floor_i64(umin + 0.5), iu1 = floor_i64(umax + 0.5);
+    const int64_t iv0 = floor_i64(vmin + 0.5), iv1 = floor_i64(vmax + 0.5);
     const int64_t total = (iu1 - iu0 + 1) * (iv1 - iv0 + 1);
     const int visible = iu1 >= 0 && iu0 <= width - 1 && iv1 >= 0 && iv0 <= height - 1;
     int64_t s = 0;
@@ -263,6 +265,34 @@ static inline int8_t classify_box(const double *centre, const double off[8][3], 
     return s == 0 ? 1 : (s == total ? 2 : 0);
 }
 
+/* filters/carving.py: _View.classify_boxes() of one cube (centre, half side) for an
+ * undistorted camera: the bounding box of its eight projected corners (P = [M | p4]) widened by
+ * 1e-6 px, rounded to pixels; 1 (outside: no silhouette pixel in the box), 2 (inside:
+ * only silhouette pixels) or 0 (ambiguous, or not wholly in front of the camera), by the
+ * summed-area table sat of the mask's bounding box of silhouette pixels (box: u0, v0, w, h;
+ * the table (h+1) x (w+1)). keep_outside: the box's pixels beyond the image count as
+ * silhouette. off: the corners' offsets, from corner_offsets(). */
+static inline int8_t classify_box(const double *centre, const double off[8][3], const double *M, const double *p4, int64_t width,
+                                  int64_t height, const int32_t *sat, const int64_t *box, int keep_outside)
+{
+    const double x = centre[0], y = centre[1], zc = centre[2];
+    double hc[3];
+    for (int a = 0; a < 3; ++a)
+        hc[a] = M[3 * a] * x + M[3 * a + 1] * y + M[3 * a + 2] * zc + p4[a];
+    double umin = INFINITY, umax = -INFINITY, vmin = INFINITY, vmax = -INFINITY, zmin = INFINITY;
+    for (int k = 0; k < 8; ++k) {
+        const double h0 = hc[0] + off[k][0], h1 = hc[1] + off[k][1], h2 = hc[2] + off[k][2];
+        const double r = 1.0 / (h2 > 1e-12 ? h2 : 1.0); /* (one division a corner: the box has a 1e-6 px margin) */
+        const double uu = h0 * r, vv = h1 * r;
+        umin = uu < umin ? uu : umin;
+        umax = uu > umax ? uu : umax;
+        vmin = vv < vmin ? vv : vmin;
+        vmax = vv > vmax ? vv : vmax;
+        zmin = h2 < zmin ? h2 : zmin;
+    }
+    return classify_extent(umin, umax, vmin, vmax, zmin, width, height, sat, box, keep_outside);
+}
+
 /* filters/carving.py: _View.centre_outside() of one point for an undistorted camera: 1 where
  * the pixel of its projection is outside the silhouette (mask, height x width bytes), and
  * where it falls beyond the image (or behind the camera) unless keep_outside. */
@@ -277,65 +307,214 @@ static inline int centre_outside(const double *centre, const double *M, const do
     double uu = h0 / safe, vv = h1 / safe;
     uu = uu < -1e7 ? -1e7 : (uu > 1e7 ? 1e7 : uu);
     vv = vv < -1e7 ? -1e7 : (vv > 1e7 ? 1e7 : vv);
-    const int64_t iu = (int64_t)floor(uu + 0.5), iv = (int64_t)floor(vv + 0.5);
+    const int64_t iu = floor_i64(uu + 0.5), iv = floor_i64(vv + 0.5);
     if (h2 > 1e-9 && iu >= 0 && iu < width && iv >= 0 && iv < height)
         return !mask[iv * width + iu];
     return !keep_outside;
 }
 
-/* filters/carving.py: _classify_cubes() (leaf 0) and _classify_leaves() (leaf 1) with every
- * view undistorted. Views: P (V x 12, row-major 3x4), sizes, summed-area tables and their
- * boxes (V x 4), masks,
- * keep_outside. pending (V x n) and outs (n) are updated; alive (n, in: inside the bounds)
- * ends 1 for the cubes no k_out views call outside. Above the leaves a view that decides
- * a cube (inside or outside) is no longer pending for it; at the leaves the centre's
- * pixel decides (conservative: only a whole box outside). Returns -1 when out of memory. */
-int tc_carve_cubes(int64_t n, const double *centres, double half, int64_t nviews, const double *P, const int64_t *widths, const int64_t *heights,
-                    const int32_t *const *sats, const int64_t *boxes, const uint8_t *const *masks, const uint8_t *keep, int leaf, int conservative,
-                    uint8_t *pending, int16_t *outs, int64_t k_out, uint8_t *alive)
+/* one view's tests of a family of cubes: the 8 children of a parent (centre pc, the
+ * children's side h) or one cube (family of 1, centre pc, side h). Every child still
+ * alive is tested; at the leaves by its centre (centres: the children's centres,
+ * computed as the numpy path computes them), above them by the bounding box of its
+ * projected corners, which the children share: the 27 points of the parent's 3x3x3
+ * grid, each projected once. Returns the number of children this view calls outside
+ * and updates pend (the children's pending bit of this view), outs and alive. */
+static int family_view(int nc, const double *pc, const double *centres, double h, const double *M, const double *p4, int64_t width,
+                       int64_t height, const int32_t *sat, const int64_t *box, const uint8_t *mask, int keep, int leaf, int conservative,
+                       uint8_t *pend, int16_t *outs, int64_t k_out, uint8_t *alive)
+{
+    int8_t cls[8];
+    if (leaf && !conservative) {
+        for (int c = 0; c < nc; ++c)
+            cls[c] = alive[c] ? (centre_outside(centres + 3 * c, M, p4, width, height, mask, keep) ? 1 : 0) : 0;
+    } else if (nc == 1) {
+        double off[8][3];
+        corner_offsets(0.5 * h, M, off);
+        for (int c = 0; c < nc; ++c)
+            cls[c] = alive[c] ? classify_box(centres + 3 * c, off, M, p4, width, height, sat, box, keep) : 0;
+    } else {
+        double hp[3], e[3][3];
+        for (int a = 0; a < 3; ++a) {
+            hp[a] = M[3 * a] * pc[0] + M[3 * a + 1] * pc[1] + M[3 * a + 2] * pc[2] + p4[a];
+            for (int d = 0; d < 3; ++d)
+                e[d][a] = h * M[3 * a + d];
+        }
+        double gu[3][3][3], gv[3][3][3], gz[3][3][3]; /* [k][j][i]: grid point pc + ((i, j, k) - 1) h */
+        double ax[3][3], by[3][3], cz[3][3]; /* hp + (i - 1) e0, (j - 1) e1, (k - 1) e2 */
+        for (int a = 0; a < 3; ++a) {
+            ax[0][a] = hp[a] - e[0][a], ax[1][a] = hp[a], ax[2][a] = hp[a] + e[0][a];
+            by[0][a] = -e[1][a], by[1][a] = 0.0, by[2][a] = e[1][a];
+            cz[0][a] = -e[2][a], cz[1][a] = 0.0, cz[2][a] = e[2][a];
+        }
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 3; ++j)
+                for (int i = 0; i < 3; ++i) {
+                    double q[3];
+                    for (int a = 0; a < 3; ++a)
+                        q[a] = ax[i][a] + by[j][a] + cz[k][a];
+                    const double r = 1.0 / (q[2] > 1e-12 ? q[2] : 1.0);
+                    gu[k][j][i] = q[0] * r;
+                    gv[k][j][i] = q[1] * r;
+                    gz[k][j][i] = q[2];
+                }
+        /* each child's extents from its 2x2x2 block of grid points: along x, y, then z */
+        double xu[3][3][2], xU[3][3][2], xv[3][3][2], xV[3][3][2], xz[3][3][2];
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 3; ++j)
+                for (int i = 0; i < 2; ++i) {
+                    const double a0 = gu[k][j][i], a1 = gu[k][j][i + 1], b0 = gv[k][j][i], b1 = gv[k][j][i + 1];
+                    const double z0 = gz[k][j][i], z1 = gz[k][j][i + 1];
+                    xu[k][j][i] = a0 < a1 ? a0 : a1;
+                    xU[k][j][i] = a0 > a1 ? a0 : a1;
+                    xv[k][j][i] = b0 < b1 ? b0 : b1;
+                    xV[k][j][i] = b0 > b1 ? b0 : b1;
+                    xz[k][j][i] = z0 < z1 ? z0 : z1;
+                }
+        double yu[3][2][2], yU[3][2][2], yv[3][2][2], yV[3][2][2], yz[3][2][2];
+        for (int k = 0; k < 3; ++k)
+            for (int j = 0; j < 2; ++j)
+                for (int i = 0; i < 2; ++i) {
+                    yu[k][j][i] = fmin2(xu[k][j][i], xu[k][j + 1][i]);
+                    yU[k][j][i] = fmax2(xU[k][j][i], xU[k][j + 1][i]);
+                    yv[k][j][i] = fmin2(xv[k][j][i], xv[k][j + 1][i]);
+                    yV[k][j][i] = fmax2(xV[k][j][i], xV[k][j + 1][i]);
+                    yz[k][j][i] = fmin2(xz[k][j][i], xz[k][j + 1][i]);
+                }
+        for (int c = 0; c < 8; ++c) {
+            cls[c] = 0;
+            if (!alive[c])
+                continue;
+            const int i = c & 1, j = (c >> 1) & 1, k = c >> 2;
+            cls[c] = classify_extent(fmin2(yu[k][j][i], yu[k + 1][j][i]), fmax2(yU[k][j][i], yU[k + 1][j][i]), fmin2(yv[k][j][i], yv[k + 1][j][i]),
+                                     fmax2(yV[k][j][i], yV[k + 1][j][i]), fmin2(yz[k][j][i], yz[k + 1][j][i]), width, height, sat, box, keep);
+        }
+    }
+    int killed = 0;
+    for (int c = 0; c < nc; ++c) {
+        if (!alive[c])
+            continue;
+        if (!leaf && cls[c] != 0)
+            pend[c] = 0;
+        if (cls[c] == 1 && ++outs[c] >= k_out) {
+            alive[c] = 0;
+            ++killed;
+        }
+    }
+    return killed;
+}
+
+/* filters/carving.py: one level of octree_carve() with every view undistorted (the
+ * numpy path: _level_numpy()). The level's cubes are the 8 children of each of the n
+ * parents (expand; children in CHILDREN's order) or the n cubes themselves, of side h on
+ * the grid whose corner is origin. Parents: ijk (n x 3), pending (n x V: views yet to
+ * decide), outs (views that said outside). Views: P (V x 12, row-major 3x4), sizes,
+ * summed-area tables and their boxes (V x 4), masks, keep_outside. A cube whose centre
+ * range misses the bounds bmin..bmax goes untested (the leaves: whose centre lies
+ * outside them); a view that decides a cube above the leaves (inside or outside) is no
+ * longer pending for it; a cube goes when k_out views call it outside. The views are
+ * tried from the one that last removed a cube (the decisions do not depend on the
+ * order). Out: the kept cubes (kept, in order), the ambiguous ones with their pending
+ * views and outs (next level's parents, in order; above the leaves), status (one a
+ * cube, or NULL: 0 gone, 1 kept, 2 ambiguous) and counts[0..1] = kept, ambiguous.
+ * Returns the number of cubes tested, or -1 when out of memory. */
+int64_t tc_carve_level(int64_t n, const int32_t *ijk, const uint8_t *pending, const int16_t *outs_in, int expand, const double *origin,
+                       double h, const double *bmin, const double *bmax, int64_t nviews, const double *P, const int64_t *widths,
+                       const int64_t *heights, const int32_t *const *sats, const int64_t *boxes, const uint8_t *const *masks,
+                       const uint8_t *keep, int leaf, int conservative, int64_t k_out, int32_t *kept, int32_t *amb_ijk,
+                       uint8_t *amb_pending, int16_t *amb_outs, uint8_t *status, int64_t *counts)
 {
     double(*M)[9] = malloc(sizeof(double[9]) * (size_t)nviews);
     double(*p4)[3] = malloc(sizeof(double[3]) * (size_t)nviews);
-    double(*off)[8][3] = malloc(sizeof(double[8][3]) * (size_t)nviews);
-    if (!M || !p4 || !off) {
+    uint8_t *pend = malloc((size_t)nviews * 8);
+    if (!M || !p4 || !pend) {
         free(M);
         free(p4);
-        free(off);
+        free(pend);
         return -1;
     }
-    for (int64_t vi = 0; vi < nviews; ++vi) {
+    for (int64_t vi = 0; vi < nviews; ++vi)
         for (int a = 0; a < 3; ++a) {
             for (int b = 0; b < 3; ++b)
                 M[vi][3 * a + b] = P[12 * vi + 4 * a + b];
             p4[vi][a] = P[12 * vi + 4 * a + 3];
         }
-        corner_offsets(half, M[vi], off[vi]);
-    }
-    /* view by view (one view's table stays in the cache); each cube's decisions depend on
-     * its own earlier views only */
-    for (int64_t vi = 0; vi < nviews; ++vi) {
-        uint8_t *pend = pending + vi * n;
-        for (int64_t i = 0; i < n; ++i) {
-            if (!alive[i] || !pend[i])
-                continue;
-            const double *c = centres + 3 * i;
-            int out;
-            if (leaf && !conservative) {
-                out = centre_outside(c, M[vi], p4[vi], widths[vi], heights[vi], masks[vi], keep[vi]);
-            } else {
-                const int8_t cls = classify_box(c, off[vi], M[vi], p4[vi], widths[vi], heights[vi], sats[vi], boxes + 4 * vi, keep[vi]);
-                if (!leaf && cls != 0)
-                    pend[i] = 0;
-                out = cls == 1;
+    const int nc = expand ? 8 : 1;
+    const double hh = 0.5 * h;
+    int64_t n_kept = 0, n_amb = 0, tested = 0, hint = 0;
+    for (int64_t p = 0; p < n; ++p) {
+        int32_t cijk[8][3];
+        double centres[8][3], pc[3];
+        uint8_t alive[8], partial[8];
+        int16_t outs[8];
+        int live = 0;
+        for (int c = 0; c < nc; ++c) {
+            alive[c] = 1;
+            partial[c] = 0;
+            outs[c] = outs_in[p];
+            for (int a = 0; a < 3; ++a) {
+                cijk[c][a] = expand ? 2 * ijk[3 * p + a] + ((c >> a) & 1) : ijk[3 * p + a];
+                const double x = origin[a] + ((double)cijk[c][a] + 0.5) * h;
+                centres[c][a] = x;
+                if (leaf) {
+                    alive[c] &= x >= bmin[a] && x <= bmax[a];
+                } else {
+                    const double lo = x - hh, hi = x + hh;
+                    alive[c] &= hi > bmin[a] && lo < bmax[a];
+                    partial[c] |= lo < bmin[a] || hi > bmax[a];
+                }
             }
-            if (out && ++outs[i] >= k_out)
-                alive[i] = 0;
+            live += alive[c];
         }
+        for (int a = 0; a < 3; ++a)
+            pc[a] = expand ? origin[a] + ((double)ijk[3 * p + a] + 0.5) * (2.0 * h) : centres[0][a];
+        if (!leaf) /* (at the leaves no view's pending bit changes, nor is it passed on) */
+            for (int64_t vi = 0; vi < nviews; ++vi)
+                for (int c = 0; c < nc; ++c)
+                    pend[vi * 8 + c] = pending[p * nviews + vi];
+        const int64_t start = hint;
+        for (int64_t t = 0, vi = start; t < nviews && live > 0; ++t, vi = vi + 1 < nviews ? vi + 1 : 0) {
+            if (!pending[p * nviews + vi])
+                continue;
+            const int killed = family_view(nc, pc, &centres[0][0], h, M[vi], p4[vi], widths[vi], heights[vi], sats[vi], boxes + 4 * vi,
+                                           masks[vi], keep[vi], leaf, conservative, pend + vi * 8, outs, k_out, alive);
+            if (killed) {
+                live -= killed;
+                hint = vi;
+            }
+        }
+        for (int c = 0; c < nc; ++c) {
+            int st = 0;
+            if (alive[c]) {
+                int amb = partial[c];
+                if (!leaf)
+                    for (int64_t vi = 0; vi < nviews && !amb; ++vi)
+                        amb = pend[vi * 8 + c];
+                st = amb ? 2 : 1;
+            }
+            if (st == 1) {
+                for (int a = 0; a < 3; ++a)
+                    kept[3 * n_kept + a] = cijk[c][a];
+                ++n_kept;
+            } else if (st == 2) {
+                for (int a = 0; a < 3; ++a)
+                    amb_ijk[3 * n_amb + a] = cijk[c][a];
+                for (int64_t vi = 0; vi < nviews; ++vi)
+                    amb_pending[n_amb * nviews + vi] = pend[vi * 8 + c];
+                amb_outs[n_amb] = outs[c];
+                ++n_amb;
+            }
+            if (status)
+                status[tested + c] = (uint8_t)st;
+        }
+        tested += nc;
     }
     free(M);
     free(p4);
-    free(off);
-    return 0;
+    free(pend);
+    counts[0] = n_kept;
+    counts[1] = n_amb;
+    return tested;
 }
 
 /* filters/carving.py: _dense_occupancy() of one level's cubes. occ (nx*ny*nz bytes,
@@ -389,16 +568,33 @@ void tc_newton_residuals(int64_t n, int64_t m, const int64_t *local, const int64
     }
 }
 
-/* thermocarve/camera.py: Camera.project() of an undistorted camera after the rotation:
- * camera-frame points xc (n*3) to pixels u, v (NaN behind the camera) and depths z.
- * k: K[0,0], K[0,1], K[0,2], K[1,1], K[1,2]. */
-void tc_pinhole(int64_t n, const double *xc, const double *k, double *u, double *v, double *z)
+/* filters/fusion.py: _project() of an undistorted camera: world points (n*3) into the
+ * camera frame, xc[a] = R[a][0] x + R[a][1] y + R[a][2] z + t[a] (R row-major, summed in
+ * that order), and on through the pinhole (Camera.project's arithmetic): uvz (n*3) rows
+ * of u, v (NaN behind the camera) and the depth z. k: K[0,0], K[0,1], K[0,2], K[1,1],
+ * K[1,2]. */
+void tc_project_pinhole(int64_t n, const double *points, const double *R, const double *t, const double *k, double *uvz)
 {
     for (int64_t i = 0; i < n; ++i) {
-        const double zi = xc[3 * i + 2];
-        const double x = zi > 0 ? xc[3 * i] / zi : NAN, y = zi > 0 ? xc[3 * i + 1] / zi : NAN;
-        u[i] = k[0] * x + k[1] * y + k[2];
-        v[i] = k[3] * y + k[4];
-        z[i] = zi;
+        const double px = points[3 * i], py = points[3 * i + 1], pz = points[3 * i + 2];
+        const double xc = R[0] * px + R[1] * py + R[2] * pz + t[0];
+        const double yc = R[3] * px + R[4] * py + R[5] * pz + t[1];
+        const double zi = R[6] * px + R[7] * py + R[8] * pz + t[2];
+        const double x = zi > 0 ? xc / zi : NAN, y = zi > 0 ? yc / zi : NAN;
+        uvz[3 * i] = k[0] * x + k[1] * y + k[2];
+        uvz[3 * i + 1] = k[3] * y + k[4];
+        uvz[3 * i + 2] = zi;
     }
+}
+
+/* filters/surface.py: _signed_volume() of a triangle mesh: the sum over triangles (a, b, c;
+ * tri n*3 into pts) of a . (b x c), over 6; positive when the triangles wind outwards. */
+double tc_signed_volume(int64_t n, const double *pts, const int64_t *tri)
+{
+    double s = 0.0;
+    for (int64_t t = 0; t < n; ++t) {
+        const double *a = pts + 3 * tri[3 * t], *b = pts + 3 * tri[3 * t + 1], *c = pts + 3 * tri[3 * t + 2];
+        s += a[0] * (b[1] * c[2] - b[2] * c[1]) + a[1] * (b[2] * c[0] - b[0] * c[2]) + a[2] * (b[0] * c[1] - b[1] * c[0]);
+    }
+    return s / 6.0;
 }

@@ -13,7 +13,9 @@ import os
 from functools import cache
 from pathlib import Path
 
-__all__ = ["available", "library", "pointer"]
+import numpy as np
+
+__all__ = ["available", "column_pointers", "library", "pointer"]
 
 _HERE = Path(__file__).resolve().parent
 
@@ -35,15 +37,16 @@ def _declare(lib):
     i64, i32, i16, u8, f32, dbl = ctypes.c_int64, ctypes.c_int32, ctypes.c_int16, ctypes.c_uint8, ctypes.c_float, ctypes.c_double
     p = ctypes.POINTER
     signatures = {
-        "tc_rasterise": (i64, [p(dbl), p(dbl), p(dbl), p(i64), i64, i64, i64, p(dbl), ctypes.c_int, i64, p(dbl), p(dbl)]),
+        "tc_rasterise": (i64, [p(dbl), p(dbl), p(dbl), i64, p(i64), i64, i64, i64, p(dbl), ctypes.c_int, i64, p(dbl), p(dbl)]),
         "tc_depth_steps": (None, [p(dbl), i64, i64, dbl, dbl, p(u8)]),
-        "tc_visible": (i64, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
+        "tc_visible": (i64, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), i64, i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
                              p(dbl), p(u8), p(f32), dbl, p(i64), p(dbl)]),
         "tc_bilinear": (None, [p(dbl), i64, i64, p(dbl), p(dbl), i64, p(dbl)]),
-        "tc_carve_cubes": (ctypes.c_int, [i64, p(dbl), dbl, i64, p(dbl), p(i64), p(i64), p(p(i32)), p(i64), p(p(u8)), p(u8), ctypes.c_int, ctypes.c_int,
-                                          p(u8), p(i16), i64, p(u8)]),
-        "tc_pinhole": (None, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
+        "tc_carve_level": (i64, [i64, p(i32), p(u8), p(i16), ctypes.c_int, p(dbl), dbl, p(dbl), p(dbl), i64, p(dbl), p(i64), p(i64), p(p(i32)),
+                                 p(i64), p(p(u8)), p(u8), ctypes.c_int, ctypes.c_int, i64, p(i32), p(i32), p(u8), p(i16), p(u8), p(i64)]),
+        "tc_project_pinhole": (None, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_fill_cubes": (None, [i64, p(i32), i64, p(i64), p(i64), p(u8)]),
+        "tc_signed_volume": (dbl, [i64, p(dbl), p(i64)]),
         "tc_newton_residuals": (None, [i64, i64, p(i64), p(i64), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
     }
     for name, (restype, argtypes) in signatures.items():
@@ -72,3 +75,19 @@ def pointer(array, ctype):
         msg = "kernel arrays must be C-contiguous"
         raise ValueError(msg)
     return array.ctypes.data_as(ctypes.POINTER(ctype))
+
+
+def column_pointers(*columns):
+    """``(pointers, stride, arrays)`` for float64 vectors of one length that a kernel reads
+    as ``x[i * stride]``: the columns of one C-contiguous ``(n, k)`` array (or separate
+    contiguous vectors) go as they are; vectors that do not share one stride are copied
+    (``arrays`` keeps what the pointers point into)."""
+    cols = [np.asarray(c, dtype=np.float64).reshape(-1) for c in columns]
+    if len({len(c) for c in cols}) > 1:
+        msg = "the columns must have one length"
+        raise ValueError(msg)
+    strides = {c.strides[0] for c in cols}
+    if len(strides) > 1 or min(strides) <= 0 or min(strides) % 8:
+        cols = [np.ascontiguousarray(c) for c in cols]
+        strides = {8}
+    return [c.ctypes.data_as(ctypes.POINTER(ctypes.c_double)) for c in cols], strides.pop() // 8, cols
