@@ -31,6 +31,7 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 SHARED = HERE.parents[1] / "shared" / "data" / "calibration" / "mrt_coded_checkerboard_ir"
+CZHA = HERE.parents[1] / "shared" / "data" / "calibration" / "czha626_thermal_chessboard" / "raw"
 
 from thermocarve.calibration import CalibrationError, calibrate, calibrate_turntable, detect_target, parse_target, preprocess
 from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
@@ -238,6 +239,20 @@ def real_rows():
              "mean_abs_dx_px": result.mean_abs_dx, "mean_abs_dy_px": result.mean_abs_dy, "s_per_image": elapsed / len(frames)}]
 
 
+def chessboard_real_rows():
+    """The 47 real 640x480 drone frames of a sun-heated chessboard: detection time per
+    frame (the sector detector and the model fits) and the calibration they give."""
+    images = sorted(CZHA.glob("*.jpg"))
+    frames = [cv2.imread(str(p), cv2.IMREAD_GRAYSCALE) for p in images]
+    spec = parse_target("chessboard:6x5:100")
+    t0 = time.perf_counter()
+    found = sum(detect_target(im, spec) is not None for im in frames)
+    t_detect = (time.perf_counter() - t0) / len(frames)
+    result = calibrate(frames, spec, names=[p.name for p in images])
+    return [{"case": f"czha626 chessboard, {len(frames)} real images", "found": found, "used": result.images_used, "points": result.corners_used,
+             "rms_px": result.rms, "fx_px": float(np.asarray(result.K)[0][0]), "k1": float(result.distortion[0]), "s_per_image": t_detect}]
+
+
 def handheld_rows(n_views):
     """Hand-held heated boards (simulation/handheld.py): a warm body behind, a hand on the
     board in two frames of three, vignetting, 1 K between the squares, 2.2 px blur; a
@@ -293,7 +308,7 @@ def main(argv=None):
            "quick": args.quick,
            "targets": {"K_error_pct": "<= 0.5", "calib_rms_px": "< 0.1 (planar), < 0.25 (box)", "axis_error_deg": "< 0.1", "worst_centre_error_pct": "< 0.2",
                        "real": "found >= 55 of 61, rms <= 0.25 px, mean |dx|, |dy| <= 0.15 px",
-                       "handheld": "found >= 7 of 8, rms <= 0.25 px, K error <= 1 %"}}
+                       "handheld": "found >= 7 of 8, rms <= 0.25 px, K error <= 1 %", "s_per_image (640x480)": "<= 0.2"}}
     out["planar"] = planar_rows(n)
     table("Whole boards, 320x240 (k1 = -0.18), against OpenCV alone", out["planar"],
           ["case", "method", "views", "found", "point_rms_px", "calib_rms_px", "K_error_pct", "s_per_image"])
@@ -314,6 +329,9 @@ def main(argv=None):
             table("Real infrared images (382x288)", out["real"], ["case", "found", "used", "points", "rms_px", "mean_abs_dx_px", "mean_abs_dy_px", "s_per_image"])
         else:
             print(f"\nreal images not found at {SHARED}: left out")
+        if CZHA.exists():
+            out["real_chessboard"] = chessboard_real_rows()
+            table("Real infrared chessboard frames (640x480)", out["real_chessboard"], ["case", "found", "used", "points", "rms_px", "fx_px", "k1", "s_per_image"])
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(out, indent=1))
     print(f"\nwritten: {args.out}")

@@ -38,7 +38,7 @@ def _candidates(image):
     """The frames the sector-based detector is tried on, in order of cost: the
     pre-processed frame, the contrast-normalised one at two scales, and the latter
     upsampled 2x (a small board's corners). ``(name, 8-bit image, scale)``."""
-    yield "preprocessed", preprocess(image), 1
+    yield "preprocessed", preprocess(image, reduced_blur=True), 1
     for sigma in (3.0, 6.0):
         yield f"contrast-normalised {sigma:g} px", contrast_normalised(image, sigma), 1
     up = cv2.resize(contrast_normalised(image, 3.0), None, fx=2, fy=2, interpolation=cv2.INTER_CUBIC)

@@ -11,16 +11,23 @@ from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 from scipy.special import erf
 
-from .preprocess import preprocess
+from .preprocess import preprocess, wide_blur
 
-__all__ = ["fit_blurred_corner", "refine_corners", "refine_dots", "circle_centroid_bias", "refine_crossings"]
+__all__ = ["fit_blurred_corner", "fit_blurred_corners", "refine_corners", "refine_dots", "circle_centroid_bias", "refine_crossings"]
+
+
+FIT_TOLERANCE = 1e-8  # the fits stop when a step moves no parameter by more than this (relative) and the cost by no more
+FIT_EVALUATIONS = 200  # at most this many model evaluations a fit
 
 
 def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     """Refine a corner by fitting a blurred-corner model: two straight edges through the
     corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
     checker pattern, over a linear background (uneven heating):
-    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``."""
+    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``, by scipy's
+    Levenberg-Marquardt (MINPACK). ``(cx, cy)`` (and the mean squared residual with
+    ``return_cost``), or ``None`` where the window leaves the image or the fit runs off.
+    (:func:`fit_blurred_corners` fits many corners at once.)"""
 
     h, w = img.shape
     r = int(radius)
@@ -28,49 +35,125 @@ def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     if not (r <= iu < w - r and r <= iv < h - r):
         return None
     yy, xx = np.mgrid[iv - r : iv + r + 1, iu - r : iu + r + 1]
-    x, y = xx.ravel().astype(float), yy.ravel().astype(float)
+    x, y = xx.reshape(1, -1).astype(float), yy.reshape(1, -1).astype(float)
     z = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel().astype(float)
-    t1 = np.arctan2(e1[1], e1[0]) + np.pi / 2  # normal angles of the two edges
-    t2 = np.arctan2(e2[1], e2[0]) + np.pi / 2
-
-    def model(p):
-        cx, cy, a1, a2, sig, a, b, gx, gy = p
-        d1 = (x - cx) * np.cos(a1) + (y - cy) * np.sin(a1)
-        d2 = (x - cx) * np.cos(a2) + (y - cy) * np.sin(a2)
-        k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
-        return a + gx * (x - u) + gy * (y - v) + b * erf(d1 * k) * erf(d2 * k)
-
-    def jacobian(p):
-        """The model's derivatives (n, 9), in closed form (erf' = 2/sqrt(pi) exp(-t^2))."""
-        cx, cy, a1, a2, sig, a, b, gx, gy = p
-        c1, s1_, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
-        dx, dy = x - cx, y - cy
-        d1, d2 = dx * c1 + dy * s1_, dx * c2 + dy * s2
-        k = 1.0 / (np.sqrt(2.0) * max(abs(sig), 0.2))
-        e1, e2 = erf(d1 * k), erf(d2 * k)
-        g1 = b * e2 * (2.0 / np.sqrt(np.pi)) * np.exp(-((d1 * k) ** 2))  # d(b e1 e2)/d(d1 k)
-        g2 = b * e1 * (2.0 / np.sqrt(np.pi)) * np.exp(-((d2 * k) ** 2))
-        dk = -k / sig if abs(sig) > 0.2 else 0.0
-        J = np.empty((len(x), 9))
-        J[:, 0] = -(g1 * c1 + g2 * c2) * k
-        J[:, 1] = -(g1 * s1_ + g2 * s2) * k
-        J[:, 2] = g1 * k * (-dx * s1_ + dy * c1)
-        J[:, 3] = g2 * k * (-dx * s2 + dy * c2)
-        J[:, 4] = (g1 * d1 + g2 * d2) * dk
-        J[:, 5] = 1.0
-        J[:, 6] = e1 * e2
-        J[:, 7] = x - u
-        J[:, 8] = y - v
-        return J
-
-    s1 = np.sign(((x - u) * np.cos(t1) + (y - v) * np.sin(t1)) * ((x - u) * np.cos(t2) + (y - v) * np.sin(t2)))
-    b0 = float(np.mean(z * s1)) if np.any(s1) else 1.0
-    p0 = [u, v, t1, t2, 1.2, float(z.mean()), b0, 0.0, 0.0]
-    fit = least_squares(lambda p: model(p) - z, p0, jac=jacobian, method="lm", max_nfev=200)
+    at = np.array([u]), np.array([v])
+    p0 = _corner_start(x, y, z[None], *at, np.asarray(e1, dtype=float).reshape(1, 2), np.asarray(e2, dtype=float).reshape(1, 2))[0]
+    fit = least_squares(lambda p: _corner_model(p[None], x, y, *at, jacobian=False)[0][0] - z, p0,
+                        jac=lambda p: _corner_model(p[None], x, y, *at)[1][0].T, method="lm", max_nfev=200)
     cx, cy = fit.x[0], fit.x[1]
     if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
         return None
     return (cx, cy, float(np.mean(fit.fun**2))) if return_cost else (cx, cy)
+
+
+def _corner_start(x, y, z, u, v, e1, e2):
+    """The model's starting parameters (P, 9) for pixels ``x, y`` (P, n) of values ``z``
+    about the starts ``u, v`` (P,) with edge directions ``e1, e2`` (P, 2): the corner at
+    the start, the edges' normals, 1.2 px of blur, the mean, the checker's amplitude."""
+    t1 = np.arctan2(e1[:, 1], e1[:, 0]) + np.pi / 2  # normal angles of the two edges
+    t2 = np.arctan2(e2[:, 1], e2[:, 0]) + np.pi / 2
+    xu, yv = x - u[:, None], y - v[:, None]
+    side = np.sign((xu * np.cos(t1)[:, None] + yv * np.sin(t1)[:, None]) * (xu * np.cos(t2)[:, None] + yv * np.sin(t2)[:, None]))
+    b0 = np.where(np.any(side != 0, axis=1), np.mean(z * side, axis=1), 1.0)
+    n = len(u)
+    return np.column_stack([u, v, t1, t2, np.full(n, 1.2), z.mean(axis=1), b0, np.zeros(n), np.zeros(n)])
+
+
+def _corner_model(p, x, y, u, v, *, jacobian=True):
+    """The blurred-corner model of problems ``p`` (P, 9: cx, cy, a1, a2, sig, a, b, gx, gy) at
+    their pixels ``x, y`` (P, n) about their starts ``u, v`` (P,): values (P, n) and the
+    derivatives (P, 9, n) in closed form (erf' = 2/sqrt(pi) exp(-t^2))."""
+    cx, cy, a1, a2, sig, a, b, gx, gy = (p[:, i : i + 1] for i in range(9))
+    c1, s1, c2, s2 = np.cos(a1), np.sin(a1), np.cos(a2), np.sin(a2)
+    dx, dy = x - cx, y - cy
+    d1, d2 = dx * c1 + dy * s1, dx * c2 + dy * s2
+    k = 1.0 / (np.sqrt(2.0) * np.maximum(np.abs(sig), 0.2))
+    t1, t2 = d1 * k, d2 * k
+    e1, e2 = erf(t1), erf(t2)
+    xu, yv = x - u[:, None], y - v[:, None]
+    value = a + gx * xu + gy * yv + b * e1 * e2
+    if not jacobian:
+        return value, None
+    g1 = b * e2 * (2.0 / np.sqrt(np.pi)) * np.exp(-(t1 * t1))  # d(b e1 e2)/d(d1 k)
+    g2 = b * e1 * (2.0 / np.sqrt(np.pi)) * np.exp(-(t2 * t2))
+    dk = np.where(np.abs(sig) > 0.2, -k / np.where(sig == 0, 1.0, sig), 0.0)
+    J = np.empty((x.shape[0], 9, x.shape[1]))
+    J[:, 0] = -(g1 * c1 + g2 * c2) * k
+    J[:, 1] = -(g1 * s1 + g2 * s2) * k
+    J[:, 2] = g1 * k * (-dx * s1 + dy * c1)
+    J[:, 3] = g2 * k * (-dx * s2 + dy * c2)
+    J[:, 4] = (g1 * d1 + g2 * d2) * dk
+    J[:, 5] = 1.0
+    J[:, 6] = e1 * e2
+    J[:, 7] = xu
+    J[:, 8] = yv
+    return value, J
+
+
+def fit_blurred_corners(img, starts, radius, e1, e2):
+    """:func:`fit_blurred_corner`'s model fitted to many corners at once: ``starts`` (P, 2),
+    the edge directions ``e1``, ``e2`` (P, 2), one window radius. A Levenberg-Marquardt
+    fit (Marquardt's damping of the normal equations' diagonal, each corner its own) of
+    all of them side by side, one numpy pass an iteration, to a relative step and cost
+    change of :data:`FIT_TOLERANCE`; on a chessboard's windows it reaches MINPACK's
+    minima (within 1e-4 px on the real drone frames), on tiny windows (a few pixels) it
+    may take another. Returns (P, 3): ``cx, cy`` and the mean squared residual, NaN
+    where the window leaves the image or the fit runs more than half the radius off."""
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 2)
+    e1, e2 = np.asarray(e1, dtype=np.float64).reshape(-1, 2), np.asarray(e2, dtype=np.float64).reshape(-1, 2)
+    out = np.full((len(starts), 3), np.nan)
+    h, w = img.shape
+    r = int(radius)
+    iu, iv = np.round(starts[:, 0]).astype(np.int64), np.round(starts[:, 1]).astype(np.int64)
+    inside = np.nonzero((r <= iu) & (iu < w - r) & (r <= iv) & (iv < h - r))[0]
+    if not len(inside):
+        return out
+    u, v = starts[inside, 0], starts[inside, 1]
+    oy, ox = np.mgrid[-r : r + 1, -r : r + 1]
+    ox, oy = ox.ravel(), oy.ravel()
+    x = (iu[inside, None] + ox[None]).astype(np.float64)
+    y = (iv[inside, None] + oy[None]).astype(np.float64)
+    z = np.asarray(img, dtype=np.float64)[y.astype(np.int64), x.astype(np.int64)]
+    p = _corner_start(x, y, z, u, v, e1[inside], e2[inside])
+    value, J = _corner_model(p, x, y, u, v)
+    f = value - z
+    cost = np.einsum("pn,pn->p", f, f)
+    # the corners still iterating, their arrays compacted as corners finish
+    idx, lam = np.arange(len(u)), np.full(len(u), 1e-3)
+    work = [x, y, z, u, v, p, f, J, cost, lam]
+    eye = np.eye(9)[None]
+    evaluations = 1
+    while len(idx) and evaluations < FIT_EVALUATIONS:
+        xa, ya, za, ua, va, pa, fa, Ja, ca, la = work
+        A = np.matmul(Ja, Ja.transpose(0, 2, 1))
+        g = np.matmul(Ja, fa[:, :, None])
+        diag = np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-12)
+        step = np.linalg.solve(A + (la[:, None] * diag)[:, :, None] * eye, -g)[..., 0]
+        trial = pa + step
+        new_value, new_J = _corner_model(trial, xa, ya, ua, va)  # (the derivatives kept where the step is taken)
+        new_f = new_value - za
+        new_cost = np.einsum("pn,pn->p", new_f, new_f)
+        evaluations += 1
+        better = np.isfinite(new_cost) & (new_cost <= ca)
+        small = np.all(np.abs(step) <= FIT_TOLERANCE * (np.abs(pa) + FIT_TOLERANCE), axis=1)
+        flat = better & (ca - new_cost <= FIT_TOLERANCE * ca)
+        if better.all():
+            pa, fa, Ja, ca = trial, new_f, new_J, new_cost
+        else:
+            pa[better], fa[better], Ja[better], ca[better] = trial[better], new_f[better], new_J[better], new_cost[better]
+        la = np.where(better, np.maximum(la * 0.1, 1e-12), la * 10.0)
+        done = small | flat | (la > 1e12)
+        p[idx], cost[idx] = pa, ca
+        work = [xa, ya, za, ua, va, pa, fa, Ja, ca, la]
+        if done.any():
+            keep = ~done
+            idx = idx[keep]
+            work = [w_[keep] for w_ in work]
+    cx, cy = p[:, 0], p[:, 1]
+    ok = np.isfinite(cx) & np.isfinite(cy) & (np.hypot(cx - u, cy - v) <= 0.5 * r)
+    out[inside[ok]] = np.column_stack([cx, cy, cost / x.shape[1]])[ok]
+    return out
 
 
 def _linear(image, *, flatten=False):
@@ -103,8 +186,7 @@ def refine_corners(image, pts, spec, *, model_fit=True):
     start = pts.reshape(-1, 2).astype(np.float64)
     # the local mean (a square's scale) taken out: a warm body's edge, a hand or
     # vignetting would otherwise pull cornerSubPix's gradients off the corner
-    raw32 = raw.astype(np.float32)  # cornerSubPix works in float32; the wide blur is 4x faster in it
-    lin = raw32 - cv2.GaussianBlur(raw32, (0, 0), max(1.0, float(spacing)))
+    lin = (raw - wide_blur(raw, max(1.0, float(spacing)))).astype(np.float32)  # (cornerSubPix works in float32)
     half = int(np.clip(round(spacing / 3.0), 2, 15))
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 200, 1e-5)
     refined = cv2.cornerSubPix(lin, start.reshape(-1, 1, 2).astype(np.float32).copy(), (half, half), (-1, -1), criteria)
@@ -121,15 +203,17 @@ def refine_corners(image, pts, spec, *, model_fit=True):
     dv = np.gradient(g, axis=0)
     out = refined.copy()
     radius = max(2, int(0.3 * spacing))
-    for k in range(len(start)):
-        i, j = divmod(k, spec.cols)
-        best = None
-        for u, v in {tuple(start[k]), tuple(refined[k])}:
-            res = fit_blurred_corner(raw, u, v, radius, du[i, j], dv[i, j], return_cost=True)
-            if res is not None and np.hypot(res[0] - start[k, 0], res[1] - start[k, 1]) < 0.25 * spacing and (best is None or res[2] < best[2]):
-                best = res
-        if best is not None:
-            out[k] = best[:2]
+    # every corner fitted from both starts (one start where they coincide), all at once
+    problems = [(k, tuple(s)) for k in range(len(start)) for s in dict.fromkeys([tuple(start[k]), tuple(refined[k])])]
+    ks = np.array([k for k, _ in problems])
+    rows_, cols_ = np.divmod(ks, spec.cols)
+    fits = fit_blurred_corners(raw, [s for _, s in problems], radius, du[rows_, cols_], dv[rows_, cols_])
+    best = np.full(len(start), np.inf)
+    for m, k in enumerate(ks):
+        cx, cy, cost = fits[m]
+        if np.isfinite(cx) and np.hypot(cx - start[k, 0], cy - start[k, 1]) < 0.25 * spacing and cost < best[k]:
+            best[k] = cost
+            out[k] = (cx, cy)
     return out
 
 

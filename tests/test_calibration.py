@@ -7,8 +7,11 @@ import sys
 import cv2
 import numpy as np
 import pytest
+from scipy.special import erf
 
 from thermocarve.calibration import CalibrationError, calibrate, calibrate_turntable, detect_target, parse_target
+from thermocarve.calibration.preprocess import wide_blur
+from thermocarve.calibration.subpixel import fit_blurred_corner, fit_blurred_corners
 from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, look_at
 from thermocarve.simulation.target_renderer import render_target
 
@@ -535,3 +538,46 @@ def test_the_wire_width_reaches_a_box_of_nets():
     wide = render_target(BOX_CAM, spec, board_to_camera=box_pose(), seed=1, wire=0.3, noise=0.0, blur=0.0, bits=0)
     hot = 36.0  # between the cold board (30 °C, with its gradient of ±2 K) and the hot wires (38 °C)
     assert (wide > hot).sum() > 2.5 * (thin > hot).sum() > 0
+
+
+@pytest.mark.parametrize("sigma", [6.0, 20.0, 64.0])
+def test_the_wide_blur_is_the_gaussian_blur(sigma):
+    # OpenCV's own Gaussian blur (reflected border) is the reference; from 16 px on the
+    # blur is made on a reduced image: within 0.2 % of the blurred field's range
+    rng = np.random.default_rng(3)
+    yy, xx = np.mgrid[0:237, 0:311]
+    image = 40.0 * np.sin(xx / 23.0) * np.cos(yy / 31.0) + 0.2 * xx + rng.normal(0, 5.0, xx.shape) + 100 * ((xx // 20 + yy // 20) % 2)
+    exact = cv2.GaussianBlur(image, (0, 0), sigma)
+    approx = wide_blur(image, sigma)
+    assert approx.shape == image.shape and approx.dtype == np.float64
+    assert np.abs(approx - exact).max() <= 2e-3 * np.ptp(exact)
+
+
+def test_the_batched_corner_fit_finds_the_corner_and_the_single_fit_s_minimum():
+    # blurred checker corners rendered at known sub-pixel places (edges along two
+    # directions, 1.3 px of blur, a gradient, noise): the batched fit finds each within
+    # 0.02 px, and the same minimum as scipy's MINPACK fit of one corner
+    rng = np.random.default_rng(8)
+    yy, xx = np.mgrid[0:200, 0:260].astype(float)
+    truth, e1s, e2s, image = [], [], [], np.zeros(xx.shape)
+    for k, (cu, cv) in enumerate([(40.3, 50.7), (130.55, 48.2), (210.9, 60.05), (60.25, 150.4), (170.7, 140.95)]):
+        a1, a2 = 0.2 + 0.1 * k, 1.75 - 0.05 * k  # edge normals
+        d1 = (xx - cu) * np.cos(a1) + (yy - cv) * np.sin(a1)
+        d2 = (xx - cu) * np.cos(a2) + (yy - cv) * np.sin(a2)
+        near = (np.abs(xx - cu) < 30) & (np.abs(yy - cv) < 30)
+        image += near * 60.0 * erf(d1 / (np.sqrt(2) * 1.3)) * erf(d2 / (np.sqrt(2) * 1.3))
+        truth.append((cu, cv))
+        e1s.append((-np.sin(a1), np.cos(a1)))  # along the edge whose normal is a1
+        e2s.append((-np.sin(a2), np.cos(a2)))
+    image += 100.0 + 0.05 * xx + rng.normal(0, 0.5, xx.shape)
+    truth = np.array(truth)
+    starts = truth + rng.uniform(-0.8, 0.8, truth.shape)
+    batched = fit_blurred_corners(image, starts, 9, e1s, e2s)
+    assert np.abs(batched[:, :2] - truth).max() < 0.02
+    for k in range(len(truth)):
+        single = fit_blurred_corner(image, *starts[k], 9, e1s[k], e2s[k], return_cost=True)
+        assert np.hypot(single[0] - batched[k, 0], single[1] - batched[k, 1]) < 1e-4
+        assert single[2] == pytest.approx(batched[k, 2], rel=1e-6)
+    # a window that leaves the image: NaN (the single fit: None)
+    off = fit_blurred_corners(image, [(3.0, 100.0)], 9, [e1s[0]], [e2s[0]])
+    assert np.isnan(off).all() and fit_blurred_corner(image, 3.0, 100.0, 9, e1s[0], e2s[0]) is None
