@@ -259,7 +259,7 @@ def test_launcher_says_what_is_missing(tmp_path):
 
 
 _CONNECT_CHURN = """
-import ctypes, sys
+import ctypes, os, sys
 x = ctypes.CDLL("libX11.so.6")
 x.XOpenDisplay.restype = ctypes.c_void_p
 x.XCloseDisplay.argtypes = [ctypes.c_void_p]
@@ -270,7 +270,7 @@ for _ in range(int(sys.argv[1])):
         x.XCloseDisplay(d)
     else:
         failed += 1
-print("FAILED", failed)
+os.write(1, f"FAILED {failed}\\n".encode())  # one write: the three processes' lines never interleave (unbuffered or not)
 """
 
 
