@@ -19,6 +19,7 @@ from vtkmodules.vtkFiltersCore import vtkPolyDataNormals, vtkTriangleFilter
 
 from ..errors import InputError
 from ..parallel import carving_exchange, samples_exchange, world
+from ..threads import ordered_imap
 from ..vtkglue.algorithm import ThermoCarveAlgorithm, input_data
 from ..vtkglue.arrays import add_array, polydata, polydata_arrays
 from ..vtkglue.views import get_field, multiblock_views, read_view, set_field, set_json
@@ -98,12 +99,12 @@ class SilhouetteFilter(ThermoCarveAlgorithm):
             msg = "the scan has no views"
             raise InputError(msg)
         stats_of_views = []
-        for i in range(n):
-            block = mb.GetBlock(i)
-            if not isinstance(block, vtkImageData):
-                continue
-            view = read_view(block, i)
-            mask, stats = extract_silhouette(
+        blocks = [(i, mb.GetBlock(i)) for i in range(n)]
+        blocks = [(i, block, read_view(block, i)) for i, block in blocks if isinstance(block, vtkImageData)]
+
+        def silhouette(item):  # numpy and OpenCV: the views side by side
+            view = item[2]
+            return extract_silhouette(
                 view.frame,
                 method=self.method,
                 modality=view.modality,
@@ -120,6 +121,8 @@ class SilhouetteFilter(ThermoCarveAlgorithm):
                 keep_largest=self.keep_largest,
                 view_id=view.id,
             )
+
+        for (i, block, view), (mask, stats) in zip(blocks, ordered_imap(silhouette, blocks)):
             copy = vtkImageData()
             copy.ShallowCopy(block)
             fd_copy = copy.GetFieldData().NewInstance()

@@ -221,8 +221,10 @@ def test_views_worked_out_side_by_side_give_the_same_fusion(tmp_path, monkeypatc
         monkeypatch.setenv("THERMOCARVE_THREADS", threads)
         mesh, summary = reconstruct(tmp_path, level=6)
         fused[threads] = ({name: vtk_to_numpy(mesh.GetPointData().GetArray(name)).copy() for name in ("Temperature", "ViewCount", "WeightSum")},
-                          {k: v for k, v in summary["cooling"].items() if k != "fit_s"})  # (fit_s: how long it took)
-    (one, cool_one), (three, cool_three) = fused["1"], fused["3"]
+                          {k: v for k, v in summary["cooling"].items() if k != "fit_s"},  # (fit_s: how long it took)
+                          summary["views"], summary["volume"])  # the frames read and their silhouettes made side by side too
+    (one, cool_one, *rest_one), (three, cool_three, *rest_three) = fused["1"], fused["3"]
+    assert rest_one == rest_three and len(rest_one[0]) == 14
     for name in one:
         assert np.array_equal(one[name], three[name], equal_nan=True), name
     assert cool_one == cool_three and cool_one["model"] == "newton"

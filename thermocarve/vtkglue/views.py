@@ -18,6 +18,7 @@ from ..camera import Camera
 from ..errors import InputError
 from ..jsonio import dumps
 from ..memory import check_frames_fit
+from ..threads import ordered_imap
 
 __all__ = ["ViewData", "view_image", "read_view", "scan_multiblock", "multiblock_views", "set_field", "get_field"]
 
@@ -162,8 +163,10 @@ def scan_multiblock(scan, *, progress=None):
     mb = vtkMultiBlockDataSet()
     mb.SetNumberOfBlocks(len(scan.views))
     ambient = float(scan.environment.get("ambient", 22.0))
-    for i, view in enumerate(scan.views):
-        data = ViewData(view.id, scan.camera(view), scan.frame(view), scan.mask(view), view.time, view.ring, scan.modality(view), ambient)
+    def read(view):  # the frames decoded side by side (OpenCV's decoders run without Python's lock)
+        return ViewData(view.id, scan.camera(view), scan.frame(view), scan.mask(view), view.time, view.ring, scan.modality(view), ambient)
+
+    for i, (view, data) in enumerate(zip(scan.views, ordered_imap(read, scan.views))):
         mb.SetBlock(i, view_image(data))
         mb.GetMetaData(i).Set(vtkMultiBlockDataSet.NAME(), str(view.id))
         if progress is not None:
