@@ -91,9 +91,17 @@ class FusionView:
     mask: np.ndarray | None = None
 
 
-def _depth_edges(zbuf, focal, radius, jump=8.0):
+def _depth_edges(zbuf, focal, radius, jump=8.0, *, crop=True):
     """Pixels within ``radius`` of a depth step: neighbours whose depths differ by more than
-    ``jump`` pixel footprints, or of which one is empty."""
+    ``jump`` pixel footprints, or of which one is empty. ``crop``: worked out on the box of
+    the covered pixels grown by ``radius + 2`` only (outside it every pixel is empty and
+    none is within ``radius`` of a step: the same pixels)."""
+    if crop:
+        box = _grown_box(np.isfinite(zbuf), radius + 2)
+        edges = np.zeros(zbuf.shape, dtype=bool)
+        if box is not None:
+            edges[box] = _depth_edges(np.ascontiguousarray(zbuf[box]), focal, radius, jump, crop=False)
+        return edges
     lib = library()
     if lib is not None:
         edges = _depth_steps_compiled(lib, zbuf, focal, jump)
@@ -128,6 +136,17 @@ def _depth_steps_numpy(zbuf, focal, jump):
             edges[1:, :] |= step
             edges[:-1, :] |= step
     return edges
+
+
+def _grown_box(covered, grow):
+    """The slices of the bounding box of the ``True`` pixels grown by ``grow`` pixels each
+    way (within the image), or ``None`` where there is none."""
+    rows = np.flatnonzero(covered.any(axis=1))
+    if not rows.size:
+        return None
+    cols = np.flatnonzero(covered.any(axis=0))
+    H, W = covered.shape
+    return slice(max(int(rows[0]) - grow, 0), min(int(rows[-1]) + grow + 1, H)), slice(max(int(cols[0]) - grow, 0), min(int(cols[-1]) + grow + 1, W))
 
 
 def _bilinear(image, u, v):
@@ -333,12 +352,26 @@ def _visible_compiled(lib, points, normals, cam, u, v, z, zbuf, edges, dist, opt
 
 def _bilinear_compiled(lib, frame, u, v, idx):
     """:func:`_bilinear` of a (H, W) frame at the vertices ``idx`` by the compiled kernel."""
-    img = np.ascontiguousarray(frame, dtype=np.float64)
     uu, vv = np.ascontiguousarray(u[idx]), np.ascontiguousarray(v[idx])
     out = np.empty(len(idx))
     dp = ctypes.c_double
+    if frame.dtype == np.float32:  # (read as it is: each pixel the double it is)
+        img = np.ascontiguousarray(frame)
+        lib.tc_bilinear_f32(pointer(img, ctypes.c_float), img.shape[0], img.shape[1], pointer(uu, dp), pointer(vv, dp), len(idx), pointer(out, dp))
+        return out
+    img = np.ascontiguousarray(frame, dtype=np.float64)
     lib.tc_bilinear(pointer(img, dp), img.shape[0], img.shape[1], pointer(uu, dp), pointer(vv, dp), len(idx), pointer(out, dp))
     return out
+
+
+def _accumulate_compiled(lib, idx, w, temps, time, wsum, wt, wt2, wtime, count):
+    """fuse_temperatures()'s ``a[idx] += ...`` of one view by the compiled kernel (the same bits)."""
+    idx = np.ascontiguousarray(idx, dtype=np.int64)
+    w = np.ascontiguousarray(w, dtype=np.float64)
+    temps = np.ascontiguousarray(temps, dtype=np.float64)
+    dp = ctypes.c_double
+    lib.tc_accumulate(len(idx), pointer(idx, ctypes.c_int64), pointer(w, dp), pointer(temps, dp), time, pointer(wsum, dp), pointer(wt, dp),
+                      pointer(wt2, dp), pointer(wtime, dp), pointer(count, ctypes.c_int32))
 
 
 def fuse_colours(points, triangles, normals, views, options=None, *, progress=None, share=None, **overrides):
@@ -402,17 +435,21 @@ def fuse_temperatures(points, triangles, normals, views, options=None, *, progre
     wt2 = np.zeros(n)
     wtime = np.zeros(n)
     count = np.zeros(n, dtype=np.int32)
+    lib = library()
     for index, view, idx, w, temps in _visible_samples(points, triangles, normals, views, options, 1, share):
         if idx.size:
             if options.surface != "none":
                 temps = correct_directional(temps, w, options.surface, options.reflected)
             if observations is not None:
                 observations.add(float(view.time), idx, temps, w)
-            wsum[idx] += w
-            wt[idx] += w * temps
-            wt2[idx] += w * temps * temps
-            wtime[idx] += w * float(view.time)
-            count[idx] += 1
+            if lib is not None:
+                _accumulate_compiled(lib, idx, w, temps, float(view.time), wsum, wt, wt2, wtime, count)
+            else:
+                wsum[idx] += w
+                wt[idx] += w * temps
+                wt2[idx] += w * temps * temps
+                wtime[idx] += w * float(view.time)
+                count[idx] += 1
         if progress is not None:
             progress(index + 1, len(views))
     observed = wsum > 0

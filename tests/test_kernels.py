@@ -1,7 +1,9 @@
 """The compiled kernels: built by the install, and bit for bit their numpy references."""
 import numpy as np
 import pytest
-from vtkmodules.util.numpy_support import vtk_to_numpy
+from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
+from vtkmodules.vtkCommonDataModel import vtkCellArray, vtkImageData
+from vtkmodules.vtkFiltersCore import vtkFlyingEdges3D
 
 from thermocarve import kernels
 from thermocarve.filters import fusion
@@ -10,7 +12,7 @@ from thermocarve.filters.carving import bounds_from_cameras, octree_carve
 from thermocarve.filters.cooling import Observations, compensate_newton
 from thermocarve.filters.fusion import FusionView, fuse_temperatures
 from thermocarve.filters.pipeline import reconstruct
-from thermocarve.filters.surface import _signed_volume
+from thermocarve.filters.surface import _signed_volume, smooth_windowed_sinc
 from thermocarve.scan import load_scan
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.vtkglue.arrays import polydata, polydata_arrays
@@ -179,3 +181,86 @@ def test_compiled_signed_volume_gives_the_numpy_sum_and_the_orientation(monkeypa
     # a polyhedron inscribed in the ball of radius 2, either way round
     assert 0.97 * 4 / 3 * np.pi * 8 < abs(compiled[2]) < 4 / 3 * np.pi * 8 and compiled[3] == pytest.approx(-compiled[2], rel=1e-12)
     assert compiled == pytest.approx(reference, rel=1e-12)
+
+
+def _blob_surface():
+    # flying edges of an occupancy with convex and concave parts and a through-hole (a
+    # torus-like ring beside a ball): float32 points, triangles only, closed
+    z, y, x = np.mgrid[0:40, 0:44, 0:48].astype(float)
+    ball = (x - 14) ** 2 + (y - 22) ** 2 + (z - 20) ** 2 < 11.5**2
+    ring = ((np.hypot(x - 33, y - 22) - 8.0) ** 2 + (z - 20) ** 2) < 3.6**2
+    occ = (ball | ring).astype(np.uint8)
+    image = vtkImageData()
+    image.SetDimensions(48, 44, 40)
+    arr = numpy_to_vtk(occ.ravel(), deep=True)
+    arr.SetName("Occupancy")
+    image.GetPointData().SetScalars(arr)
+    fe = vtkFlyingEdges3D()
+    fe.SetInputData(image)
+    fe.SetValue(0, 0.5)
+    fe.ComputeNormalsOff()
+    fe.ComputeScalarsOff()
+    fe.Update()
+    return fe.GetOutput()
+
+
+def _open_and_non_manifold_mesh():
+    # a bumpy square sheet (boundary edges, four corners at 90 degrees) with a fin of three
+    # triangles standing on one of its inner edges (an edge of three triangles: non-manifold),
+    # double-precision points
+    n = 12
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    pts = np.column_stack([i.ravel(), j.ravel(), 0.3 * np.sin(i.ravel()) * np.cos(0.7 * j.ravel())]).astype(float)
+    a = (i[:-1, :-1] * n + j[:-1, :-1]).ravel()
+    tris = np.concatenate([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    edge = (5 * n + 5, 6 * n + 6)  # a diagonal of the sheet, shared by two of its triangles
+    top = len(pts)
+    pts = np.vstack([pts, [[5.5, 5.5, 2.0], [6.5, 6.5, 2.5]]])
+    tris = np.vstack([tris, [[edge[0], edge[1], top], [edge[1], top + 1, top]]])
+    return polydata(pts, tris)
+
+
+@pytest.mark.parametrize(("iterations", "passband"), [(20, 0.1), (1, 0.1), (2, 0.05), (7, 0.5), (33, 0.01)])
+def test_compiled_smoothing_gives_the_vtk_filters_bits(iterations, passband):
+    # the reference is VTK's own vtkWindowedSincPolyDataFilter (the running VTK's window:
+    # Hamming in 9.2, Nuttall from 9.3): closed float32 surfaces of flying edges, an open,
+    # non-manifold double-precision sheet, and a lat-long sphere whose poles have more
+    # incident edges than a stencil's count holds
+    pole_pts, pole_tris = _lat_long_sphere(3.0, 150, 20)
+    for mesh in (_blob_surface(), _open_and_non_manifold_mesh(), polydata(pole_pts, pole_tris)):
+        compiled = smooth_windowed_sinc(mesh, iterations, passband)
+        reference = smooth_windowed_sinc(mesh, iterations, passband, compiled=False)
+        a, b = (vtk_to_numpy(m.GetPoints().GetData()) for m in (compiled, reference))
+        x = vtk_to_numpy(mesh.GetPoints().GetData())
+        assert a.dtype == b.dtype == x.dtype and not np.array_equal(a, x)
+        assert np.array_equal(a, b)
+        assert compiled.GetNumberOfCells() == mesh.GetNumberOfCells()
+
+
+def test_smoothing_falls_back_to_vtk_for_other_cells(monkeypatch):
+    # a mesh with a line cell is not the kernel's: VTK's filter smooths it (the line's
+    # points as polylines), and the compiled library is not needed for it
+    mesh = _open_and_non_manifold_mesh()
+    lines = vtkCellArray()
+    lines.InsertNextCell(3, [0, 1, 2])
+    mesh.SetLines(lines)
+    a = smooth_windowed_sinc(mesh, 10, 0.1)
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    b = smooth_windowed_sinc(mesh, 10, 0.1)
+    assert a.GetNumberOfLines() == 1 and np.array_equal(vtk_to_numpy(a.GetPoints().GetData()), vtk_to_numpy(b.GetPoints().GetData()))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_depth_edges_on_the_covered_box_equal_those_of_the_whole_image(seed):
+    # worked out on the covered box only, the same pixels as on the whole image: scenes
+    # that cross the border, one small object, and nothing at all
+    rng = np.random.default_rng(seed)
+    u, v, z, tris, _ = _scene(rng, 600)
+    small = (u - 20) * 0.05 + 40, (v - 20) * 0.05 + 30
+    for uu, vv in ((u, v), small):
+        zbuf, _ = raster.rasterise(uu, vv, z, tris, 80, 60)
+        for radius in (0, 2, 5):
+            a = fusion._depth_edges(zbuf, 60.0, radius)
+            assert a.any() and np.array_equal(a, fusion._depth_edges(zbuf, 60.0, radius, crop=False))
+    empty = np.full((60, 80), np.inf)
+    assert not fusion._depth_edges(empty, 60.0, 2).any()

@@ -171,6 +171,8 @@ int64_t tc_visible(int64_t n, const double *points, const double *normals, const
             continue;
         const double d0 = points[3 * i] - centre[0], d1 = points[3 * i + 1] - centre[1], d2 = points[3 * i + 2] - centre[2];
         const double dot = normals[3 * i] * d0 + normals[3 * i + 1] * d1 + normals[3 * i + 2] * d2;
+        if (!two_sided && dot >= 0)
+            continue; /* facing away: the cosine is not positive (min_cosine is) */
         const double dd = d0 * d0 + d1 * d1 + d2 * d2;
         double c = -dot / sqrt(dd);
         if (two_sided)
@@ -209,6 +211,41 @@ void tc_bilinear(const double *image, int64_t height, int64_t width, const doubl
         const double top = row[0] * (1.0 - fx) + row[1] * fx;
         const double bottom = row[width] * (1.0 - fx) + row[width + 1] * fx;
         out[i] = top * (1.0 - fy) + bottom * fy;
+    }
+}
+
+/* tc_bilinear() of a float32 image (each pixel taken as the double it is). */
+void tc_bilinear_f32(const float *image, int64_t height, int64_t width, const double *u, const double *v, int64_t k, double *out)
+{
+    for (int64_t i = 0; i < k; ++i) {
+        int64_t x0 = floor_i64(u[i]), y0 = floor_i64(v[i]);
+        x0 = x0 < 0 ? 0 : (x0 > width - 2 ? width - 2 : x0);
+        y0 = y0 < 0 ? 0 : (y0 > height - 2 ? height - 2 : y0);
+        double fx = u[i] - (double)x0, fy = v[i] - (double)y0;
+        fx = fx < 0.0 ? 0.0 : (fx > 1.0 ? 1.0 : fx);
+        fy = fy < 0.0 ? 0.0 : (fy > 1.0 ? 1.0 : fy);
+        const float *row = image + y0 * width + x0;
+        const double top = (double)row[0] * (1.0 - fx) + (double)row[1] * fx;
+        const double bottom = (double)row[width] * (1.0 - fx) + (double)row[width + 1] * fx;
+        out[i] = top * (1.0 - fy) + bottom * fy;
+    }
+}
+
+/* filters/fusion.py: fuse_temperatures()'s sums of one view's k samples (vertex idx[s],
+ * weight w[s], temperature temp[s]; the view's time): wsum += w, wt += w T, wt2 += w T T,
+ * wtime += w time, count += 1 at each sample's vertex (numpy's a[idx] += b of distinct
+ * indices). */
+void tc_accumulate(int64_t k, const int64_t *idx, const double *w, const double *temp, double time, double *wsum, double *wt, double *wt2,
+                   double *wtime, int32_t *count)
+{
+    for (int64_t s = 0; s < k; ++s) {
+        const int64_t i = idx[s];
+        const double ws = w[s], wT = ws * temp[s];
+        wsum[i] += ws;
+        wt[i] += wT;
+        wt2[i] += wT * temp[s];
+        wtime[i] += ws * time;
+        count[i] += 1;
     }
 }
 
@@ -598,3 +635,241 @@ double tc_signed_volume(int64_t n, const double *pts, const int64_t *tri)
     }
     return s / 6.0;
 }
+
+/* filters/surface.py: smooth_windowed_sinc(), vtkWindowedSincPolyDataFilter's smoothing
+ * (VTK 9.2 and later) of a mesh of triangles only, with NonManifoldSmoothing and
+ * WeightNonManifoldEdges on, FeatureEdgeSmoothing off: the same stencils, coefficients and
+ * arithmetic (points stored in the points' own precision between iterations, differences
+ * of two stored coordinates taken in it), so that both give the same bits; the tests
+ * compare them. */
+
+/* The Chebyshev coefficients c (niters + 1) of the windowed sinc low-pass filter of pass
+ * band passband: window 0 Nuttall, 1 Blackman, 2 Hanning, 3 Hamming (VTK's numbering);
+ * sigma found by Newton-Raphson. Returns 0, or 1 where no offset within 1e-3 was found. */
+int tc_sinc_coefficients(int niters, double passband, int window, double *c)
+{
+    const double pi = 3.14159265358979323846;
+    double *w = malloc(sizeof(double) * (size_t)(niters + 1));
+    double *cprime = malloc(sizeof(double) * (size_t)(niters + 1));
+    if (!w || !cprime) {
+        free(w);
+        free(cprime);
+        return -1;
+    }
+    const double k_pb = passband;
+    const double theta_pb = acos(1.0 - 0.5 * k_pb);
+    for (int i = 0; i <= niters; i++) {
+        const double a = ((double)i) * pi;
+        switch (window) {
+        case 0:
+            w[i] = 0.355768 + 0.487396 * cos(a / (niters + 1)) + 0.144232 * cos(2.0 * ((double)i) * pi / (niters + 1))
+                   + 0.012604 * cos(3.0 * ((double)i) * pi / (niters + 1));
+            break;
+        case 1:
+            w[i] = 0.42 + 0.5 * cos(a / (niters + 1)) + 0.08 * cos(2.0 * ((double)i) * pi / (niters + 1));
+            break;
+        case 2:
+            w[i] = 0.5 + 0.5 * cos(a / (double)(niters + 1));
+            break;
+        default:
+            w[i] = 0.54 + 0.46 * cos(a / (double)(niters + 1));
+        }
+    }
+    double f_kpb = 0.0, fprime_kpb, sigma = 0.0;
+    int done = 0;
+    for (int j = 0; !done && j < 500; j++) {
+        c[0] = w[0] * (theta_pb + sigma) / pi;
+        for (int i = 1; i <= niters; i++)
+            c[i] = 2.0 * w[i] * sin(((double)i) * (theta_pb + sigma)) / (((double)i) * pi);
+        cprime[niters] = 0.0;
+        cprime[niters - 1] = 0.0;
+        if (niters > 1)
+            cprime[niters - 2] = 2.0 * (niters - 1) * c[niters - 1];
+        for (int i = niters - 3; i >= 0; i--)
+            cprime[i] = cprime[i + 2] + 2.0 * (i + 1) * c[i + 1];
+        f_kpb = 0.0;
+        fprime_kpb = 0.0;
+        f_kpb += c[0];
+        fprime_kpb += cprime[0];
+        for (int i = 1; i <= niters; i++) {
+            if (i == 1) {
+                f_kpb += c[i] * (1.0 - 0.5 * k_pb);
+                fprime_kpb += cprime[i] * (1.0 - 0.5 * k_pb);
+            } else {
+                f_kpb += c[i] * cos(((double)i) * acos(1.0 - 0.5 * k_pb));
+                fprime_kpb += cprime[i] * cos(((double)i) * acos(1.0 - 0.5 * k_pb));
+            }
+        }
+        if (niters > 1) {
+            if (fabs(f_kpb - 1.0) >= 1e-3)
+                sigma -= (f_kpb - 1.0) / fprime_kpb;
+            else
+                done = 1;
+        } else {
+            done = 1;
+            sigma = 0.0;
+        }
+    }
+    free(w);
+    free(cprime);
+    return fabs(f_kpb - 1.0) >= 1e-3;
+}
+
+static int exceeds_edge_angle(const double *pts, int64_t p, int64_t a, int64_t b, double cos_edge_angle)
+{
+    double l1[3], l2[3];
+    for (int k = 0; k < 3; k++) {
+        l1[k] = pts[3 * p + k] - pts[3 * a + k];
+        l2[k] = pts[3 * b + k] - pts[3 * p + k];
+    }
+    const double n1 = sqrt(l1[0] * l1[0] + l1[1] * l1[1] + l1[2] * l1[2]);
+    if (n1 != 0.0)
+        for (int k = 0; k < 3; k++)
+            l1[k] /= n1;
+    const double n2 = sqrt(l2[0] * l2[0] + l2[1] * l2[1] + l2[2] * l2[2]);
+    if (n2 != 0.0)
+        for (int k = 0; k < 3; k++)
+            l2[k] /= n2;
+    return n1 >= 0.0 && n2 >= 0.0 && l1[0] * l2[0] + l1[1] * l2[1] + l1[2] * l2[2] < cos_edge_angle;
+}
+
+/* The smoothing stencils of npts points of ntri triangles (tri ntri*3): offsets (npts+1)
+ * into edges (6*ntri), count (npts) the stencil's length (0: the point stays), the stencil
+ * edges[offsets[p]] ... edges[offsets[p] + count[p] - 1]. pts (npts*3, double) for the
+ * angle between two boundary edges. */
+void tc_sinc_stencils(int64_t npts, int64_t ntri, const int64_t *tri, const double *pts, double cos_edge_angle, int64_t *offsets,
+                      int64_t *edges, uint8_t *count)
+{
+    for (int64_t p = 0; p <= npts; p++)
+        offsets[p] = 0;
+    for (int64_t t = 0; t < 3 * ntri; t++)
+        offsets[tri[t] + 1] += 2;
+    for (int64_t p = 0; p < npts; p++)
+        offsets[p + 1] += offsets[p];
+    int64_t *fill = malloc(sizeof(int64_t) * (size_t)(npts > 0 ? npts : 1));
+    for (int64_t p = 0; p < npts; p++)
+        fill[p] = offsets[p];
+    for (int64_t t = 0; t < ntri; t++) {
+        const int64_t a = tri[3 * t], b = tri[3 * t + 1], c = tri[3 * t + 2];
+        edges[fill[a]++] = c;
+        edges[fill[a]++] = b;
+        edges[fill[b]++] = a;
+        edges[fill[b]++] = c;
+        edges[fill[c]++] = b;
+        edges[fill[c]++] = a;
+    }
+    free(fill);
+    for (int64_t p = 0; p < npts; p++) {
+        int64_t *e = edges + offsets[p];
+        const int64_t n = offsets[p + 1] - offsets[p];
+        for (int64_t i = 1; i < n; i++) { /* insertion sort: a point has a few edges */
+            const int64_t v = e[i];
+            int64_t j = i - 1;
+            while (j >= 0 && e[j] > v) {
+                e[j + 1] = e[j];
+                j--;
+            }
+            e[j + 1] = v;
+        }
+        count[p] = 0;
+        if (n <= 0 || n >= 2 * 255 || n == 1)
+            continue;
+        int64_t total = 0, nb = 0, nnm = 0, bedge[2] = {0, 0}, start = 0, end = 1;
+        int fixed = 0;
+        for (;;) {
+            while (end < n && e[end] == e[start])
+                ++end;
+            const int64_t num = end - start;
+            if (num == 1) {
+                if (nb == 2) {
+                    fixed = 1;
+                    break;
+                }
+                bedge[nb++] = e[start];
+            } else if (num > 2) {
+                nnm++;
+            }
+            const int64_t id = e[start];
+            e[total++] = id;
+            for (int64_t i = 0; i < num - 1; i++)
+                e[total++] = id;
+            if (end >= n)
+                break;
+            start = end++;
+        }
+        if (fixed)
+            continue;
+        if (nb == 0) {
+            count[p] = (uint8_t)total;
+        } else if (nb == 2 && nnm == 0) {
+            if (exceeds_edge_angle(pts, p, bedge[0], bedge[1], cos_edge_angle))
+                continue;
+            e[0] = bedge[0];
+            e[1] = bedge[1];
+            count[p] = 2;
+        }
+    }
+}
+
+/* d += (xp - y) / m over the stencil's m ids e into x (the difference in T, the quotient in
+ * double, added in the stencil's order); an id repeated in a row gives the same quotient,
+ * divided once and added as often. */
+typedef double v2d __attribute__((vector_size(16)));
+
+#define SINC_LAPLACIAN(T)                                                                                                                 \
+    static inline void sinc_laplacian_##T(const T *xp, const T *x, const int64_t *e, int m, double *d)                                 \
+    {                                                                                                                                     \
+        const double dm = (double)m;                                                                                                      \
+        const v2d dm2 = {dm, dm};                                                                                                         \
+        int j = 0;                                                                                                                        \
+        while (j < m) {                                                                                                                   \
+            const int64_t id = e[j];                                                                                                      \
+            const T *y = x + 3 * id;                                                                                                      \
+            const v2d q01 = (v2d){(T)(xp[0] - y[0]), (T)(xp[1] - y[1])} / dm2; /* (two quotients in one instruction) */              \
+            const double q0 = q01[0], q1 = q01[1], q2 = (T)(xp[2] - y[2]) / dm;                                                           \
+            do {                                                                                                                          \
+                d[0] += q0;                                                                                                               \
+                d[1] += q1;                                                                                                               \
+                d[2] += q2;                                                                                                               \
+                j++;                                                                                                                      \
+            } while (j < m && e[j] == id);                                                                                                \
+        }                                                                                                                                 \
+    }
+SINC_LAPLACIAN(float)
+SINC_LAPLACIAN(double)
+
+/* One smoothing pass over the points lo <= p < hi (the passes of a range of points are
+ * independent: ranges may run side by side). first: x1 = x0 - L(x0) / 2 and
+ * s3 = ca x0 + cb x1 (L the stencil's Laplacian, the first iteration), else
+ * x2 = (x1 - x0) + x1 - L(x1) and s3 += ca x2. All arrays npts*3 of T. */
+#define SINC_PASS(NAME, T)                                                                                                                \
+    void NAME(int64_t lo, int64_t hi, const int64_t *offsets, const int64_t *edges, const uint8_t *count, int first, double ca, double cb, \
+              const T *restrict x0, T *restrict x1, T *restrict x2, T *restrict s3)                                                       \
+    {                                                                                                                                     \
+        for (int64_t p = lo; p < hi; p++) {                                                                                               \
+            const int64_t *e = edges + offsets[p];                                                                                        \
+            const int m = count[p];                                                                                                       \
+            double d[3] = {0.0, 0.0, 0.0};                                                                                                \
+            if (first) {                                                                                                                  \
+                const T *xp = x0 + 3 * p;                                                                                                 \
+                sinc_laplacian_##T(xp, x0, e, m, d);                                                                                      \
+                for (int k = 0; k < 3; k++) {                                                                                             \
+                    d[k] = xp[k] - 0.5 * d[k];                                                                                            \
+                    x1[3 * p + k] = (T)d[k];                                                                                              \
+                    s3[3 * p + k] = (T)(ca * xp[k] + cb * d[k]);                                                                          \
+                }                                                                                                                         \
+            } else {                                                                                                                      \
+                const T *p0 = x0 + 3 * p, *p1 = x1 + 3 * p;                                                                               \
+                sinc_laplacian_##T(p1, x1, e, m, d);                                                                                      \
+                for (int k = 0; k < 3; k++) {                                                                                             \
+                    const T a = (T)(p1[k] - p0[k]);                                                                                       \
+                    d[k] = (T)(a + p1[k]) - d[k];                                                                                         \
+                    x2[3 * p + k] = (T)d[k];                                                                                              \
+                    s3[3 * p + k] = (T)(s3[3 * p + k] + ca * d[k]);                                                                       \
+                }                                                                                                                         \
+            }                                                                                                                             \
+        }                                                                                                                                 \
+    }
+
+SINC_PASS(tc_sinc_pass_f32, float)
+SINC_PASS(tc_sinc_pass_f64, double)

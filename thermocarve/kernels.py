@@ -1,8 +1,8 @@
 """The compiled kernels (``thermocarve/_ckernels.c``), loaded with ctypes.
 
 The C file is built by ``pip install`` (an optional extension: without a C compiler the
-install goes on without it). Each kernel has a numpy reference next to its caller that
-gives the same bits; :func:`available` says whether the compiled one is used.
+install goes on without it). Each kernel has a reference next to its caller that gives
+the same bits (numpy; for the surface's smoothing VTK's own filter); :func:`available` says whether the compiled one is used.
 ``THERMOCARVE_KERNELS=numpy`` turns the compiled kernels off (to compare, or to rule
 them out).
 """
@@ -42,11 +42,17 @@ def _declare(lib):
         "tc_visible": (i64, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), i64, i64, i64, dbl, dbl, ctypes.c_int, dbl, dbl, dbl,
                              p(dbl), p(u8), p(f32), dbl, p(i64), p(dbl)]),
         "tc_bilinear": (None, [p(dbl), i64, i64, p(dbl), p(dbl), i64, p(dbl)]),
+        "tc_bilinear_f32": (None, [p(f32), i64, i64, p(dbl), p(dbl), i64, p(dbl)]),
+        "tc_accumulate": (None, [i64, p(i64), p(dbl), p(dbl), dbl, p(dbl), p(dbl), p(dbl), p(dbl), p(i32)]),
         "tc_carve_level": (i64, [i64, p(i32), p(u8), p(i16), ctypes.c_int, p(dbl), dbl, p(dbl), p(dbl), i64, p(dbl), p(i64), p(i64), p(p(i32)),
                                  p(i64), p(p(u8)), p(u8), ctypes.c_int, ctypes.c_int, i64, p(i32), p(i32), p(u8), p(i16), p(u8), p(i64)]),
         "tc_project_pinhole": (None, [i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_fill_cubes": (None, [i64, p(i32), i64, p(i64), p(i64), p(u8)]),
         "tc_signed_volume": (dbl, [i64, p(dbl), p(i64)]),
+        "tc_sinc_coefficients": (ctypes.c_int, [ctypes.c_int, dbl, ctypes.c_int, p(dbl)]),
+        "tc_sinc_stencils": (None, [i64, i64, p(i64), p(dbl), dbl, p(i64), p(i64), p(u8)]),
+        "tc_sinc_pass_f32": (None, [i64, i64, p(i64), p(i64), p(u8), ctypes.c_int, dbl, dbl, p(f32), p(f32), p(f32), p(f32)]),
+        "tc_sinc_pass_f64": (None, [i64, i64, p(i64), p(i64), p(u8), ctypes.c_int, dbl, dbl, p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_newton_residuals": (None, [i64, i64, p(i64), p(i64), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
     }
     for name, (restype, argtypes) in signatures.items():
