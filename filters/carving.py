@@ -38,7 +38,7 @@ import numpy as np
 
 from ..errors import CarvingError
 from ..kernels import library, pointer
-from ..threads import ordered_map
+from ..threads import ordered_imap, ordered_map, worker_count
 
 __all__ = ["CarveResult", "CarvingError", "CarvingWarning", "carve_grid", "octree_carve", "bounds_from_cameras", "OUTSIDE_IMAGE"]
 
@@ -439,17 +439,20 @@ def octree_carve(
         leaf = level == max_level
         row = {"level": level, "tested": 0, "outside": 0, "inside": 0, "ambiguous": 0}
         next_parts = []
-        step = max(1, CHUNK_CUBES // 8) if expand else CHUNK_CUBES
-        for c0 in range(0, len(parents[0]), step):
-            kept, ambiguous, status = carver.level(parents, c0, c0 + step, expand, leaf, cube_origin, h, k_out, bmin, bmax,
-                                                   conservative=_conservative_leaves, want_status=tree is not None)
+        chunks = _level_chunks(len(parents[0]), max(1, CHUNK_CUBES // 8) if expand else CHUNK_CUBES)
+
+        def one(chunk, parents=parents, expand=expand, leaf=leaf, h=h):
+            return carver.level(parents, chunk[0], chunk[1], expand, leaf, cube_origin, h, k_out, bmin, bmax,
+                                conservative=_conservative_leaves, want_status=tree is not None)
+
+        for (c0, c1), (kept, ambiguous, status) in zip(chunks, ordered_imap(one, chunks)):
             if len(ambiguous[0]):
                 next_parts.append(ambiguous)
             if tree is not None:
                 tree.append((level, status))
             if len(kept):
                 full.append((level, kept))
-            tested = (8 if expand else 1) * len(parents[0][c0 : c0 + step])
+            tested = (8 if expand else 1) * (c1 - c0)
             row["tested"] += tested
             row["inside"] += len(kept)
             row["ambiguous"] += len(ambiguous[0])
@@ -680,6 +683,18 @@ class _KernelViews:
             raise MemoryError("the carving kernel could not allocate its view tables")
         n_kept, n_amb = int(counts[0]), int(counts[1])
         return kept[:n_kept].copy(), (amb_ijk[:n_amb].copy(), amb_pending[:n_amb].copy(), amb_outs[:n_amb].copy()), status
+
+
+LEVEL_CUBES_ON_THREADS = 4096  # parents of a level from which its chunks are classified side by side
+
+
+def _level_chunks(n, step):
+    """A level's ``n`` parents as ranges ``(c0, c1)`` of at most ``step``, and, from
+    :data:`LEVEL_CUBES_ON_THREADS` parents, at least one a thread (the chunks are
+    independent: the same cubes and decisions however the level is cut)."""
+    if n >= LEVEL_CUBES_ON_THREADS:
+        step = min(step, -(-n // worker_count(n)))
+    return [(c0, min(c0 + step, n)) for c0 in range(0, n, step)]
 
 
 def _faces_touched(lo, hi, idx_lo, idx_hi):

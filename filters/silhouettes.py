@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["SilhouetteStats", "SilhouetteWarning", "extract_silhouette", "silhouette_stats", "evaluate_expression", "METHODS"]
+__all__ = ["SilhouetteStats", "SilhouetteWarning", "extract_silhouette", "silhouette_stats", "morphology", "fill_holes_4", "evaluate_expression", "METHODS"]
 
 METHODS = ("auto", "otsu", "threshold", "background", "color", "expression", "mask")
 # what a pipeline stage can use: "background" needs a background frame, which only a
@@ -145,15 +145,22 @@ def _largest_component(mask):
     return labels == best
 
 
+def _bounding_box(mask):
+    """``(area, (u_min, v_min, u_max, v_max))`` of a boolean mask's pixels (OpenCV's pixel
+    count and bounding rectangle), ``(0, None)`` for none."""
+    m = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+    area = int(cv2.countNonZero(m))
+    if not area:
+        return 0, None
+    u, v, w, h = cv2.boundingRect(m)
+    return area, (int(u), int(v), int(u + w - 1), int(v + h - 1))
+
+
 def silhouette_stats(mask):
     mask = np.asarray(mask, dtype=bool)
-    area = int(mask.sum())
+    area, box = _bounding_box(mask)
     touches = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
-    if area:
-        vs, us = np.nonzero(mask)
-        bbox = (int(us.min()), int(vs.min()), int(us.max()), int(vs.max()))
-    else:
-        bbox = (-1, -1, -1, -1)
+    bbox = box if box is not None else (-1, -1, -1, -1)
     return SilhouetteStats(area, area / mask.size, touches, area == 0, area == mask.size, bbox)
 
 
@@ -161,13 +168,56 @@ def fill_holes_4(mask):
     """``scipy.ndimage.binary_fill_holes`` with its default (4-connected) structure: the
     background that cannot reach the image's border through 4-connected background
     pixels joins the mask; by one OpenCV flood fill from a frame of background around
-    the image."""
+    the mask's bounding box grown by a pixel (every background pixel outside that box
+    reaches the border, and every path to it from inside crosses the box's ring)."""
     mask = np.asarray(mask, dtype=bool)
     h, w = mask.shape
-    work = np.zeros((h + 2, w + 2), dtype=np.uint8)
-    work[1:-1, 1:-1] = mask
+    _, box = _bounding_box(mask)
+    if box is None:
+        return mask.copy()
+    u0, v0, u1, v1 = max(box[0] - 1, 0), max(box[1] - 1, 0), min(box[2] + 2, w), min(box[3] + 2, h)
+    work = np.zeros((v1 - v0 + 2, u1 - u0 + 2), dtype=np.uint8)
+    work[1:-1, 1:-1] = mask[v0:v1, u0:u1]
     cv2.floodFill(work, None, (0, 0), 2, flags=4)
-    return work[1:-1, 1:-1] != 2
+    out = np.zeros((h, w), dtype=bool)
+    out[v0:v1, u0:u1] = work[1:-1, 1:-1] != 2
+    return out
+
+
+def morphology(mask, *, opening=0, closing=0, dilate=0, erode=0, crop=True):
+    """A boolean mask opened, closed, dilated and eroded (OpenCV, elliptic elements of
+    these radii in px, 0 for none; the closing and the erosion replicate the border).
+    ``crop``: worked out on the mask's bounding box grown by every radius the chain
+    reaches through (and two pixels more) only: outside it the result is background, and
+    within it the same pixels as on the whole image."""
+    radii = [int(r) if r and r > 0 else 0 for r in (opening, closing, dilate, erode)]
+    mask = np.asarray(mask, dtype=bool)
+    if not any(radii):
+        return mask.copy()
+    if crop:
+        _, box = _bounding_box(mask)
+        out = np.zeros(mask.shape, dtype=bool)
+        if box is not None:
+            grow = 2 * radii[0] + 2 * radii[1] + radii[2] + radii[3] + 2
+            h, w = mask.shape
+            v0, v1, u0, u1 = max(box[1] - grow, 0), min(box[3] + grow + 1, h), max(box[0] - grow, 0), min(box[2] + grow + 1, w)
+            out[v0:v1, u0:u1] = morphology(mask[v0:v1, u0:u1], opening=opening, closing=closing, dilate=dilate, erode=erode, crop=False)
+        return out
+    opening, closing, dilate, erode = radii
+    m = mask.astype(np.uint8)
+
+    def element(r):
+        return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+
+    if opening:
+        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, element(opening))
+    if closing:
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, element(closing), borderType=cv2.BORDER_REPLICATE)
+    if dilate:
+        m = cv2.dilate(m, element(dilate))
+    if erode:
+        m = cv2.erode(m, element(erode), borderType=cv2.BORDER_REPLICATE)
+    return m.astype(bool)
 
 
 def extract_silhouette(
@@ -273,20 +323,7 @@ def extract_silhouette(
         rgb = frame if frame.ndim == 3 else np.repeat(frame[..., None], 3, axis=2)
         out = evaluate_expression(expression, rgb)
 
-    m = out.astype(np.uint8)
-    if opening and opening > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * opening + 1, 2 * opening + 1))
-        m = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
-    if closing and closing > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * closing + 1, 2 * closing + 1))
-        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k, borderType=cv2.BORDER_REPLICATE)
-    if dilate and dilate > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * dilate + 1, 2 * dilate + 1))
-        m = cv2.dilate(m, k)
-    if erode and erode > 0:
-        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode + 1, 2 * erode + 1))
-        m = cv2.erode(m, k, borderType=cv2.BORDER_REPLICATE)
-    out = m.astype(bool)
+    out = morphology(out, opening=opening, closing=closing, dilate=dilate, erode=erode)
     if fill_holes:
         out = fill_holes_4(out)
     if keep_largest:

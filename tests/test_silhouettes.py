@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from thermocarve.filters.silhouettes import SilhouetteWarning, evaluate_expression, extract_silhouette, fill_holes_4, silhouette_stats
+from thermocarve.filters.silhouettes import SilhouetteWarning, evaluate_expression, extract_silhouette, fill_holes_4, morphology, silhouette_stats
 from thermocarve.scan import load_scan
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
@@ -102,3 +102,38 @@ def test_hole_filling_is_scipys(density):
     filled = fill_holes_4(mask)
     assert np.array_equal(filled, binary_fill_holes(mask))
     assert filled.sum() > mask.sum()
+    # the same mask within a wide frame of background, and cut to touch one or two sides
+    framed = np.zeros((120, 150), dtype=bool)
+    framed[20:87, 31:122] = mask
+    for m in (framed, framed[20:, :], framed[:87, 31:], np.zeros((9, 9), dtype=bool), np.ones((9, 9), dtype=bool)):
+        assert np.array_equal(fill_holes_4(m), binary_fill_holes(m))
+
+
+@pytest.mark.parametrize("radii", [(1, 2, 0, 0), (0, 3, 0, 0), (2, 0, 4, 3), (1, 1, 10, 7), (0, 0, 0, 5)])
+def test_morphology_on_the_masks_box_equals_the_whole_image(radii):
+    # specks, gaps and blobs inside the image, near its border and across it
+    rng = np.random.default_rng(sum(radii))
+    yy, xx = np.mgrid[0:90, 0:120]
+    mask = np.zeros((90, 120), dtype=bool)
+    for cx, cy, r in ((60, 45, 20), (rng.uniform(-5, 10), rng.uniform(20, 70), 12), (100, 80, 3)):
+        mask |= (xx - cx) ** 2 + (yy - cy) ** 2 < r * r
+    mask ^= rng.random(mask.shape) < 0.03
+    inner = np.zeros_like(mask)
+    inner[30:60, 40:80] = mask[30:60, 40:80]
+    opening, closing, dilate, erode = radii
+    for m in (mask, inner, np.zeros_like(mask)):
+        a = morphology(m, opening=opening, closing=closing, dilate=dilate, erode=erode)
+        assert np.array_equal(a, morphology(m, opening=opening, closing=closing, dilate=dilate, erode=erode, crop=False))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_silhouette_stats_count_and_box_the_pixels(seed):
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((70, 90), dtype=bool)
+    mask[rng.integers(5, 30) : rng.integers(40, 65), rng.integers(3, 40) : rng.integers(50, 88)] = True
+    mask &= rng.random(mask.shape) < 0.6
+    vs, us = np.nonzero(mask)
+    stats = silhouette_stats(mask)
+    assert stats.area == len(vs) and stats.bbox == (us.min(), vs.min(), us.max(), vs.max()) and not stats.touches_border
+    empty = silhouette_stats(np.zeros((4, 5), dtype=bool))
+    assert empty.area == 0 and empty.empty and empty.bbox == (-1, -1, -1, -1)
