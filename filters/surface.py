@@ -204,6 +204,9 @@ def smooth_windowed_sinc(poly, iterations=20, passband=0.1, *, compiled=None):
     return out
 
 
+SMOOTH_POINTS_A_THREAD = 20_000  # a mesh's points from which its smoothing passes take a second thread (and so on)
+
+
 def _smooth_compiled(lib, poly, iterations, passband):
     """The smoothed points ((N, 3), the points' own type) of a triangle-only vtkPolyData
     by the kernels: the stencils, the coefficients, the normalisation into the unit cube
@@ -216,8 +219,8 @@ def _smooth_compiled(lib, poly, iterations, passband):
     n = len(x)
     i64, dp, u8 = ctypes.c_int64, ctypes.c_double, ctypes.c_uint8
     offsets, edges, count = np.empty(n + 1, dtype=np.int64), np.empty(2 * len(tri), dtype=np.int64), np.empty(n, dtype=np.uint8)
-    lib.tc_sinc_stencils(n, len(tri) // 3, pointer(tri, i64), pointer(np.ascontiguousarray(x, dtype=np.float64), dp), math.cos(math.radians(15.0)),
-                         pointer(offsets, i64), pointer(edges, i64), pointer(count, u8))
+    if lib.tc_sinc_edges(n, len(tri) // 3, pointer(tri, i64), pointer(offsets, i64), pointer(edges, i64)) != 0:
+        raise MemoryError("the smoothing kernel could not allocate its edge lists")
     c = np.empty(iterations + 1)
     lib.tc_sinc_coefficients(iterations, passband, _window_function(), pointer(c, dp))
     centre, length = np.array(poly.GetCenter(), dtype=np.float64), float(poly.GetLength())
@@ -225,15 +228,20 @@ def _smooth_compiled(lib, poly, iterations, passband):
     x1, x2, s3 = (np.empty_like(x0) for _ in range(3))
     step = lib.tc_sinc_pass_f32 if dtype == np.float32 else lib.tc_sinc_pass_f64
     stencil = (pointer(offsets, i64), pointer(edges, i64), pointer(count, u8))
-    ranges = _ranges(n, worker_count(2) if n >= 20000 else 1)
+    ranges = _ranges(n, worker_count(max(1, n // SMOOTH_POINTS_A_THREAD)))
     with ThreadPoolExecutor(len(ranges)) if len(ranges) > 1 else nullcontext() as pool:
 
-        def one_pass(first, ca, cb, a, b, out):
-            calls = [(lo, hi, *stencil, first, ca, cb, pointer(a, ct), pointer(b, ct), pointer(out, ct), pointer(s3, ct)) for lo, hi in ranges]
+        def side_by_side(fn, calls):  # (the kernels release Python's lock)
             if pool is None:
-                step(*calls[0])
-            else:  # the kernel releases Python's lock
-                list(pool.map(lambda call: step(*call), calls))
+                fn(*calls[0])
+            else:
+                list(pool.map(lambda call: fn(*call), calls))
+
+        xd = np.ascontiguousarray(x, dtype=np.float64)
+        side_by_side(lib.tc_sinc_classify, [(lo, hi, pointer(xd, dp), math.cos(math.radians(15.0)), *stencil) for lo, hi in ranges])
+
+        def one_pass(first, ca, cb, a, b, out):
+            side_by_side(step, [(lo, hi, *stencil, first, ca, cb, pointer(a, ct), pointer(b, ct), pointer(out, ct), pointer(s3, ct)) for lo, hi in ranges])
 
         one_pass(1, c[0], c[1], x0, x1, x2)
         bufs = [x0, x1, x2]

@@ -733,12 +733,14 @@ static int exceeds_edge_angle(const double *pts, int64_t p, int64_t a, int64_t b
     return n1 >= 0.0 && n2 >= 0.0 && l1[0] * l2[0] + l1[1] * l2[1] + l1[2] * l2[2] < cos_edge_angle;
 }
 
-/* The smoothing stencils of npts points of ntri triangles (tri ntri*3): offsets (npts+1)
- * into edges (6*ntri), count (npts) the stencil's length (0: the point stays), the stencil
- * edges[offsets[p]] ... edges[offsets[p] + count[p] - 1]. pts (npts*3, double) for the
- * angle between two boundary edges. */
-void tc_sinc_stencils(int64_t npts, int64_t ntri, const int64_t *tri, const double *pts, double cos_edge_angle, int64_t *offsets,
-                      int64_t *edges, uint8_t *count)
+/* The smoothing stencils of npts points of ntri triangles (tri ntri*3), in two steps.
+ * tc_sinc_edges: offsets (npts+1) into edges (6*ntri), each point's incident edges (the
+ * other end, twice for an edge of two triangles); returns 0, or -1 where it could not
+ * allocate. tc_sinc_classify, for the points lo <= p < hi (ranges may run side by side):
+ * the edges sorted, the stencil written at the start of the point's edges, count[p] its
+ * length (0: the point stays); pts (npts*3, double) for the angle between two boundary
+ * edges. */
+int tc_sinc_edges(int64_t npts, int64_t ntri, const int64_t *tri, int64_t *offsets, int64_t *edges)
 {
     for (int64_t p = 0; p <= npts; p++)
         offsets[p] = 0;
@@ -747,6 +749,8 @@ void tc_sinc_stencils(int64_t npts, int64_t ntri, const int64_t *tri, const doub
     for (int64_t p = 0; p < npts; p++)
         offsets[p + 1] += offsets[p];
     int64_t *fill = malloc(sizeof(int64_t) * (size_t)(npts > 0 ? npts : 1));
+    if (!fill)
+        return -1;
     for (int64_t p = 0; p < npts; p++)
         fill[p] = offsets[p];
     for (int64_t t = 0; t < ntri; t++) {
@@ -759,7 +763,12 @@ void tc_sinc_stencils(int64_t npts, int64_t ntri, const int64_t *tri, const doub
         edges[fill[c]++] = a;
     }
     free(fill);
-    for (int64_t p = 0; p < npts; p++) {
+    return 0;
+}
+
+void tc_sinc_classify(int64_t lo, int64_t hi, const double *pts, double cos_edge_angle, const int64_t *offsets, int64_t *edges, uint8_t *count)
+{
+    for (int64_t p = lo; p < hi; p++) {
         int64_t *e = edges + offsets[p];
         const int64_t n = offsets[p + 1] - offsets[p];
         for (int64_t i = 1; i < n; i++) { /* insertion sort: a point has a few edges */
