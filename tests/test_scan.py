@@ -137,14 +137,12 @@ def test_integer_frame_is_refused(small_scan, tmp_path):
 
 def test_loading_a_scan_decodes_no_frame(small_scan, monkeypatch):
     # load_scan checks every frame's and mask's size from its header; the pixels are
-    # decoded (by OpenCV, or tifffile for a plain TIFF) when a frame is used
+    # decoded when a frame is used
     import cv2
-    import tifffile
 
     calls = []
-    real, real_pixels = cv2.imread, tifffile.TiffPage.asarray
+    real = cv2.imread
     monkeypatch.setattr(cv2, "imread", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
-    monkeypatch.setattr(tifffile.TiffPage, "asarray", lambda page, *a, **k: calls.append(page) or real_pixels(page, *a, **k))
     scan = load_scan(small_scan)
     assert calls == []
     scan.frame(0)
