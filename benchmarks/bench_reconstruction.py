@@ -39,12 +39,16 @@ from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, 
 
 
 def best_of(fn, repeat):
-    times, out = [], None
+    """The fastest of ``repeat`` calls: its time and its result (a reconstruction's stage
+    times then come from the same run as its total)."""
+    best, out = None, None
     for _ in range(repeat):
         t = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t)
-    return min(times), out
+        result = fn()
+        t = time.perf_counter() - t
+        if best is None or t < best:
+            best, out = t, result
+    return best, out
 
 
 def run_case(kind, folder, *, size, views, level, repeat, with_open3d, with_level9):
@@ -66,6 +70,9 @@ def run_case(kind, folder, *, size, views, level, repeat, with_open3d, with_leve
     row.update(
         reconstruct_s=t_rec,
         reconstruct_fraction_of_dense=t_rec / t_dense,
+        # the issue's "whole reconstruct": read, silhouettes, carving, surface, fusion (the same run, its cooling fit taken out)
+        reconstruct_without_cooling_s=t_rec - summary["timings"]["cooling"],
+        without_cooling_fraction_of_dense=(t_rec - summary["timings"]["cooling"]) / t_dense,
         reconstruct_stages={k: v for k, v in summary["timings"].items() if k != "total"},
         n_points=summary["n_points"],
         kernels="compiled" if kernels.available() else "numpy",
@@ -123,15 +130,17 @@ def main(argv=None):
         )
     print()
     stages = ("read", "silhouettes", "carving", "surface", "fusion", "cooling")
-    header = f"{'reconstruct':12} " + " ".join(f"{k[:11]:>11}" for k in stages) + f" {'total s':>8} {'/dense':>7} {'numpy s':>8} {'x numpy':>8} {'same T':>7}"
+    header = f"{'reconstruct':12} " + " ".join(f"{k[:11]:>11}" for k in stages) + f" {'total s':>8} {'/dense':>7} {'no cool':>8} {'/dense':>7}"
+    header += f" {'numpy s':>8} {'x numpy':>8} {'same T':>7}"
     print(header)
     print("-" * len(header))
     for r in rows:
         st = r["reconstruct_stages"]
         print(f"{r['case']:12} " + " ".join(f"{st[k]:11.3f}" for k in stages)
-              + f" {r['reconstruct_s']:8.3f} {r['reconstruct_fraction_of_dense']:7.3f} {r['numpy_reconstruct_s']:8.3f} {r['kernel_speedup']:8.2f} {r['fused_identical']!s:>7}")
+              + f" {r['reconstruct_s']:8.3f} {r['reconstruct_fraction_of_dense']:7.3f} {r['reconstruct_without_cooling_s']:8.3f}"
+              + f" {r['without_cooling_fraction_of_dense']:7.3f} {r['numpy_reconstruct_s']:8.3f} {r['kernel_speedup']:8.2f} {r['fused_identical']!s:>7}")
     targets = {"speedup_vs_dense": ">= 100 (sphere), >= 50 (torus)", "speedup_vs_open3d": ">= 150 (sphere)", "fusion s": "<= 0.2",
-               "reconstruct_s": "<= 0.4", "reconstruct_fraction_of_dense": "<= 1/25", "level9_speedup": ">= 60", "level9_peak_memory_mb": "< 1536",
+               "reconstruct_without_cooling_s": "<= 0.4", "without_cooling_fraction_of_dense": "<= 1/25", "level9_speedup": ">= 60", "level9_peak_memory_mb": "< 1536",
                "fused_identical": "the compiled kernels give the numpy references' temperatures"}
     out = {"machine": {"platform": platform.platform(), "python": platform.python_version(), "numpy": np.__version__, "cpu_count": os.cpu_count()},
            "targets": targets, "quick": args.quick, "rows": rows}

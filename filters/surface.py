@@ -29,13 +29,13 @@ from vtkmodules.vtkFiltersCore import (
 )
 from vtkmodules.vtkFiltersGeneral import vtkDiscreteFlyingEdges3D, vtkTransformFilter
 
-from thermocarve.vtkglue.arrays import polydata_arrays
+from thermocarve.vtkglue.arrays import cell_array, polydata_arrays
 
 from ..errors import InputError
 from ..kernels import library, pointer
 from ..threads import worker_count
 
-__all__ = ["occupancy_image", "extract_surface", "band_surface", "smooth_windowed_sinc", "BrickGrid", "clean_mesh", "mesh_volume_area"]
+__all__ = ["occupancy_image", "extract_surface", "band_surface", "smooth_windowed_sinc", "point_normals", "BrickGrid", "clean_mesh", "mesh_volume_area"]
 
 
 def occupancy_image(result, *, pad=1):
@@ -130,20 +130,17 @@ def _smooth_and_orient(last, smoothing_iterations, passband):
         smoothed = smooth_windowed_sinc(last.GetOutputDataObject(0), smoothing_iterations, passband)
         last = vtkTrivialProducer()
         last.SetOutput(smoothed)
-    tri = vtkTriangleFilter()
-    tri.SetInputConnection(last.GetOutputPort())
-    normals = vtkPolyDataNormals()
-    normals.SetInputConnection(tri.GetOutputPort())
-    normals.ComputePointNormalsOn()
-    normals.ComputeCellNormalsOff()
-    normals.SplittingOff()
+    last.Update()
+    mesh = last.GetOutputDataObject(0)
+    if not _triangles_only(mesh):
+        tri = vtkTriangleFilter()
+        tri.SetInputData(mesh)
+        tri.Update()
+        mesh = tri.GetOutput()
     # flying edges already orients every triangle consistently (outwards for a solid whose
     # inside is above the iso-value); the signed volume checks it instead of the far
     # costlier consistency traversal
-    normals.ConsistencyOff()
-    normals.AutoOrientNormalsOff()
-    normals.Update()
-    out = normals.GetOutput()
+    out = point_normals(mesh)
     if out.GetNumberOfPoints() and _signed_volume(out) < 0:
         rev = vtkReverseSense()
         rev.SetInputData(out)
@@ -154,6 +151,87 @@ def _smooth_and_orient(last, smoothing_iterations, passband):
     result = type(out)()
     result.ShallowCopy(out)
     return result
+
+
+def _triangles_only(poly):
+    """Whether a vtkPolyData's cells are all triangles (polygons of three points), and it
+    has some."""
+    n = poly.GetNumberOfPolys()
+    return n > 0 and poly.GetNumberOfCells() == n and poly.GetPolys().GetNumberOfConnectivityIds() == 3 * n
+
+
+def point_normals(poly, *, compiled=None):
+    """Outward point ``Normals`` of a closed, consistently wound mesh: vtkPolyDataNormals
+    with Splitting, Consistency and AutoOrientNormals off (each point's normal the
+    normalised sum of its triangles' unit normals). A mesh of triangles is done by the
+    compiled kernel where it is built and gives the running VTK's bits (its arithmetic
+    changed in 9.3: which one is found once, on a small mesh, against VTK's own filter;
+    where neither matches, VTK's filter is used); ``compiled=False``, or other cells:
+    VTK's filter. Returns a new vtkPolyData (the input's points, cells and data, and
+    the normals)."""
+    lib = library() if compiled is None or compiled else None
+    style = _normals_style() if lib is not None else None
+    points = poly.GetPoints()
+    if style is None or points is None or points.GetDataType() not in (VTK_FLOAT, VTK_DOUBLE) or not _triangles_only(poly):
+        return _vtk_point_normals(poly)
+    out = vtkPolyData()
+    out.ShallowCopy(poly)
+    normals = _point_normals_compiled(lib, vtk_to_numpy(points.GetData()), vtk_to_numpy(poly.GetPolys().GetConnectivityArray()), style)
+    arr = numpy_to_vtk(normals, deep=True)
+    arr.SetName("Normals")
+    out.GetPointData().SetNormals(arr)
+    return out
+
+
+def _vtk_point_normals(poly):
+    normals = vtkPolyDataNormals()
+    normals.SetInputData(poly)
+    normals.ComputePointNormalsOn()
+    normals.ComputeCellNormalsOff()
+    normals.SplittingOff()
+    normals.ConsistencyOff()
+    normals.AutoOrientNormalsOff()
+    normals.Update()
+    out = vtkPolyData()
+    out.ShallowCopy(normals.GetOutput())
+    return out
+
+
+def _point_normals_compiled(lib, x, connectivity, style):
+    x = np.ascontiguousarray(x)
+    tri = np.ascontiguousarray(connectivity, dtype=np.int64)
+    out = np.empty((len(x), 3), dtype=np.float32)
+    f32 = x.dtype == np.float32
+    fn = lib.tc_point_normals_f32 if f32 else lib.tc_point_normals_f64
+    x = x if f32 else x.astype(np.float64, copy=False)
+    fn(len(x), len(tri) // 3, pointer(x, ctypes.c_float if f32 else ctypes.c_double), pointer(tri, ctypes.c_int64), int(style), pointer(out, ctypes.c_float))
+    return out
+
+
+@cache
+def _normals_style():
+    """Which arithmetic of vtkPolyDataNormals the running VTK has (0: VTK 9.3 and later, 1:
+    VTK 9.2), found on a bumpy float32 sheet whose normals tell them apart; ``None`` where
+    the kernel matches neither (VTK's filter is then used)."""
+    rng = np.random.default_rng(11)
+    n = 24
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    # (about the origin: the differences of coordinates of either sign are rounded in float)
+    pts = np.column_stack([(i.ravel() - 11.3) * 0.37, (j.ravel() - 12.1) * 0.41, rng.normal(0, 0.3, n * n)]).astype(np.float32)
+    a = (i[:-1, :-1] * n + j[:-1, :-1]).ravel()
+    tris = np.concatenate([np.column_stack([a, a + n, a + n + 1]), np.column_stack([a, a + n + 1, a + 1])])
+    sheet = vtkPolyData()
+    points = vtkPoints()
+    points.SetData(numpy_to_vtk(pts, deep=True))
+    sheet.SetPoints(points)
+    sheet.SetPolys(cell_array(tris))
+    reference = vtk_to_numpy(_vtk_point_normals(sheet).GetPointData().GetNormals())
+    lib = library()
+    styles = [_point_normals_compiled(lib, pts, tris.ravel(), style) for style in (0, 1)]
+    if np.array_equal(styles[0], styles[1]):
+        return None  # (the sheet would not tell them apart)
+    matches = [style for style in (0, 1) if np.array_equal(styles[style], reference)]
+    return matches[0] if matches else None
 
 
 def _sinc_filter(iterations, passband):

@@ -12,7 +12,7 @@ from thermocarve.filters.carving import bounds_from_cameras, octree_carve
 from thermocarve.filters.cooling import Observations, compensate_newton
 from thermocarve.filters.fusion import FusionView, fuse_temperatures
 from thermocarve.filters.pipeline import reconstruct
-from thermocarve.filters.surface import _signed_volume, smooth_windowed_sinc
+from thermocarve.filters.surface import _normals_style, _signed_volume, point_normals, smooth_windowed_sinc
 from thermocarve.scan import load_scan
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 from thermocarve.vtkglue.arrays import polydata, polydata_arrays
@@ -264,3 +264,23 @@ def test_depth_edges_on_the_covered_box_equal_those_of_the_whole_image(seed):
             assert a.any() and np.array_equal(a, fusion._depth_edges(zbuf, 60.0, radius, crop=False))
     empty = np.full((60, 80), np.inf)
     assert not fusion._depth_edges(empty, 60.0, 2).any()
+
+
+def test_compiled_normals_give_the_vtk_filters_bits():
+    # the reference is VTK's vtkPolyDataNormals (Splitting, Consistency and AutoOrient
+    # off), whose arithmetic changed in 9.3: the kernel finds which and matches it
+    assert _normals_style() is not None
+    pole_pts, pole_tris = _lat_long_sphere(3.0, 150, 20)
+    meshes = [smooth_windowed_sinc(_blob_surface(), 20, 0.1), _blob_surface(), _open_and_non_manifold_mesh(), polydata(pole_pts, pole_tris)]
+    for mesh in meshes:
+        compiled = point_normals(mesh)
+        reference = point_normals(mesh, compiled=False)
+        a, b = (vtk_to_numpy(m.GetPointData().GetNormals()) for m in (compiled, reference))
+        assert a.dtype == b.dtype == np.float32 and a.shape == (mesh.GetNumberOfPoints(), 3)
+        assert np.array_equal(a, b)
+        assert compiled.GetNumberOfCells() == mesh.GetNumberOfCells()
+    # unit outward normals of the sphere (its triangles wind outwards): along the radius
+    n = vtk_to_numpy(point_normals(meshes[3]).GetPointData().GetNormals())
+    inner = np.abs(pole_pts[:, 2]) < 2.9  # (the rings next to the poles lean on their thin triangles)
+    assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-6)
+    assert np.min(np.einsum("ij,ij->i", n[inner], pole_pts[inner] / 3.0)) > 0.99

@@ -882,3 +882,52 @@ SINC_LAPLACIAN(double)
 
 SINC_PASS(tc_sinc_pass_f32, float)
 SINC_PASS(tc_sinc_pass_f64, double)
+
+/* filters/surface.py: point_normals(), vtkPolyDataNormals' point normals (Splitting,
+ * Consistency and AutoOrientNormals off) of a mesh of ntri triangles (tri ntri*3) of
+ * npts points x (npts*3 of T): each triangle's normal, from VTK 9.3 (style 0)
+ * (b - a) x (c - a) with the differences in T, in VTK 9.2 (style 1) (c - b) x (a - b)
+ * with them in double; the cross product and its normalisation in double, kept as
+ * float; each point's the sum of its triangles' in float, in the triangles' order,
+ * normalised in float (the length's square root in double). out (npts*3 float) is
+ * zeroed here. */
+#define POINT_NORMALS(NAME, T)                                                                                                            \
+    void NAME(int64_t npts, int64_t ntri, const T *x, const int64_t *tri, int style, float *out)                                          \
+    {                                                                                                                                     \
+        for (int64_t i = 0; i < 3 * npts; i++)                                                                                            \
+            out[i] = 0.0f;                                                                                                                \
+        for (int64_t t = 0; t < ntri; t++) {                                                                                              \
+            const T *a = x + 3 * tri[3 * t], *b = x + 3 * tri[3 * t + 1], *c = x + 3 * tri[3 * t + 2];                                   \
+            double v1[3], v2[3];                                                                                                          \
+            for (int k = 0; k < 3; k++) {                                                                                                 \
+                v1[k] = style ? (double)c[k] - (double)b[k] : (double)(T)(b[k] - a[k]);                                                   \
+                v2[k] = style ? (double)a[k] - (double)b[k] : (double)(T)(c[k] - a[k]);                                                   \
+            }                                                                                                                             \
+            double n[3] = {v1[1] * v2[2] - v1[2] * v2[1], v1[2] * v2[0] - v1[0] * v2[2], v1[0] * v2[1] - v1[1] * v2[0]};                  \
+            const double den = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);                                                             \
+            if (den != 0.0)                                                                                                               \
+                for (int k = 0; k < 3; k++)                                                                                               \
+                    n[k] /= den;                                                                                                          \
+            const float nf[3] = {(float)n[0], (float)n[1], (float)n[2]};                                                                  \
+            for (int j = 0; j < 3; j++) {                                                                                                 \
+                float *o = out + 3 * tri[3 * t + j];                                                                                      \
+                o[0] = o[0] + nf[0];                                                                                                      \
+                o[1] = o[1] + nf[1];                                                                                                      \
+                o[2] = o[2] + nf[2];                                                                                                      \
+            }                                                                                                                             \
+        }                                                                                                                                 \
+        for (int64_t p = 0; p < npts; p++) {                                                                                              \
+            float *o = out + 3 * p;                                                                                                       \
+            const float s = o[0] * o[0] + o[1] * o[1] + o[2] * o[2];                                                                      \
+            const double length = (double)(float)sqrt((double)s);                                                                         \
+            if (length != 0.0) {                                                                                                          \
+                const float f = (float)(1.0 / length);                                                                                    \
+                o[0] *= f;                                                                                                                \
+                o[1] *= f;                                                                                                                \
+                o[2] *= f;                                                                                                                \
+            }                                                                                                                             \
+        }                                                                                                                                 \
+    }
+
+POINT_NORMALS(tc_point_normals_f32, float)
+POINT_NORMALS(tc_point_normals_f64, double)

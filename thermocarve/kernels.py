@@ -54,6 +54,8 @@ def _declare(lib):
         "tc_sinc_classify": (None, [i64, i64, p(dbl), dbl, p(i64), p(i64), p(u8)]),
         "tc_sinc_pass_f32": (None, [i64, i64, p(i64), p(i64), p(u8), ctypes.c_int, dbl, dbl, p(f32), p(f32), p(f32), p(f32)]),
         "tc_sinc_pass_f64": (None, [i64, i64, p(i64), p(i64), p(u8), ctypes.c_int, dbl, dbl, p(dbl), p(dbl), p(dbl), p(dbl)]),
+        "tc_point_normals_f32": (None, [i64, i64, p(f32), p(i64), ctypes.c_int, p(f32)]),
+        "tc_point_normals_f64": (None, [i64, i64, p(dbl), p(i64), ctypes.c_int, p(f32)]),
         "tc_newton_residuals": (None, [i64, i64, p(i64), p(i64), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
     }
     for name, (restype, argtypes) in signatures.items():
