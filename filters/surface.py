@@ -99,15 +99,15 @@ def _contour(image, mode):
 @contextmanager
 def vtk_threads():
     """VTK's own threads for the surface filters (vtkSMPTools' ``STDThread`` backend) where
-    VTK runs them on one (the PyPI wheel's default ``Sequential``): windowed-sinc
-    smoothing twice as fast on two cores. Only from VTK 9.3, whose filters give the same
-    bits on any number of threads (9.2's normals do not); never over a backend chosen by
-    the environment (``VTK_SMP_BACKEND_IN_USE``) or with ``THERMOCARVE_THREADS=1``.
-    The previous backend is restored."""
+    VTK runs them on one (the default ``Sequential`` of the PyPI wheel and of ParaView
+    5.11's VTK 9.2): flying edges and VTK's smoothing about twice as fast on two cores,
+    their output the same on any number of threads (VTK 9.2's normals are not: they run
+    on one, :func:`_vtk_point_normals`). Never over a backend chosen by the environment
+    (``VTK_SMP_BACKEND_IN_USE``) or with ``THERMOCARVE_THREADS=1``. The previous backend
+    is restored."""
     before = vtkSMPTools.GetBackend()
-    new = (vtkVersion.GetVTKMajorVersion(), vtkVersion.GetVTKMinorVersion()) >= (9, 3) and before == "Sequential"
     threads = worker_count(64)
-    new = new and "VTK_SMP_BACKEND_IN_USE" not in os.environ and threads > 1
+    new = before == "Sequential" and "VTK_SMP_BACKEND_IN_USE" not in os.environ and threads > 1
     if new and vtkSMPTools.SetBackend("STDThread"):
         vtkSMPTools.Initialize(threads)
         try:
@@ -116,6 +116,19 @@ def vtk_threads():
             vtkSMPTools.SetBackend(before)
     else:
         yield
+
+
+@contextmanager
+def _one_vtk_thread():
+    """VTK's ``Sequential`` backend for the while (restored after)."""
+    before = vtkSMPTools.GetBackend()
+    if before == "Sequential" or not vtkSMPTools.SetBackend("Sequential"):
+        yield
+        return
+    try:
+        yield
+    finally:
+        vtkSMPTools.SetBackend(before)
 
 
 def _finish(last, smoothing_iterations, passband):
@@ -184,6 +197,16 @@ def point_normals(poly, *, compiled=None):
 
 
 def _vtk_point_normals(poly):
+    # VTK 9.2 adds a point's triangle normals in the order its threads reach them: one thread
+    with _one_vtk_thread() if _vtk_version() < (9, 3) else nullcontext():
+        return _vtk_point_normals_here(poly)
+
+
+def _vtk_version():
+    return vtkVersion.GetVTKMajorVersion(), vtkVersion.GetVTKMinorVersion()
+
+
+def _vtk_point_normals_here(poly):
     normals = vtkPolyDataNormals()
     normals.SetInputData(poly)
     normals.ComputePointNormalsOn()
