@@ -823,19 +823,15 @@ void tc_sinc_classify(int64_t lo, int64_t hi, const double *pts, double cos_edge
 /* d += (xp - y) / m over the stencil's m ids e into x (the difference in T, the quotient in
  * double, added in the stencil's order); an id repeated in a row gives the same quotient,
  * divided once and added as often. */
-typedef double v2d __attribute__((vector_size(16)));
-
 #define SINC_LAPLACIAN(T)                                                                                                                 \
     static inline void sinc_laplacian_##T(const T *xp, const T *x, const int64_t *e, int m, double *d)                                 \
     {                                                                                                                                     \
         const double dm = (double)m;                                                                                                      \
-        const v2d dm2 = {dm, dm};                                                                                                         \
         int j = 0;                                                                                                                        \
         while (j < m) {                                                                                                                   \
             const int64_t id = e[j];                                                                                                      \
             const T *y = x + 3 * id;                                                                                                      \
-            const v2d q01 = (v2d){(T)(xp[0] - y[0]), (T)(xp[1] - y[1])} / dm2; /* (two quotients in one instruction) */              \
-            const double q0 = q01[0], q1 = q01[1], q2 = (T)(xp[2] - y[2]) / dm;                                                           \
+            const double q0 = (T)(xp[0] - y[0]) / dm, q1 = (T)(xp[1] - y[1]) / dm, q2 = (T)(xp[2] - y[2]) / dm;                         \
             do {                                                                                                                          \
                 d[0] += q0;                                                                                                               \
                 d[1] += q1;                                                                                                               \
