@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..images import box_slices, pixel_box
 from ..kernels import column_pointers, library, pointer
 from ..radiometry import SURFACES, correct_directional
 from ..threads import worker_count
@@ -97,10 +98,11 @@ def _depth_edges(zbuf, focal, radius, jump=8.0, *, crop=True):
     the covered pixels grown by ``radius + 2`` only (outside it every pixel is empty and
     none is within ``radius`` of a step: the same pixels)."""
     if crop:
-        box = _grown_box(np.isfinite(zbuf), radius + 2)
+        _, box = pixel_box(np.isfinite(zbuf))
         edges = np.zeros(zbuf.shape, dtype=bool)
         if box is not None:
-            edges[box] = _depth_edges(np.ascontiguousarray(zbuf[box]), focal, radius, jump, crop=False)
+            sl = box_slices(box, radius + 2, zbuf.shape)
+            edges[sl] = _depth_edges(np.ascontiguousarray(zbuf[sl]), focal, radius, jump, crop=False)
         return edges
     lib = library()
     if lib is not None:
@@ -136,17 +138,6 @@ def _depth_steps_numpy(zbuf, focal, jump):
             edges[1:, :] |= step
             edges[:-1, :] |= step
     return edges
-
-
-def _grown_box(covered, grow):
-    """The slices of the bounding box of the ``True`` pixels grown by ``grow`` pixels each
-    way (within the image), or ``None`` where there is none."""
-    rows = np.flatnonzero(covered.any(axis=1))
-    if not rows.size:
-        return None
-    cols = np.flatnonzero(covered.any(axis=0))
-    H, W = covered.shape
-    return slice(max(int(rows[0]) - grow, 0), min(int(rows[-1]) + grow + 1, H)), slice(max(int(cols[0]) - grow, 0), min(int(cols[-1]) + grow + 1, W))
 
 
 def _bilinear(image, u, v):

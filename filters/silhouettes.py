@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from ..errors import InputError
+from ..images import box_slices, pixel_box
 
 __all__ = ["SilhouetteStats", "SilhouetteWarning", "extract_silhouette", "silhouette_stats", "morphology", "fill_holes_4", "evaluate_expression", "METHODS"]
 
@@ -145,20 +146,9 @@ def _largest_component(mask):
     return labels == best
 
 
-def _bounding_box(mask):
-    """``(area, (u_min, v_min, u_max, v_max))`` of a boolean mask's pixels (OpenCV's pixel
-    count and bounding rectangle), ``(0, None)`` for none."""
-    m = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
-    area = int(cv2.countNonZero(m))
-    if not area:
-        return 0, None
-    u, v, w, h = cv2.boundingRect(m)
-    return area, (int(u), int(v), int(u + w - 1), int(v + h - 1))
-
-
 def silhouette_stats(mask):
     mask = np.asarray(mask, dtype=bool)
-    area, box = _bounding_box(mask)
+    area, box = pixel_box(mask)
     touches = bool(mask[0].any() or mask[-1].any() or mask[:, 0].any() or mask[:, -1].any())
     bbox = box if box is not None else (-1, -1, -1, -1)
     return SilhouetteStats(area, area / mask.size, touches, area == 0, area == mask.size, bbox)
@@ -171,16 +161,16 @@ def fill_holes_4(mask):
     the mask's bounding box grown by a pixel (every background pixel outside that box
     reaches the border, and every path to it from inside crosses the box's ring)."""
     mask = np.asarray(mask, dtype=bool)
-    h, w = mask.shape
-    _, box = _bounding_box(mask)
+    _, box = pixel_box(mask)
     if box is None:
         return mask.copy()
-    u0, v0, u1, v1 = max(box[0] - 1, 0), max(box[1] - 1, 0), min(box[2] + 2, w), min(box[3] + 2, h)
-    work = np.zeros((v1 - v0 + 2, u1 - u0 + 2), dtype=np.uint8)
-    work[1:-1, 1:-1] = mask[v0:v1, u0:u1]
+    rows, cols = box_slices(box, 1, mask.shape)
+    crop = mask[rows, cols]
+    work = np.zeros((crop.shape[0] + 2, crop.shape[1] + 2), dtype=np.uint8)
+    work[1:-1, 1:-1] = crop
     cv2.floodFill(work, None, (0, 0), 2, flags=4)
-    out = np.zeros((h, w), dtype=bool)
-    out[v0:v1, u0:u1] = work[1:-1, 1:-1] != 2
+    out = np.zeros(mask.shape, dtype=bool)
+    out[rows, cols] = work[1:-1, 1:-1] != 2
     return out
 
 
@@ -195,13 +185,11 @@ def morphology(mask, *, opening=0, closing=0, dilate=0, erode=0, crop=True):
     if not any(radii):
         return mask.copy()
     if crop:
-        _, box = _bounding_box(mask)
+        _, box = pixel_box(mask)
         out = np.zeros(mask.shape, dtype=bool)
         if box is not None:
-            grow = 2 * radii[0] + 2 * radii[1] + radii[2] + radii[3] + 2
-            h, w = mask.shape
-            v0, v1, u0, u1 = max(box[1] - grow, 0), min(box[3] + grow + 1, h), max(box[0] - grow, 0), min(box[2] + grow + 1, w)
-            out[v0:v1, u0:u1] = morphology(mask[v0:v1, u0:u1], opening=opening, closing=closing, dilate=dilate, erode=erode, crop=False)
+            rows, cols = box_slices(box, 2 * radii[0] + 2 * radii[1] + radii[2] + radii[3] + 2, mask.shape)
+            out[rows, cols] = morphology(mask[rows, cols], opening=opening, closing=closing, dilate=dilate, erode=erode, crop=False)
         return out
     opening, closing, dilate, erode = radii
     m = mask.astype(np.uint8)

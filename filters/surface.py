@@ -282,11 +282,7 @@ def smooth_windowed_sinc(poly, iterations=20, passband=0.1, *, compiled=None):
     """
     lib = library() if compiled is None or compiled else None
     points = poly.GetPoints()
-    simple = (
-        lib is not None and points is not None and iterations >= 1 and poly.GetNumberOfCells() == poly.GetNumberOfPolys()
-        and poly.GetPolys().GetNumberOfConnectivityIds() == 3 * poly.GetNumberOfPolys()
-        and points.GetDataType() in (VTK_FLOAT, VTK_DOUBLE) and poly.GetNumberOfPolys() > 0
-    )
+    simple = lib is not None and iterations >= 1 and points is not None and points.GetDataType() in (VTK_FLOAT, VTK_DOUBLE) and _triangles_only(poly)
     if not simple:
         smooth = _sinc_filter(iterations, passband)
         smooth.SetInputData(poly)

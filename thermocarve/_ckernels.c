@@ -197,39 +197,27 @@ int64_t tc_visible(int64_t n, const double *points, const double *normals, const
     return k;
 }
 
-/* filters/fusion.py: _bilinear() of one channel (height*width doubles) at the k points. */
-void tc_bilinear(const double *image, int64_t height, int64_t width, const double *u, const double *v, int64_t k, double *out)
-{
-    for (int64_t i = 0; i < k; ++i) {
-        int64_t x0 = floor_i64(u[i]), y0 = floor_i64(v[i]);
-        x0 = x0 < 0 ? 0 : (x0 > width - 2 ? width - 2 : x0);
-        y0 = y0 < 0 ? 0 : (y0 > height - 2 ? height - 2 : y0);
-        double fx = u[i] - (double)x0, fy = v[i] - (double)y0;
-        fx = fx < 0.0 ? 0.0 : (fx > 1.0 ? 1.0 : fx);
-        fy = fy < 0.0 ? 0.0 : (fy > 1.0 ? 1.0 : fy);
-        const double *row = image + y0 * width + x0;
-        const double top = row[0] * (1.0 - fx) + row[1] * fx;
-        const double bottom = row[width] * (1.0 - fx) + row[width + 1] * fx;
-        out[i] = top * (1.0 - fy) + bottom * fy;
+/* filters/fusion.py: _bilinear() of one channel (height*width of T: double, or float taken
+ * as the double each pixel is) at the k points. */
+#define BILINEAR(NAME, T)                                                                                                                 \
+    void NAME(const T *image, int64_t height, int64_t width, const double *u, const double *v, int64_t k, double *out)                   \
+    {                                                                                                                                     \
+        for (int64_t i = 0; i < k; ++i) {                                                                                                 \
+            int64_t x0 = floor_i64(u[i]), y0 = floor_i64(v[i]);                                                                           \
+            x0 = x0 < 0 ? 0 : (x0 > width - 2 ? width - 2 : x0);                                                                          \
+            y0 = y0 < 0 ? 0 : (y0 > height - 2 ? height - 2 : y0);                                                                        \
+            double fx = u[i] - (double)x0, fy = v[i] - (double)y0;                                                                        \
+            fx = fx < 0.0 ? 0.0 : (fx > 1.0 ? 1.0 : fx);                                                                                  \
+            fy = fy < 0.0 ? 0.0 : (fy > 1.0 ? 1.0 : fy);                                                                                  \
+            const T *row = image + y0 * width + x0;                                                                                       \
+            const double top = (double)row[0] * (1.0 - fx) + (double)row[1] * fx;                                                         \
+            const double bottom = (double)row[width] * (1.0 - fx) + (double)row[width + 1] * fx;                                          \
+            out[i] = top * (1.0 - fy) + bottom * fy;                                                                                      \
+        }                                                                                                                                 \
     }
-}
 
-/* tc_bilinear() of a float32 image (each pixel taken as the double it is). */
-void tc_bilinear_f32(const float *image, int64_t height, int64_t width, const double *u, const double *v, int64_t k, double *out)
-{
-    for (int64_t i = 0; i < k; ++i) {
-        int64_t x0 = floor_i64(u[i]), y0 = floor_i64(v[i]);
-        x0 = x0 < 0 ? 0 : (x0 > width - 2 ? width - 2 : x0);
-        y0 = y0 < 0 ? 0 : (y0 > height - 2 ? height - 2 : y0);
-        double fx = u[i] - (double)x0, fy = v[i] - (double)y0;
-        fx = fx < 0.0 ? 0.0 : (fx > 1.0 ? 1.0 : fx);
-        fy = fy < 0.0 ? 0.0 : (fy > 1.0 ? 1.0 : fy);
-        const float *row = image + y0 * width + x0;
-        const double top = (double)row[0] * (1.0 - fx) + (double)row[1] * fx;
-        const double bottom = (double)row[width] * (1.0 - fx) + (double)row[width + 1] * fx;
-        out[i] = top * (1.0 - fy) + bottom * fy;
-    }
-}
+BILINEAR(tc_bilinear, double)
+BILINEAR(tc_bilinear_f32, float)
 
 /* filters/fusion.py: fuse_temperatures()'s sums of one view's k samples (vertex idx[s],
  * weight w[s], temperature temp[s]; the view's time): wsum += w, wt += w T, wt2 += w T T,

@@ -11,7 +11,7 @@ from PIL import Image, UnidentifiedImageError
 
 from .errors import ReadError
 
-__all__ = ["read_image", "image_size", "as_gray", "background_temperature"]
+__all__ = ["read_image", "image_size", "as_gray", "background_temperature", "pixel_box", "box_slices"]
 
 _FLAGS = {"unchanged": cv2.IMREAD_UNCHANGED, "gray": cv2.IMREAD_GRAYSCALE}
 
@@ -65,3 +65,21 @@ def background_temperature(frame, margin=0.05):
     m = max(1, int(round(margin * min(h, w))))
     band = np.concatenate([frame[:m].ravel(), frame[-m:].ravel(), frame[:, :m].ravel(), frame[:, -m:].ravel()])
     return float(np.median(band))
+
+
+def pixel_box(mask):
+    """``(count, (u_min, v_min, u_max, v_max))`` of a boolean (H, W) mask's pixels (OpenCV's
+    pixel count and bounding rectangle; the corners inclusive), ``(0, None)`` for none."""
+    m = np.ascontiguousarray(mask, dtype=bool).view(np.uint8)
+    count = int(cv2.countNonZero(m))
+    if not count:
+        return 0, None
+    u, v, w, h = cv2.boundingRect(m)
+    return count, (int(u), int(v), int(u + w - 1), int(v + h - 1))
+
+
+def box_slices(box, grow, shape):
+    """The ``(rows, columns)`` slices of a :func:`pixel_box` grown by ``grow`` pixels each
+    way, within an image of ``shape`` (H, W)."""
+    h, w = shape[:2]
+    return slice(max(box[1] - grow, 0), min(box[3] + grow + 1, h)), slice(max(box[0] - grow, 0), min(box[2] + grow + 1, w))
