@@ -15,7 +15,6 @@ import numpy as np
 from vtkmodules.util.numpy_support import numpy_to_vtk, vtk_to_numpy
 from vtkmodules.vtkCommonCore import VTK_DOUBLE, VTK_FLOAT, vtkPoints, vtkSMPTools, vtkVersion
 from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData, vtkPolyData
-from vtkmodules.vtkCommonExecutionModel import vtkTrivialProducer
 from vtkmodules.vtkCommonTransforms import vtkTransform
 from vtkmodules.vtkFiltersCore import (
     vtkAppendPolyData,
@@ -138,13 +137,10 @@ def _finish(last, smoothing_iterations, passband):
 
 
 def _smooth_and_orient(last, smoothing_iterations, passband):
-    if smoothing_iterations and smoothing_iterations > 0:
-        last.Update()
-        smoothed = smooth_windowed_sinc(last.GetOutputDataObject(0), smoothing_iterations, passband)
-        last = vtkTrivialProducer()
-        last.SetOutput(smoothed)
     last.Update()
     mesh = last.GetOutputDataObject(0)
+    if smoothing_iterations and smoothing_iterations > 0:
+        mesh = smooth_windowed_sinc(mesh, smoothing_iterations, passband)
     if not _triangles_only(mesh):
         tri = vtkTriangleFilter()
         tri.SetInputData(mesh)
