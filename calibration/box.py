@@ -130,7 +130,9 @@ def detect_box(image, spec, *, refine=True, max_rms=None):
         crop[~mask[y0:y1, x0:x1]] = fill
         border = 16  # room around the pattern for the detectors
         crop = np.pad(crop, border, mode="constant", constant_values=fill)
-        det = (detect_chessboard if planar.kind == "chessboard" else detect_net)(crop, planar, refine=refine)
+        # a face's corners from the exhaustive search's accurate start (the quick pass's coarser
+        # one moves a one-image calibration's principal point)
+        det = detect_chessboard(crop, planar, refine=refine, quick=False) if planar.kind == "chessboard" else detect_net(crop, planar, refine=refine)
         if det is not None:
             det.image_points = det.image_points + [x0 - border, y0 - border]
             found.append(det)

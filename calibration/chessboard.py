@@ -45,6 +45,71 @@ def _candidates(image):
     yield "contrast-normalised, upsampled 2x", up, 2
 
 
+QUICK_MIN_SPACING = 8.0  # px at the reduced scale: a board's corners closer than this are left to the full frames
+
+
+def _reduced(image):
+    """The frame averaged over 2 x 2 pixels (float32): the quick pass's frame. A reduced
+    pixel ``(i, j)`` is centred on the frame's ``(2 i + 0.5, 2 j + 0.5)``."""
+    f = np.asarray(image, dtype=np.float32)
+    if f.ndim == 3:
+        f = f.mean(axis=2)
+    if not np.isfinite(f).all():
+        f = np.where(np.isfinite(f), f, np.nanmedian(f)).astype(np.float32)
+    return cv2.resize(f, (f.shape[1] // 2, f.shape[0] // 2), interpolation=cv2.INTER_AREA)
+
+
+def _quick_candidates(image):
+    """The frames of the quick pass: the pre-processed frame and the contrast-normalised
+    one (at 6 and 3 full-resolution px), all on the frame reduced by two (:func:`_reduced`),
+    where the sector-based detector costs a quarter. ``(name, 8-bit image)``."""
+    if min(np.shape(image)[:2]) < 64:
+        return
+    half = _reduced(image)
+    yield "preprocessed, reduced 2x", preprocess(half, reduced_blur=True)
+    for sigma in (3.0, 1.5):
+        yield f"contrast-normalised {2 * sigma:g} px, reduced 2x", contrast_normalised(half, sigma)
+
+
+def _quick_chessboard(image, spec):
+    """The whole board by the quick pass, or ``None``: the sector-based detector without
+    its exhaustive search and its upsampling (the corners are refined on the full frame
+    afterwards) on :func:`_quick_candidates`; a grid found is kept when it is a
+    consistent lattice with corners at least :data:`QUICK_MIN_SPACING` apart there. Its
+    corners in full-resolution pixels, labelled by :func:`_orient`: ``(name, points)``."""
+    for name, img in _quick_candidates(image):
+        cv2.setRNGSeed(0)
+        ok, corners = cv2.findChessboardCornersSB(img, (spec.cols, spec.rows), flags=0)
+        if not ok:
+            continue
+        pts = corners.reshape(-1, 2).astype(np.float64)
+        grid = pts.reshape(spec.rows, spec.cols, 2)
+        near = min(np.linalg.norm(np.diff(grid, axis=1), axis=2).min(), np.linalg.norm(np.diff(grid, axis=0), axis=2).min())
+        if near < QUICK_MIN_SPACING or not lattice_consistent(pts, spec.cols, spec.rows, max_homography=1.5)[0]:
+            continue
+        pts = _orient(img, pts, spec)
+        return name, 2.0 * pts + 0.5
+    return None
+
+
+def _clean_lattice(pts, spec):
+    """Whether refined corners are a board's lattice with no corner astray: consistent
+    (:func:`lattice_consistent`) and no corner farther from the grid's homography than
+    three times the RMS it allows (a corner under a hand that the quick pass's coarse
+    start let the fit take elsewhere)."""
+    ok, _ = lattice_consistent(pts, spec.cols, spec.rows)
+    if not ok:
+        return False
+    g = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    grid = np.array([(j, i) for i in range(spec.rows) for j in range(spec.cols)], dtype=np.float64)
+    Hm, _ = cv2.findHomography(grid, g, 0)
+    if Hm is None:
+        return False
+    res = np.linalg.norm(cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hm).reshape(-1, 2) - g, axis=1)
+    spacing = float(np.median(np.linalg.norm(np.diff(g.reshape(spec.rows, spec.cols, 2), axis=1), axis=2)))
+    return float(res.max()) <= 3.0 * max(0.75, 0.04 * spacing)
+
+
 def lattice_consistent(pts, cols, rows, *, max_homography=0.75, max_second_difference=0.2):
     """Whether ``pts`` (rows x cols corners, row by row) form a board's lattice: a
     homography of the square grid explains them (RMS within ``max_homography`` px or 4 %
@@ -70,7 +135,7 @@ def lattice_consistent(pts, cols, rows, *, max_homography=0.75, max_second_diffe
     return rms <= max(max_homography, 0.04 * spacing) and worst <= max_second_difference * spacing, rms
 
 
-def detect_chessboard(image, spec, *, refine=True, partial=False):
+def detect_chessboard(image, spec, *, refine=True, partial=False, quick=True):
     """Find a chessboard of ``spec.cols`` x ``spec.rows`` inner corners in one image;
     ``None`` when it is not found.
 
@@ -83,8 +148,18 @@ def detect_chessboard(image, spec, *, refine=True, partial=False):
     along each side, numbered from its own first corner (enough for the intrinsics, not
     for a turntable). A chessboard's polarity (warm light or warm dark squares) does not
     matter to the detector. Corners are refined on the frame's own values by the
-    blurred-corner model.
+    blurred-corner model. With ``quick`` (and ``refine``) a quick pass comes first
+    (:func:`_quick_chessboard`: the frame reduced by two, no exhaustive search), its
+    refined corners kept when they are a clean lattice (:func:`_clean_lattice`; else the
+    search above runs as without it).
     """
+    if refine and quick:
+        found = _quick_chessboard(image, spec)
+        if found is not None:
+            name, pts = found
+            pts = refine_corners(image, pts, spec)
+            if _clean_lattice(pts, spec):
+                return Detection(pts, spec.object_points(), False, {"detector": name})
     shape = (spec.cols, spec.rows)
     found = None
     tried = []

@@ -4,6 +4,8 @@ projected-circle correction), and the wire crossing (ridge centres across each w
 quadratic wires, their intersection) for nets."""
 from __future__ import annotations
 
+import ctypes
+
 import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates
@@ -11,6 +13,7 @@ from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 from scipy.special import erf
 
+from ..kernels import library, pointer
 from .preprocess import preprocess, wide_blur
 
 __all__ = ["fit_blurred_corner", "fit_blurred_corners", "refine_corners", "refine_dots", "circle_centroid_bias", "refine_crossings"]
@@ -91,6 +94,22 @@ def _corner_model(p, x, y, u, v, *, jacobian=True):
     return value, J
 
 
+def _normal_equations(lib, p, x, y, z, u, v):
+    """The Levenberg-Marquardt fit's ``(cost (P,), J J^T (P, 9, 9), J f (P, 9, 1))`` of problems
+    ``p`` (:func:`_corner_model`'s arguments; ``f`` the model less ``z``): by the compiled
+    kernel (``lib``; the same to rounding: libm's erf, sums pixel by pixel), else numpy."""
+    if lib is None:
+        value, J = _corner_model(p, x, y, u, v)
+        f = value - z
+        return np.einsum("pn,pn->p", f, f), np.matmul(J, J.transpose(0, 2, 1)), np.matmul(J, f[:, :, None])
+    P, n = x.shape
+    p, x, y, z, u, v = (np.ascontiguousarray(a, dtype=np.float64) for a in (p, x, y, z, u, v))
+    cost, A, g = np.empty(P), np.empty((P, 9, 9)), np.empty((P, 9, 1))
+    dp = ctypes.c_double
+    lib.tc_corner_normal(P, n, *(pointer(a, dp) for a in (p, x, y, z, u, v, cost, A, g)))
+    return cost, A, g
+
+
 def fit_blurred_corners(img, starts, radius, e1, e2):
     """:func:`fit_blurred_corner`'s model fitted to many corners at once: ``starts`` (P, 2),
     the edge directions ``e1``, ``e2`` (P, 2), one window radius. A Levenberg-Marquardt
@@ -116,36 +135,31 @@ def fit_blurred_corners(img, starts, radius, e1, e2):
     y = (iv[inside, None] + oy[None]).astype(np.float64)
     z = np.asarray(img, dtype=np.float64)[y.astype(np.int64), x.astype(np.int64)]
     p = _corner_start(x, y, z, u, v, e1[inside], e2[inside])
-    value, J = _corner_model(p, x, y, u, v)
-    f = value - z
-    cost = np.einsum("pn,pn->p", f, f)
+    lib = library()
+    cost, A, g = _normal_equations(lib, p, x, y, z, u, v)
     # the corners still iterating, their arrays compacted as corners finish
     idx, lam = np.arange(len(u)), np.full(len(u), 1e-3)
-    work = [x, y, z, u, v, p, f, J, cost, lam]
+    work = [x, y, z, u, v, p, A, g, cost, lam]
     eye = np.eye(9)[None]
     evaluations = 1
     while len(idx) and evaluations < FIT_EVALUATIONS:
-        xa, ya, za, ua, va, pa, fa, Ja, ca, la = work
-        A = np.matmul(Ja, Ja.transpose(0, 2, 1))
-        g = np.matmul(Ja, fa[:, :, None])
-        diag = np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-12)
-        step = np.linalg.solve(A + (la[:, None] * diag)[:, :, None] * eye, -g)[..., 0]
+        xa, ya, za, ua, va, pa, Aa, ga, ca, la = work
+        diag = np.maximum(np.diagonal(Aa, axis1=1, axis2=2), 1e-12)
+        step = np.linalg.solve(Aa + (la[:, None] * diag)[:, :, None] * eye, -ga)[..., 0]
         trial = pa + step
-        new_value, new_J = _corner_model(trial, xa, ya, ua, va)  # (the derivatives kept where the step is taken)
-        new_f = new_value - za
-        new_cost = np.einsum("pn,pn->p", new_f, new_f)
+        new_cost, new_A, new_g = _normal_equations(lib, trial, xa, ya, za, ua, va)  # (kept where the step is taken)
         evaluations += 1
         better = np.isfinite(new_cost) & (new_cost <= ca)
         small = np.all(np.abs(step) <= FIT_TOLERANCE * (np.abs(pa) + FIT_TOLERANCE), axis=1)
         flat = better & (ca - new_cost <= FIT_TOLERANCE * ca)
         if better.all():
-            pa, fa, Ja, ca = trial, new_f, new_J, new_cost
+            pa, Aa, ga, ca = trial, new_A, new_g, new_cost
         else:
-            pa[better], fa[better], Ja[better], ca[better] = trial[better], new_f[better], new_J[better], new_cost[better]
+            pa[better], Aa[better], ga[better], ca[better] = trial[better], new_A[better], new_g[better], new_cost[better]
         la = np.where(better, np.maximum(la * 0.1, 1e-12), la * 10.0)
         done = small | flat | (la > 1e12)
         p[idx], cost[idx] = pa, ca
-        work = [xa, ya, za, ua, va, pa, fa, Ja, ca, la]
+        work = [xa, ya, za, ua, va, pa, Aa, ga, ca, la]
         if done.any():
             keep = ~done
             idx = idx[keep]

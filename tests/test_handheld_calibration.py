@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from thermocarve.calibration import calibrate, parse_target
-from thermocarve.calibration.chessboard import lattice_consistent
+from thermocarve.calibration.chessboard import _clean_lattice, detect_chessboard, lattice_consistent
 from thermocarve.calibration.quality import assess_calibration
 from thermocarve.camera import Camera, look_at
 from thermocarve.simulation.handheld import handheld_poses, render_handheld
@@ -50,6 +50,36 @@ def test_handheld_boards_calibrate_to_the_truth(text, polarity):
         i = int(name.split("-")[1])
         truth = CAM.with_pose(*poses[i]).project(spec.object_points())
         assert np.linalg.norm(det.image_points[:, None] - truth[None], axis=2).min(axis=1).max() < 1.5, name
+
+
+def test_the_quick_pass_finds_the_corners_as_the_exhaustive_search_does():
+    # the same frames detected with the quick pass (the frame reduced by two, no
+    # exhaustive search) and without it: every corner near the truth, as close on the whole
+    spec, poses, images = handheld_set("chessboard:9x6:30", "hot-light")
+    quick_used, errors = 0, {True: [], False: []}
+    for pose, image in zip(poses, images):
+        truth = CAM.with_pose(*pose).project(spec.object_points())
+        for quick in (True, False):
+            det = detect_chessboard(image, spec, partial=True, quick=quick)
+            assert det is not None and len(det.image_points) == len(truth)
+            d = np.linalg.norm(det.image_points - truth, axis=1)
+            assert d.max() < 2.5  # (a corner under the hand may be a pixel or two off: the calibration drops it)
+            errors[quick].append(np.sqrt(np.mean(d**2)))
+            quick_used += quick and "reduced" in det.extra["detector"]
+    assert quick_used >= 6  # (not a fall-back to the search each time)
+    assert np.mean(errors[True]) <= 1.05 * np.mean(errors[False]) + 0.005
+
+
+def test_a_quick_corner_astray_is_not_a_clean_lattice():
+    # a board's true corners are a clean lattice; one corner moved 6 px off (a hand over
+    # it) is not, and the detector then searches as without the quick pass
+    spec = parse_target("chessboard:7x5:40")
+    pose = handheld_poses(CAM, spec, 1, seed=5)[0]
+    truth = CAM.with_pose(*pose).project(spec.object_points())
+    assert _clean_lattice(truth, spec)
+    moved = truth.copy()
+    moved[14] += (4.5, -4.0)
+    assert not _clean_lattice(moved, spec)
 
 
 def test_a_lattice_with_a_corner_off_the_board_is_not_a_board():

@@ -284,3 +284,40 @@ def test_compiled_normals_give_the_vtk_filters_bits():
     inner = np.abs(pole_pts[:, 2]) < 2.9  # (the rings next to the poles lean on their thin triangles)
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0, atol=1e-6)
     assert np.min(np.einsum("ij,ij->i", n[inner], pole_pts[inner] / 3.0)) > 0.99
+
+
+def test_the_corner_fit_kernel_gives_numpy_s_normal_equations_and_fit(monkeypatch):
+    # the blurred-corner model's normal equations of random problems (the blur below its
+    # floor, zero and negative included) by the kernel and by numpy's model and products:
+    # the same to rounding; the batched fit on rendered corners: the same corners
+    from scipy.special import erf
+
+    from thermocarve.calibration.subpixel import _normal_equations, fit_blurred_corners
+
+    rng = np.random.default_rng(4)
+    P, n = 40, 121
+    x, y = rng.uniform(0, 20, (P, n)), rng.uniform(0, 20, (P, n))
+    z = rng.normal(100, 30, (P, n))
+    u, v = rng.uniform(8, 12, P), rng.uniform(8, 12, P)
+    p = np.column_stack([u + 0.3, v - 0.2, rng.uniform(0, 3, P), rng.uniform(0, 3, P), rng.choice([0.0, 0.1, 1.3, -2.0], P),
+                         rng.normal(100, 5, P), rng.normal(40, 5, P), rng.normal(0, 1, P), rng.normal(0, 1, P)])
+    compiled = _normal_equations(kernels.library(), p, x, y, z, u, v)
+    reference = _normal_equations(None, p, x, y, z, u, v)
+    for a, b in zip(compiled, reference):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+    yy, xx = np.mgrid[0:120, 0:160].astype(float)
+    image, starts, e1s, e2s = 100.0 + 0.05 * xx + rng.normal(0, 0.5, xx.shape), [], [], []
+    for k, (cu, cv) in enumerate([(40.3, 50.7), (110.55, 48.2), (70.25, 90.4)]):
+        a1, a2 = 0.2 + 0.1 * k, 1.75 - 0.05 * k
+        d1, d2 = (xx - cu) * np.cos(a1) + (yy - cv) * np.sin(a1), (xx - cu) * np.cos(a2) + (yy - cv) * np.sin(a2)
+        image += ((np.abs(xx - cu) < 25) & (np.abs(yy - cv) < 25)) * 60.0 * erf(d1 / (np.sqrt(2) * 1.3)) * erf(d2 / (np.sqrt(2) * 1.3))
+        starts.append((cu + 0.6, cv - 0.5))
+        e1s.append((-np.sin(a1), np.cos(a1)))
+        e2s.append((-np.sin(a2), np.cos(a2)))
+    fast = fit_blurred_corners(image, starts, 9, e1s, e2s)
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    slow = fit_blurred_corners(image, starts, 9, e1s, e2s)
+    assert np.isfinite(fast).all()
+    np.testing.assert_allclose(fast[:, :2], slow[:, :2], rtol=0, atol=1e-7)
+    np.testing.assert_allclose(fast[:, 2], slow[:, 2], rtol=1e-7)

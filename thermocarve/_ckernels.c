@@ -915,3 +915,61 @@ SINC_PASS(tc_sinc_pass_f64, double)
 
 POINT_NORMALS(tc_point_normals_f32, float)
 POINT_NORMALS(tc_point_normals_f64, double)
+
+/* calibration/subpixel.py: fit_blurred_corners()' model and normal equations, for P
+ * problems of n pixels each: p (P*9: cx, cy, a1, a2, sig, a, b, gx, gy), the pixels x, y and
+ * their values z (P*n), the starts u, v (P). Writes per problem the residuals' sum of
+ * squares cost (P), A = J J^T (P*81) and g = J f (P*9), f the model less z and J the
+ * model's derivatives (_corner_model()). Not the numpy bits: libm's erf, and the sums
+ * taken pixel by pixel (the numpy reference's matrix products sum in their own order);
+ * the same to rounding. */
+void tc_corner_normal(int64_t P, int64_t n, const double *p, const double *x, const double *y, const double *z, const double *u,
+                      const double *v, double *cost, double *A, double *g)
+{
+    const double two_over_sqrt_pi = 2.0 / sqrt(3.14159265358979323846);
+    for (int64_t q = 0; q < P; ++q) {
+        const double *pp = p + 9 * q;
+        const double cx = pp[0], cy = pp[1], a1 = pp[2], a2 = pp[3], sig = pp[4], a = pp[5], b = pp[6], gx = pp[7], gy = pp[8];
+        const double c1 = cos(a1), s1 = sin(a1), c2 = cos(a2), s2 = sin(a2);
+        const double asig = fabs(sig);
+        const double k = 1.0 / (sqrt(2.0) * (asig > 0.2 ? asig : 0.2));
+        const double dk = asig > 0.2 ? -k / (sig == 0 ? 1.0 : sig) : 0.0;
+        double acc[45] = {0.0}, gg[9] = {0.0}, ss = 0.0;
+        const double *xq = x + n * q, *yq = y + n * q, *zq = z + n * q;
+        for (int64_t i = 0; i < n; ++i) {
+            const double dx = xq[i] - cx, dy = yq[i] - cy;
+            const double d1 = dx * c1 + dy * s1, d2 = dx * c2 + dy * s2;
+            const double t1 = d1 * k, t2 = d2 * k;
+            const double e1 = erf(t1), e2 = erf(t2);
+            const double xu = xq[i] - u[q], yv = yq[i] - v[q];
+            const double f = a + gx * xu + gy * yv + b * e1 * e2 - zq[i];
+            const double g1 = b * e2 * two_over_sqrt_pi * exp(-(t1 * t1));
+            const double g2 = b * e1 * two_over_sqrt_pi * exp(-(t2 * t2));
+            double J[9];
+            J[0] = -(g1 * c1 + g2 * c2) * k;
+            J[1] = -(g1 * s1 + g2 * s2) * k;
+            J[2] = g1 * k * (-dx * s1 + dy * c1);
+            J[3] = g2 * k * (-dx * s2 + dy * c2);
+            J[4] = (g1 * d1 + g2 * d2) * dk;
+            J[5] = 1.0;
+            J[6] = e1 * e2;
+            J[7] = xu;
+            J[8] = yv;
+            int m = 0;
+            for (int r = 0; r < 9; ++r) {
+                gg[r] += J[r] * f;
+                for (int c = r; c < 9; ++c)
+                    acc[m++] += J[r] * J[c];
+            }
+            ss += f * f;
+        }
+        double *Aq = A + 81 * q;
+        int m = 0;
+        for (int r = 0; r < 9; ++r) {
+            g[9 * q + r] = gg[r];
+            for (int c = r; c < 9; ++c, ++m)
+                Aq[9 * r + c] = Aq[9 * c + r] = acc[m];
+        }
+        cost[q] = ss;
+    }
+}

@@ -2,7 +2,8 @@
 
 The C file is built by ``pip install`` (an optional extension: without a C compiler the
 install goes on without it). Each kernel has a reference next to its caller that gives
-the same bits (numpy; for the surface's smoothing VTK's own filter); :func:`available` says whether the compiled one is used.
+the same bits (numpy; for the surface's smoothing VTK's own filter; the calibration's
+corner fit, whose erf is libm's, the same to rounding); :func:`available` says whether the compiled one is used.
 ``THERMOCARVE_KERNELS=numpy`` turns the compiled kernels off (to compare, or to rule
 them out).
 """
@@ -56,6 +57,7 @@ def _declare(lib):
         "tc_sinc_pass_f64": (None, [i64, i64, p(i64), p(i64), p(u8), ctypes.c_int, dbl, dbl, p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_point_normals_f32": (None, [i64, i64, p(f32), p(i64), ctypes.c_int, p(f32)]),
         "tc_point_normals_f64": (None, [i64, i64, p(dbl), p(i64), ctypes.c_int, p(f32)]),
+        "tc_corner_normal": (None, [i64, i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_newton_residuals": (None, [i64, i64, p(i64), p(i64), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
     }
     for name, (restype, argtypes) in signatures.items():
