@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import CalibrationError
 from ..images import read_image
-from .preprocess import preprocess
+from .preprocess import local_contrast, preprocess
 from .subpixel import fit_blurred_corner
 from .target import Detection
 
@@ -109,8 +109,10 @@ def detect_coded(image, target, *, min_corners=12, model_fit=True):
     of the corners found, with their board coordinates), or ``None``."""
 
     found = None
+    flat = preprocess(image, clahe=False)  # (normalised and flattened once: the marker's frames and the saddles')
+    contrast = local_contrast(flat)
     for invert in (False, True):
-        img8 = preprocess(image, invert=invert)
+        img8 = 255 - contrast if invert else contrast  # preprocess(image, invert=invert)
         det = cv2.aruco.ArucoDetector(_dictionary(target.bits), cv2.aruco.DetectorParameters())
         corners, ids, _ = det.detectMarkers(img8)
         if ids is not None and len(ids):
@@ -118,7 +120,7 @@ def detect_coded(image, target, *, min_corners=12, model_fit=True):
             break
     if found is None:
         return None
-    smooth = cv2.GaussianBlur(preprocess(image, clahe=False).astype(np.float64), (0, 0), 1.0)
+    smooth = cv2.GaussianBlur(flat.astype(np.float64), (0, 0), 1.0)
     obj = target.object_points()
     valid = target.valid.ravel()
     Hm, _ = cv2.findHomography(target.marker_corners, found)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-__all__ = ["preprocess", "wide_blur"]
+__all__ = ["preprocess", "local_contrast", "wide_blur"]
 
 
 WIDE_BLUR_SIGMA = 8.0  # a Gaussian blur at least twice this wide is made on a reduced image
@@ -61,7 +61,13 @@ def preprocess(image, *, flatten_sigma=None, clahe=True, invert=False, reduced_b
     lo, hi = np.percentile(f, [0.5, 99.5])
     u8 = np.clip((f - lo) / max(hi - lo, 1e-12) * 255.0, 0, 255).astype(np.uint8)
     if clahe:
-        u8 = cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(u8)
+        u8 = local_contrast(u8)
     if invert:
         u8 = 255 - u8
     return u8
+
+
+def local_contrast(u8):
+    """:func:`preprocess`'s local contrast (CLAHE) of an 8-bit frame: ``preprocess(image)`` is
+    ``local_contrast(preprocess(image, clahe=False))``."""
+    return cv2.createCLAHE(clipLimit=2.0, tileGridSize=(8, 8)).apply(u8)

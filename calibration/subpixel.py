@@ -9,7 +9,7 @@ import ctypes
 import cv2
 import numpy as np
 from scipy.ndimage import map_coordinates
-from scipy.optimize import least_squares
+from scipy.optimize import leastsq
 from scipy.spatial import cKDTree
 from scipy.special import erf
 
@@ -27,8 +27,8 @@ def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     """Refine a corner by fitting a blurred-corner model: two straight edges through the
     corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
     checker pattern, over a linear background (uneven heating):
-    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``, by scipy's
-    Levenberg-Marquardt (MINPACK). ``(cx, cy)`` (and the mean squared residual with
+    ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``, by MINPACK's
+    Levenberg-Marquardt (scipy's ``leastsq``). ``(cx, cy)`` (and the mean squared residual with
     ``return_cost``), or ``None`` where the window leaves the image or the fit runs off.
     (:func:`fit_blurred_corners` fits many corners at once.)"""
 
@@ -42,12 +42,15 @@ def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     z = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel().astype(float)
     at = np.array([u]), np.array([v])
     p0 = _corner_start(x, y, z[None], *at, np.asarray(e1, dtype=float).reshape(1, 2), np.asarray(e2, dtype=float).reshape(1, 2))[0]
-    fit = least_squares(lambda p: _corner_model(p[None], x, y, *at, jacobian=False)[0][0] - z, p0,
-                        jac=lambda p: _corner_model(p[None], x, y, *at)[1][0].T, method="lm", max_nfev=200)
-    cx, cy = fit.x[0], fit.x[1]
+    # MINPACK's lmder as least_squares(method="lm", max_nfev=200) calls it (tolerances 1e-8,
+    # step bound 100, MINPACK's own scaling of the parameters), without its wrappers' cost
+    px, _, info, _, _ = leastsq(lambda p: _corner_model(p[None], x, y, *at, jacobian=False)[0][0] - z, p0,
+                                Dfun=lambda p: _corner_model(p[None], x, y, *at)[1][0].T, full_output=True,
+                                ftol=1e-8, xtol=1e-8, gtol=1e-8, maxfev=200, factor=100.0, diag=None)
+    cx, cy = px[0], px[1]
     if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
         return None
-    return (cx, cy, float(np.mean(fit.fun**2))) if return_cost else (cx, cy)
+    return (cx, cy, float(np.mean(info["fvec"] ** 2))) if return_cost else (cx, cy)
 
 
 def _corner_start(x, y, z, u, v, e1, e2):

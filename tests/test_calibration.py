@@ -517,12 +517,13 @@ def test_real_coded_infrared_board():
     images = [cv2.imread(str(f), cv2.IMREAD_GRAYSCALE) for f in files]
     spec = parse_target("chessboard:11x9:50.5")
     result = calibrate(images, spec, names=[f.name for f in files], detector=lambda im: detect_coded(im, target))
-    # measured: the board is found in 60 of the 61 images (10-57-35 is out of focus); all
-    # 60 are kept with numpy 2 / scipy 1.17, 56 with ParaView's numpy 1.24 / scipy 1.10
-    # (four images just above 3x the median image RMS there); RMS 0.153 / 0.155 px
+    # measured: the board is found in 60 of the 61 images (10-57-35 is out of focus) and
+    # all 60 are kept, RMS 0.153 px, with numpy 2 / scipy 1.17 and with ParaView's numpy
+    # 1.24 / scipy 1.10 alike (the corner fits are MINPACK's with its own scaling in both;
+    # scipy 1.10's least_squares scaled by 1 and kept 56 there)
     found = 61 - sum(1 for r in result.images_rejected if r["reason"] == "target not found")
     assert found == 60
-    assert result.images_used >= 56
+    assert result.images_used >= 59
     assert all(r["reason"] == "target not found" or r["reason"].startswith("reprojection RMS") for r in result.images_rejected)
     assert result.rms <= 0.16
     assert result.mean_abs_dx <= 0.09 and result.mean_abs_dy <= 0.09
