@@ -93,27 +93,17 @@ def _quick_chessboard(image, spec):
 
 
 def _clean_lattice(pts, spec):
-    """Whether refined corners are a board's lattice with no corner astray: consistent
-    (:func:`lattice_consistent`) and no corner farther from the grid's homography than
-    three times the RMS it allows (a corner under a hand that the quick pass's coarse
-    start let the fit take elsewhere)."""
-    ok, _ = lattice_consistent(pts, spec.cols, spec.rows)
-    if not ok:
-        return False
-    g = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
-    grid = np.array([(j, i) for i in range(spec.rows) for j in range(spec.cols)], dtype=np.float64)
-    Hm, _ = cv2.findHomography(grid, g, 0)
-    if Hm is None:
-        return False
-    res = np.linalg.norm(cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hm).reshape(-1, 2) - g, axis=1)
-    spacing = float(np.median(np.linalg.norm(np.diff(g.reshape(spec.rows, spec.cols, 2), axis=1), axis=2)))
-    return float(res.max()) <= 3.0 * max(0.75, 0.04 * spacing)
+    """Whether refined corners are a board's lattice with no corner astray
+    (:func:`lattice_consistent` with ``max_corner=3``: a corner under a hand that the quick
+    pass's coarse start let the fit take elsewhere)."""
+    return lattice_consistent(pts, spec.cols, spec.rows, max_corner=3.0)[0]
 
 
-def lattice_consistent(pts, cols, rows, *, max_homography=0.75, max_second_difference=0.2):
+def lattice_consistent(pts, cols, rows, *, max_homography=0.75, max_second_difference=0.2, max_corner=None):
     """Whether ``pts`` (rows x cols corners, row by row) form a board's lattice: a
     homography of the square grid explains them (RMS within ``max_homography`` px or 4 %
-    of the spacing: lens distortion bends a real board a little), and every corner lies
+    of the spacing: lens distortion bends a real board a little; with ``max_corner``, no
+    corner farther from it than that many times this RMS bound), and every corner lies
     near the middle of its two neighbours along each direction (second differences within
     ``max_second_difference`` of the spacing). Returns ``(ok, homography RMS px)``."""
     g = np.asarray(pts, dtype=np.float64).reshape(rows, cols, 2)
@@ -124,15 +114,17 @@ def lattice_consistent(pts, cols, rows, *, max_homography=0.75, max_second_diffe
     Hm, _ = cv2.findHomography(grid, g.reshape(-1, 2), 0)
     if Hm is None:
         return False, float("inf")
-    res = cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hm).reshape(-1, 2) - g.reshape(-1, 2)
-    rms = float(np.sqrt(np.mean(np.sum(res**2, axis=1))))
+    res = np.sum((cv2.perspectiveTransform(grid.reshape(-1, 1, 2), Hm).reshape(-1, 2) - g.reshape(-1, 2)) ** 2, axis=1)
+    rms = float(np.sqrt(np.mean(res)))
+    bound = max(max_homography, 0.04 * spacing)
     second = []
     if cols >= 3:
         second.append(np.linalg.norm(g[:, 2:] - 2 * g[:, 1:-1] + g[:, :-2], axis=2).ravel())
     if rows >= 3:
         second.append(np.linalg.norm(g[2:] - 2 * g[1:-1] + g[:-2], axis=2).ravel())
     worst = max((float(x.max()) for x in second), default=0.0)
-    return rms <= max(max_homography, 0.04 * spacing) and worst <= max_second_difference * spacing, rms
+    astray = max_corner is not None and float(np.sqrt(res.max())) > max_corner * bound
+    return rms <= bound and worst <= max_second_difference * spacing and not astray, rms
 
 
 def detect_chessboard(image, spec, *, refine=True, partial=False, quick=True):
