@@ -56,7 +56,8 @@ print(json.dumps(row))
 
 
 def simulate(folder, kind, size, rings):
-    from thermocarve.simulation.scan_simulator import OBJECT_DISTANCE, RingSpec, SimulationSettings, simulate_scan
+    from thermocarve.simulation.objects import OBJECT_DISTANCE
+    from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
     distance = OBJECT_DISTANCE.get(kind, 340.0)
     settings = SimulationSettings(size=size, rings=[RingSpec(e, distance, n) for e, n in rings], noise=0.1)

@@ -39,7 +39,8 @@ def main():
     parser.add_argument("--level", type=int, default=9)
     parser.add_argument("--out", default=str(HERE / "results" / "parallel.json"))
     args = parser.parse_args()
-    from thermocarve.simulation.scan_simulator import OBJECT_DISTANCE, RingSpec, SimulationSettings, simulate_scan
+    from thermocarve.simulation.objects import OBJECT_DISTANCE
+    from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
     rows = []
     with tempfile.TemporaryDirectory() as tmp:

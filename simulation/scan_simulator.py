@@ -28,14 +28,12 @@ from ..scan import Intrinsics, Scan, View, save_scan, write_frame, write_mask
 from ..vtkglue.arrays import add_array, polydata
 from .cooling import COOLING_MODELS, SimulatedCooling
 from .cup import DeepDrawnCup, write_fea_vtu
+from .objects import OBJECTS
 from .panel import DrawnPanel, write_panel_fea_vtu
 from .shapes import CappedCylinder, Defect, Sphere, Torus
 
 __all__ = ["RingSpec", "SimulationSettings", "make_object", "default_rig", "simulate_scan", "write_fea_vtu", "parse_defect", "parse_size", "parse_rings"]
 
-OBJECTS = ("cup", "sphere", "cylinder", "torus", "panel")
-# the camera distance (mm) of objects whose size needs another than the ring default
-OBJECT_DISTANCE = {"panel": 2800.0}
 EMISSIVITY = 0.95  # the simulated part's (and the scan's environment.emissivity)
 
 

@@ -171,3 +171,23 @@ def test_a_thermometer_reading_is_compared_with_the_fused_field(demo, tmp_path):
     assert "reference at" in proc.stdout and "Reference readings" in (tmp_path / "ref" / "report.html").read_text()
     bad = run("compare", out / "scan", out / "scan" / "fea_nominal.vtu", "-o", tmp_path / "bad", "--reference", "1,2:3", check=False)
     assert bad.returncode == 2 and "X,Y,Z:T" in bad.stderr
+
+
+def test_the_command_line_loads_a_stage_only_for_the_command_that_needs_it():
+    # building the parser (every command's options, `thermocarve --help`) loads none of
+    # the stages, VTK nor the simulator; a command loads what it runs
+    code = ("import sys\nfrom thermocarve.cli import build_parser, main\nbuild_parser()\n"
+            "heavy = ('vtkmodules', 'scipy.stats', 'matplotlib', 'thermocarve.report', 'thermocarve.simulation.scan_simulator', "
+            "'thermocarve.calibration', 'thermocarve.acquisition', 'thermocarve.filters.pipeline')\n"
+            "print(sorted(m for m in sys.modules if m.startswith(heavy)))\n"
+            "main(['turntable', 'simulated', 'status'])\n"
+            "print('acquisition' if 'thermocarve.acquisition.turntable' in sys.modules else 'none')")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.strip().splitlines()
+    assert lines[0] == "[]", lines[0]
+    assert lines[-1] == "acquisition"
+    help_text = run("--help").stdout
+    for command in ("simulate", "demo", "capture", "turntable", "calibrate", "calibrate-turntable", "reconstruct", "compare", "diagnose",
+                    "compare-2d", "plan", "info", "convert", "import-rig"):
+        assert command in help_text, command

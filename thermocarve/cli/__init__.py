@@ -1,5 +1,7 @@
 """The ``thermocarve`` command line: a thin layer over the Python API, one module per
-command group (argument parsing and printing only)."""
+command group (argument parsing and printing only). A command imports the stages it
+runs when it runs: building the parser loads none of them (``thermocarve --help``
+starts in about a second)."""
 from __future__ import annotations
 
 import argparse

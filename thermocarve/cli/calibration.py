@@ -6,17 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..calibration import CalibrationError, calibrate, calibrate_turntable, parse_target
-from ..calibration.coded import coded_target_from_image, detect_coded
-from ..calibration.report import write_calibration_report
-from ..calibration.turntable import rig_with_ring, save_rig, shared_axis
-from ..camera import TurntableRig, load_camera_file
 from ..errors import InputError
-from ..images import as_gray, read_image
-from ..jsonio import write_json
-from ..palettes import picture_intensity
-from ..readers.errors import ReadError
-from ..readers.thermal_frames import read_thermal
 from .progress import Progress
 
 
@@ -25,6 +15,11 @@ def load_calibration_image(path):
     PNG/PGM/TIFF/JPEG as they are, a colour-mapped picture turned back into its position
     along a recognised palette (else grey, :mod:`thermocarve.palettes`), radiometric
     frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
+    from ..images import as_gray, read_image
+    from ..palettes import picture_intensity
+    from ..readers.errors import ReadError
+    from ..readers.thermal_frames import read_thermal
+
     path = Path(path)
     if not path.is_file():
         msg = f"{path}: no such file"
@@ -45,6 +40,8 @@ def load_calibration_image(path):
 
 def target_from_args(args):
     """The target spec from ``--target`` and its options (``--dot-diameter``, ``--box-margin``)."""
+    from ..calibration import CalibrationError, parse_target
+
 
 
     spec = parse_target(args.target)
@@ -68,6 +65,11 @@ def target_from_args(args):
 
 
 def cmd_calibrate(args):
+    from ..calibration import CalibrationError, calibrate
+    from ..calibration.coded import coded_target_from_image, detect_coded
+    from ..calibration.report import write_calibration_report
+    from ..jsonio import write_json
+
     spec = target_from_args(args)
     detector = None
     if args.marker:
@@ -107,6 +109,10 @@ MAX_TURNTABLE_RMS_PX = 2.0  # a good joint fit is 0.1-0.5 px; a wrong step or in
 
 
 def cmd_calibrate_turntable(args):
+    from ..calibration import CalibrationError, calibrate_turntable
+    from ..calibration.turntable import rig_with_ring, save_rig, shared_axis
+    from ..camera import TurntableRig, load_camera_file
+
     spec = target_from_args(args)
     intrinsics, camera_data = load_camera_file(args.camera)
     quality = camera_data.get("quality") if isinstance(camera_data.get("quality"), dict) else {}

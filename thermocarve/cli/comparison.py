@@ -7,9 +7,6 @@ from pathlib import Path
 
 import numpy as np
 
-from ..report.diagnose import run_diagnose
-from ..report.frame import run_compare_2d, transform_from_file
-from ..report.run import run_compare
 from .progress import Progress
 
 
@@ -87,6 +84,9 @@ def print_cooling(summary):
 
 
 def cmd_compare(args):
+    from ..report.frame import transform_from_file
+    from ..report.run import run_compare
+
     initial = transform_from_file(args.initial_transform) if args.initial_transform else None
     summary = run_compare(args.measured, args.fea, args.output, material=args.material, tolerance=args.tolerance, min_region_area=args.min_area,
                           level=args.level, initial_transform=initial, progress=Progress("comparing"), cooling=args.cooling, delay_s=args.transfer_delay,
@@ -131,6 +131,8 @@ def print_regions(summary):
 
 
 def cmd_diagnose(args):
+    from ..report.diagnose import run_diagnose
+
     summary = run_diagnose(args.measured, args.output, tolerance=args.tolerance, min_region_area=args.min_area, level=args.level,
                            cooling=args.cooling, progress=Progress("diagnosing"))
     out = Path(args.output)
@@ -146,6 +148,8 @@ def cmd_diagnose(args):
 
 
 def cmd_compare_2d(args):
+    from ..report.frame import run_compare_2d, transform_from_file
+
     transform = None
     if args.transform:
         transform = transform_from_file(args.transform, inverse=args.transform_is_measured_to_fea)

@@ -8,10 +8,6 @@ import numpy as np
 
 from ..errors import InputError
 from ..jsonio import dumps
-from ..readers.describe import describe
-from ..readers.rigs import import_rig, import_thermocarve_rig
-from ..readers.thermal_frames import read_thermal
-from ..scan import write_frame
 
 
 def _parse_options(pairs):
@@ -29,6 +25,8 @@ def _parse_options(pairs):
 
 
 def cmd_info(args):
+    from ..readers.describe import describe
+
     options = _parse_options(args.option)
     try:
         info = describe(args.file, **options)
@@ -57,6 +55,9 @@ def cmd_info(args):
 
 
 def cmd_convert(args):
+    from ..readers.thermal_frames import read_thermal
+    from ..scan import write_frame
+
     out = Path(args.output)
     if out.suffix.lower() not in (".tif", ".tiff"):
         msg = f"-o must name a .tiff file, got {out}"
@@ -73,6 +74,8 @@ def cmd_convert(args):
 
 
 def cmd_import_rig(args):
+    from ..readers.rigs import import_rig, import_thermocarve_rig
+
     views = None
     if args.views:
         views = Path(args.views).read_text().split() if Path(args.views).is_file() else args.views.split(",")

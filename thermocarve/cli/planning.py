@@ -5,21 +5,17 @@ from pathlib import Path
 
 import numpy as np
 
-from ..camera import TurntableRig
 from ..errors import InputError
-from ..filters.comparison import apply_transform
-from ..filters.coverage import plan_rings, rig_of_scan
-from ..filters.pipeline import write_polydata
-from ..jsonio import write_json
-from ..readers.fea import LENGTH_SCALE, read_fea_result
-from ..scan import load_scan
-from ..vtkglue.arrays import add_array, outer_surface, polydata, polydata_arrays
 from .progress import Progress
 
 
 def _rig_and_placement(source):
     """``(TurntableRig, part -> world 4x4 or None, the world's length unit)`` from a
     rig.json or a scan folder (its rig, its first camera, its part placement)."""
+    from ..camera import TurntableRig
+    from ..filters.coverage import rig_of_scan
+    from ..scan import load_scan
+
     path = Path(source)
     if path.is_file() and path.suffix == ".json" and path.name != "scan.json":
         return TurntableRig.load(path), None, "mm"
@@ -33,6 +29,13 @@ def _rig_and_placement(source):
 
 
 def cmd_plan(args):
+    from ..filters.comparison import apply_transform
+    from ..filters.coverage import plan_rings
+    from ..filters.pipeline import write_polydata
+    from ..jsonio import write_json
+    from ..readers.fea import LENGTH_SCALE, read_fea_result
+    from ..vtkglue.arrays import add_array, outer_surface, polydata, polydata_arrays
+
     if not 0 < args.target <= 100:
         msg = f"--target must be a percentage within (0, 100], got {args.target}"
         raise InputError(msg)

@@ -4,14 +4,15 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import InputError
-from ..filters.pipeline import reconstruct_to_file
 from ..filters.silhouettes import PIPELINE_METHODS
-from ..jsonio import dumps
 from .comparison import add_memory_budget, cooling_option
 from .progress import Progress
 
 
 def cmd_reconstruct(args):
+    from ..filters.pipeline import reconstruct_to_file
+    from ..jsonio import dumps
+
     out = Path(args.output)
     if out.suffix.lower() != ".vtp":
         msg = f"-o must name a .vtp file, got {out}"

@@ -4,14 +4,15 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from ..camera import TurntableRig
-from ..report.run import run_compare
-from ..simulation.scan_simulator import OBJECT_DISTANCE, OBJECTS, SimulationSettings, parse_defect, parse_rings, parse_size, simulate_scan
+from ..simulation.objects import OBJECT_DISTANCE, OBJECTS
 from .comparison import print_cooling, print_regions, verdict_exit
 from .progress import Progress
 
 
 def _settings_from_args(args):
+    from ..camera import TurntableRig
+    from ..simulation.scan_simulator import SimulationSettings, parse_rings, parse_size
+
     distance = args.distance if args.distance is not None else OBJECT_DISTANCE.get(getattr(args, "object", "cup"), 340.0)
     rings = parse_rings(args.rings, n_views=args.views, distance=distance)
     rig = TurntableRig.load(args.rig) if getattr(args, "rig", None) else None
@@ -32,6 +33,8 @@ def _settings_from_args(args):
 
 
 def cmd_simulate(args):
+    from ..simulation.scan_simulator import parse_defect, simulate_scan
+
     defect = parse_defect(args.defect) if args.defect else None
     settings = _settings_from_args(args)
     path = simulate_scan(args.out_dir, kind=args.object, defect=defect, settings=settings, progress=Progress("simulating"))
@@ -50,6 +53,9 @@ DEMO_COOLING = {"cooling_tau": 185.0, "shot_interval": 4.0, "transfer_delay": 15
 
 
 def cmd_demo(args):
+    from ..report.run import run_compare
+    from ..simulation.scan_simulator import SimulationSettings, simulate_scan
+
     out = Path(args.out_dir)
     t0 = time.perf_counter()
     scan_dir = out / "scan"
