@@ -75,7 +75,8 @@ def test_killed_at_random_moments_a_capture_resumes_with_every_view_once(tmp_pat
 
     rng = np.random.default_rng(2026)
     n = 24
-    command = [sys.executable, "-m", "thermocarve", "capture", "--turntable", "simulated", "--camera", "simulated:cup", "--views", str(n)]
+    # the sphere: the quickest object to render (what is tested is the journal, not the part)
+    command = [sys.executable, "-m", "thermocarve", "capture", "--turntable", "simulated", "--camera", "simulated:sphere", "--views", str(n)]
     # how long a whole capture takes here: the kills fall at random moments within it
     t = time.monotonic()
     subprocess.run([*command, str(tmp_path / "whole")], check=True, capture_output=True, timeout=300)
