@@ -74,20 +74,27 @@ demo: $(VENV)/.installed
 # Xvfb's -noreset: by default the server resets when its last client leaves and drops a
 # client that connects meanwhile (VTK then aborts with "bad X server connection")
 XVFB_RUN := xvfb-run -a -s "-screen 0 1280x1024x24 -noreset"
+# the two worlds run side by side: each looks for a free X server number from its own
+# start, so that they never race for the same one
 
 test-pypi: $(VENV)/.installed setup-paraview
 	@echo "== PyPI world: $$($(VENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) $(VENV)/bin/python -m pytest -q
+	THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) -n 100 $(VENV)/bin/python -m pytest -q
 
 test-paraview: setup-paraview
 	@echo "== ParaView world: $$($(PVVENV)/bin/python -c 'import vtkmodules.vtkCommonCore as c, numpy; print("VTK", c.vtkVersion.GetVTKVersion(), "numpy", numpy.__version__)')"
-	PYTHONPATH=$(PV_SITE) THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) $(PVVENV)/bin/python -m pytest -q
+	PYTHONPATH=$(PV_SITE) THERMOCARVE_PV_SITE=$(CURDIR)/$(PVVENV)/lib/python3.11/site-packages $(XVFB_RUN) -n 200 $(PVVENV)/bin/python -m pytest -q
 
 # ruff (configured in pyproject.toml) over the whole tree
 lint: $(VENV)/.installed
 	$(VENV)/bin/ruff check .
 
-test: lint test-pypi test-paraview
+# The suite runs on about one core: the two worlds run side by side (set up first, one
+# at a time), each printing its results when it is done. make test-pypi or
+# test-paraview runs one world alone.
+test: lint $(VENV)/.installed setup-paraview
+	@echo "== the PyPI and the ParaView worlds side by side: each prints its results when it is done"
+	$(MAKE) --no-print-directory -j2 --output-sync=target test-pypi test-paraview
 
 # Benchmarks run in their own environment: Open3D (a baseline) brings packages that
 # must not reach the test environment.
