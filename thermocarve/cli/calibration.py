@@ -42,8 +42,6 @@ def target_from_args(args):
     """The target spec from ``--target`` and its options (``--dot-diameter``, ``--box-margin``)."""
     from ..calibration import CalibrationError, parse_target
 
-
-
     spec = parse_target(args.target)
     if getattr(args, "dot_diameter", None) is not None:
         if spec.kind not in ("circles", "acircles"):
