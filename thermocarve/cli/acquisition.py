@@ -1,7 +1,9 @@
 """Subcommands of the hardware: ``capture`` and ``turntable``."""
 from __future__ import annotations
 
+from ..camera import TurntableRig
 from ..errors import InputError
+from ..jsonio import dumps
 from .progress import Progress
 
 
@@ -20,7 +22,6 @@ def cmd_capture(args):
     from ..acquisition.cameras import SimulatedCamera, open_camera
     from ..acquisition.capture import capture
     from ..acquisition.turntable import open_turntable
-    from ..camera import TurntableRig
 
     table = open_turntable(args.turntable, **_turntable_options(args, args.turntable))
     rigs = [TurntableRig.load(r) for r in args.rig or []]
@@ -51,7 +52,6 @@ def cmd_capture(args):
 
 def cmd_turntable(args):
     from ..acquisition.turntable import SimulatedTurntable, open_turntable
-    from ..jsonio import dumps
 
     table = open_turntable(args.spec, **_turntable_options(args, args.spec))
     if isinstance(table, SimulatedTurntable):

@@ -6,7 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera import TurntableRig, load_camera_file
 from ..errors import InputError
+from ..images import as_gray, read_image
+from ..jsonio import write_json
 from .progress import Progress
 
 
@@ -15,7 +18,6 @@ def load_calibration_image(path):
     PNG/PGM/TIFF/JPEG as they are, a colour-mapped picture turned back into its position
     along a recognised palette (else grey, :mod:`thermocarve.palettes`), radiometric
     frames (R-JPEG, FFF, float TIFF, ...) as temperatures."""
-    from ..images import as_gray, read_image
     from ..palettes import picture_intensity
     from ..readers.errors import ReadError
     from ..readers.thermal_frames import read_thermal
@@ -66,7 +68,6 @@ def cmd_calibrate(args):
     from ..calibration import CalibrationError, calibrate
     from ..calibration.coded import coded_target_from_image, detect_coded
     from ..calibration.report import write_calibration_report
-    from ..jsonio import write_json
 
     spec = target_from_args(args)
     detector = None
@@ -109,7 +110,6 @@ MAX_TURNTABLE_RMS_PX = 2.0  # a good joint fit is 0.1-0.5 px; a wrong step or in
 def cmd_calibrate_turntable(args):
     from ..calibration import CalibrationError, calibrate_turntable
     from ..calibration.turntable import rig_with_ring, save_rig, shared_axis
-    from ..camera import TurntableRig, load_camera_file
 
     spec = target_from_args(args)
     intrinsics, camera_data = load_camera_file(args.camera)

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..jsonio import dumps
+from ..scan import write_frame
 
 
 def _parse_options(pairs):
@@ -56,7 +57,6 @@ def cmd_info(args):
 
 def cmd_convert(args):
     from ..readers.thermal_frames import read_thermal
-    from ..scan import write_frame
 
     out = Path(args.output)
     if out.suffix.lower() not in (".tif", ".tiff"):

@@ -5,16 +5,17 @@ from pathlib import Path
 
 import numpy as np
 
+from ..camera import TurntableRig
 from ..errors import InputError
+from ..jsonio import write_json
+from ..scan import load_scan
 from .progress import Progress
 
 
 def _rig_and_placement(source):
     """``(TurntableRig, part -> world 4x4 or None, the world's length unit)`` from a
     rig.json or a scan folder (its rig, its first camera, its part placement)."""
-    from ..camera import TurntableRig
     from ..filters.coverage import rig_of_scan
-    from ..scan import load_scan
 
     path = Path(source)
     if path.is_file() and path.suffix == ".json" and path.name != "scan.json":
@@ -32,7 +33,6 @@ def cmd_plan(args):
     from ..filters.comparison import apply_transform
     from ..filters.coverage import plan_rings
     from ..filters.pipeline import write_polydata
-    from ..jsonio import write_json
     from ..readers.fea import LENGTH_SCALE, read_fea_result
     from ..vtkglue.arrays import add_array, outer_surface, polydata, polydata_arrays
 

@@ -5,13 +5,13 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..filters.silhouettes import PIPELINE_METHODS
+from ..jsonio import dumps
 from .comparison import add_memory_budget, cooling_option
 from .progress import Progress
 
 
 def cmd_reconstruct(args):
     from ..filters.pipeline import reconstruct_to_file
-    from ..jsonio import dumps
 
     out = Path(args.output)
     if out.suffix.lower() != ".vtp":

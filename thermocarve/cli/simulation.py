@@ -4,13 +4,13 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+from ..camera import TurntableRig
 from ..simulation.objects import OBJECT_DISTANCE, OBJECTS
 from .comparison import print_cooling, print_regions, verdict_exit
 from .progress import Progress
 
 
 def _settings_from_args(args):
-    from ..camera import TurntableRig
     from ..simulation.scan_simulator import SimulationSettings, parse_rings, parse_size
 
     distance = args.distance if args.distance is not None else OBJECT_DISTANCE.get(getattr(args, "object", "cup"), 340.0)
