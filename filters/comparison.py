@@ -32,14 +32,17 @@ def apply_transform(points, T):
     return points @ T[:3, :3].T + T[:3, 3]
 
 
-def map_field(target_points, source_points, source_triangles, source_values, *, max_distance):
+def map_field(target_points, source_points, source_triangles, source_values, *, max_distance, distances=True):
     """Values (N,) of ``source_values`` (per source point) at the closest source-surface
     point of each target point; NaN where the distance exceeds ``max_distance`` or a
-    vertex of the source triangle is NaN. Also returns the distances (N,)."""
+    vertex of the source triangle is NaN. Also returns the distances (N,); with
+    ``distances=False`` only those up to ``max_distance`` are worked out (the others
+    ``inf``; the values the same, found without the far search)."""
     values = np.asarray(source_values, dtype=float)
-    dist, closest, cells = closest_point_distances(target_points, source_points, source_triangles)
-    out = interpolate_in_triangles(closest, source_points, np.asarray(source_triangles)[cells], values)
-    out[dist > max_distance] = np.nan
+    dist, closest, cells = closest_point_distances(target_points, source_points, source_triangles, within=None if distances else max_distance)
+    out = np.full(len(dist), np.nan)
+    near = dist <= max_distance
+    out[near] = interpolate_in_triangles(closest[near], source_points, np.asarray(source_triangles)[cells[near]], values)
     return out, dist
 
 
@@ -195,7 +198,7 @@ def compare_fields(m_pts, m_tris, m_temp, observed, f_pts, f_tris, predicted, *,
             if reference is not None:
                 predicted = reference
                 method += ", against the FEA run forward to the mesh's reference time"
-    predicted_on_measured, _ = map_field(m_fea, f_pts, f_tris, predicted, max_distance=max_distance)
+    predicted_on_measured, _ = map_field(m_fea, f_pts, f_tris, predicted, max_distance=max_distance, distances=False)
     diff, norm, valid = difference_fields(measured_on_fea, predicted)
     stats = field_statistics(measured_on_fea, predicted)
     regions, region_id, offset = abnormal_regions(

@@ -114,8 +114,13 @@ def _polydata(points, triangles=None):
     return polydata(points, triangles)
 
 
-def closest_point_distances(points, target_points, target_triangles, *, locator=None):
-    """Distances (N,), closest points (N, 3) and cell ids (N,) from points to a triangle mesh."""
+def closest_point_distances(points, target_points, target_triangles, *, locator=None, within=None):
+    """Distances (N,), closest points (N, 3) and cell ids (N,) from points to a triangle mesh.
+
+    ``within``: only a closest point at most this far is looked for (VTK's
+    ``FindClosestPointWithinRadius``: the same point, found without searching the
+    locator's far bins); a point with none so near has distance ``inf``, closest point
+    NaN and cell id -1."""
 
     if locator is None:
         locator = vtkStaticCellLocator()
@@ -127,11 +132,24 @@ def closest_point_distances(points, target_points, target_triangles, *, locator=
     cells = np.empty(n, dtype=np.int64)
     c = [0.0, 0.0, 0.0]
     cell_id, sub_id, d2 = mutable(0), mutable(0), mutable(0.0)
-    for i, p in enumerate(np.asarray(points, dtype=float)):
-        locator.FindClosestPoint(p.tolist(), c, cell_id, sub_id, d2)
-        dist[i] = np.sqrt(float(d2))
-        closest[i] = c
-        cells[i] = int(cell_id)
+    points = np.asarray(points, dtype=float)
+    if within is None:
+        for i, p in enumerate(points):
+            locator.FindClosestPoint(p.tolist(), c, cell_id, sub_id, d2)
+            dist[i] = np.sqrt(float(d2))
+            closest[i] = c
+            cells[i] = int(cell_id)
+        return dist, closest, cells
+    radius = float(within)
+    for i, p in enumerate(points):
+        if locator.FindClosestPointWithinRadius(p.tolist(), radius, c, cell_id, sub_id, d2):
+            dist[i] = np.sqrt(float(d2))
+            closest[i] = c
+            cells[i] = int(cell_id)
+        else:
+            dist[i] = np.inf
+            closest[i] = np.nan
+            cells[i] = -1
     return dist, closest, cells
 
 

@@ -136,3 +136,52 @@ def test_an_ambiguous_automatic_registration_gives_no_verdict():
     assert not result["given"] and "ambiguous" in result["reasons"][0]
     summary["registration"]["initial"] = "scan placement"
     assert verdict(summary, pts, np.full(len(pts), 40.0), np.eye(4))["given"]
+
+
+def _square_sheet(n=12):
+    """A triangulated square [0, 1]^2 in the plane z = 0."""
+    g = np.linspace(0.0, 1.0, n + 1)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    k = np.arange(n * (n + 1)).reshape(n, n + 1)[:, :n].ravel()
+    tris = np.concatenate([np.column_stack([k, k + n + 1, k + 1]), np.column_stack([k + 1, k + n + 1, k + n + 2])])
+    return pts, tris
+
+
+def test_closest_points_within_a_radius_are_the_exact_ones_and_the_farther_points_have_none():
+    pts, tris = _square_sheet()
+    rng = np.random.default_rng(3)
+    q = np.column_stack([rng.uniform(-0.5, 1.5, 400), rng.uniform(-0.5, 1.5, 400), rng.uniform(-0.6, 0.6, 400)])
+    # the exact closest point of the square: the query clamped onto it
+    truth = np.column_stack([np.clip(q[:, 0], 0, 1), np.clip(q[:, 1], 0, 1), np.zeros(len(q))])
+    true_dist = np.linalg.norm(q - truth, axis=1)
+    d, c, cells = closest_point_distances(q, pts, tris)
+    np.testing.assert_allclose(d, true_dist, atol=1e-12)
+    np.testing.assert_allclose(c, truth, atol=1e-12)
+    radius = 0.3
+    near = true_dist <= radius
+    assert 50 < near.sum() < 350
+    dw, cw, cellsw = closest_point_distances(q, pts, tris, within=radius)
+    np.testing.assert_allclose(dw[near], true_dist[near], atol=1e-12)
+    np.testing.assert_allclose(cw[near], truth[near], atol=1e-12)
+    assert (cellsw[near] >= 0).all()
+    assert np.isinf(dw[~near]).all() and np.isnan(cw[~near]).all() and (cellsw[~near] == -1).all()
+
+
+def test_a_field_mapped_without_the_far_distances_is_the_same_field():
+    from thermocarve.filters.comparison import map_field
+
+    pts, tris = _square_sheet()
+    field = 2.0 * pts[:, 0] + 3.0 * pts[:, 1]  # linear: its barycentric interpolation is exact
+    rng = np.random.default_rng(4)
+    q = np.column_stack([rng.uniform(-0.2, 1.2, 300), rng.uniform(-0.2, 1.2, 300), rng.uniform(-0.3, 0.3, 300)])
+    foot = np.column_stack([np.clip(q[:, 0], 0, 1), np.clip(q[:, 1], 0, 1)])
+    true_dist = np.linalg.norm(q - np.column_stack([foot, np.zeros(len(q))]), axis=1)
+    expected = np.where(true_dist <= 0.15, 2.0 * foot[:, 0] + 3.0 * foot[:, 1], np.nan)
+    full, dist = map_field(q, pts, tris, field, max_distance=0.15)
+    near_only, dist_near = map_field(q, pts, tris, field, max_distance=0.15, distances=False)
+    np.testing.assert_allclose(full, expected, atol=1e-12)
+    np.testing.assert_array_equal(near_only, full)
+    np.testing.assert_allclose(dist, true_dist, atol=1e-12)
+    far = true_dist > 0.15
+    assert far.sum() > 30 and np.isinf(dist_near[far]).all()
