@@ -13,7 +13,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.stats import spearmanr
 
 from ..errors import ComparisonError
 from ..geometry import interpolate_in_triangles
@@ -46,6 +45,19 @@ def map_field(target_points, source_points, source_triangles, source_values, *, 
     return out, dist
 
 
+def average_ranks(x):
+    """Ranks 1..n of ``x``, ties given the mean of their ranks (scipy.stats.rankdata's
+    "average"; a few lines of numpy, so that a comparison does not load scipy.stats)."""
+    x = np.asarray(x, dtype=float)
+    order = np.argsort(x, kind="stable")
+    xs = x[order]
+    first = np.flatnonzero(np.r_[True, xs[1:] != xs[:-1]])  # where each run of equal values starts
+    counts = np.diff(np.r_[first, len(x)])
+    ranks = np.empty(len(x))
+    ranks[order] = np.repeat(first + (counts + 1) / 2.0, counts)
+    return ranks
+
+
 def field_statistics(measured, predicted):
     """Statistics of two fields on the same points (NaN-aware): difference mean, std,
     RMS, Pearson and Spearman correlation, count."""
@@ -59,7 +71,7 @@ def field_statistics(measured, predicted):
     m, p = measured[ok], predicted[ok]
     d = m - p
     pearson = float(np.corrcoef(m, p)[0, 1]) if m.std() > 0 and p.std() > 0 else float("nan")
-    spearman = float(spearmanr(m, p).statistic) if m.std() > 0 and p.std() > 0 else float("nan")
+    spearman = float(np.corrcoef(average_ranks(m), average_ranks(p))[0, 1]) if m.std() > 0 and p.std() > 0 else float("nan")
     return {
         "valid_points": n,
         "valid_fraction": n / len(ok),

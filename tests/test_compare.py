@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from vtkmodules.util.numpy_support import vtk_to_numpy
 
-from thermocarve.filters.comparison import difference_fields, field_statistics
+from thermocarve.filters.comparison import average_ranks, difference_fields, field_statistics
 from thermocarve.filters.diagnosis import abnormal_regions, symmetry_deviation
 from thermocarve.filters.mesh_comparison import compare_meshes
 from thermocarve.filters.pipeline import reconstruct
@@ -51,6 +51,18 @@ def test_difference_of_a_field_with_itself_offsets_and_scales():
     assert np.allclose(norm[ok], 0, atol=1e-12)  # ... and to a global scale
     stats = field_statistics(a + 2.5, a)
     assert stats["difference_mean"] == pytest.approx(2.5) and stats["pearson"] == pytest.approx(1.0)
+
+
+def test_the_rank_correlation_is_spearmans_with_ties_averaged():
+    from scipy.stats import rankdata, spearmanr
+
+    rng = np.random.default_rng(2)
+    m = np.round(rng.normal(40, 5, 800), 0)  # many ties
+    p = np.round(0.5 * m + rng.normal(0, 2, 800), 1)
+    np.testing.assert_allclose(average_ranks(m), rankdata(m, method="average"), rtol=0, atol=0)
+    assert field_statistics(m, p)["spearman"] == pytest.approx(spearmanr(m, p).statistic, abs=1e-12)
+    assert field_statistics(np.exp(m / 10), m)["spearman"] == pytest.approx(1.0, abs=1e-12)  # any increasing function: 1
+    assert field_statistics(-m, m)["spearman"] == pytest.approx(-1.0, abs=1e-12)
 
 
 def test_defect_is_one_hotter_region_at_the_injected_centre(defect_report):
