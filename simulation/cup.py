@@ -105,17 +105,20 @@ class DeepDrawnCup(RevolvedProfile):
     def _closest_arclength(self, rz):
         """Arc length along the mid profile of the point nearest each (r, z) (N, 2)."""
         a = self.mid_profile[:-1]
-        b = self.mid_profile[1:]
-        ab = b - a
+        ab = self.mid_profile[1:] - a
+        ar, az, abr, abz = a[:, 0], a[:, 1], ab[:, 0], ab[:, 1]
+        ab2 = abr * abr + abz * abz
+        seglen = np.linalg.norm(ab, axis=1)
         out = np.empty(len(rz))
-        for start in range(0, len(rz), 8192):
-            p = rz[start : start + 8192, None, :]
-            w = np.clip(np.sum((p - a) * ab, axis=2) / np.sum(ab * ab, axis=1), 0.0, 1.0)
-            q = a + w[..., None] * ab
-            d2 = np.sum((p - q) ** 2, axis=2)
-            j = np.argmin(d2, axis=1)
-            rows = np.arange(len(j))
-            out[start : start + 8192] = self.mid_arclength[j] + w[rows, j] * np.linalg.norm(ab[j], axis=1)
+        # (points, segments) arrays of one coordinate each, a block of points at a time
+        for start in range(0, len(rz), 4096):
+            pr = rz[start : start + 4096, 0:1]
+            pz = rz[start : start + 4096, 1:2]
+            w = np.clip(((pr - ar) * abr + (pz - az) * abz) / ab2, 0.0, 1.0)
+            er = pr - (ar + w * abr)
+            ez = pz - (az + w * abz)
+            j = np.argmin(er * er + ez * ez, axis=1)
+            out[start : start + 4096] = self.mid_arclength[j] + w[np.arange(len(j)), j] * seglen[j]
         return out
 
     def strain_at_arclength(self, s):

@@ -195,3 +195,22 @@ def test_cup_outer_wall_radius_in_frames():
     o = np.array([[0.0, -500.0, 30.0]])
     s, p = cup.intersect(o, np.array([[0.0, 1.0, 0.0]]))
     assert p[0, 1] == pytest.approx(-61.0, abs=1e-9)  # inside Ø120 + 1 mm sheet
+
+
+def test_cup_arclength_of_points_on_and_beside_its_mid_profile():
+    cup = DeepDrawnCup()
+    prof, s_prof = cup.mid_profile, cup.mid_arclength
+    rng = np.random.default_rng(5)
+    s = rng.uniform(0.0, s_prof[-1], 5000)
+    on = np.column_stack([np.interp(s, s_prof, prof[:, 0]), np.interp(s, s_prof, prof[:, 1])])
+    np.testing.assert_allclose(cup._closest_arclength(on), s, atol=1e-9)
+    # the flat bottom (the first segment, from the axis) and the straight wall, each a
+    # point moved across the sheet by up to 0.4 mm: the same arc length
+    seglen = np.diff(s_prof)
+    wall = int(np.argmax(seglen[1:])) + 1  # the longest segment after the bottom: the wall
+    for k in (0, wall):
+        t = rng.uniform(0.05, 0.95, 500)
+        tangent = (prof[k + 1] - prof[k]) / seglen[k]
+        across = rng.uniform(-0.4, 0.4, 500)[:, None] * np.array([tangent[1], -tangent[0]])
+        rz = prof[k] + t[:, None] * (prof[k + 1] - prof[k]) + across
+        np.testing.assert_allclose(cup._closest_arclength(rz), s_prof[k] + t * seglen[k], atol=1e-9)
