@@ -23,22 +23,27 @@ def dense_carve(masks, cameras, bounds, level, *, tolerance=1, keep_outside=None
     n = len(xs)
     keep_outside = keep_outside or [False] * len(masks)
     occ = np.zeros((n, n, n), dtype=bool)
-    for i, x in enumerate(xs):  # one x-slab at a time keeps memory small
-        if not b[0, 0] <= x <= b[0, 1]:
-            continue
-        Y, Z = np.meshgrid(ys, zs, indexing="ij")
-        X = np.column_stack([np.full(Y.size, x), Y.ravel(), Z.ravel()])
-        inside = (X[:, 1] >= b[1, 0]) & (X[:, 1] <= b[1, 1]) & (X[:, 2] >= b[2, 0]) & (X[:, 2] <= b[2, 1])
+    Y, Z = np.meshgrid(ys, zs, indexing="ij")
+    in_yz = ((Y >= b[1, 0]) & (Y <= b[1, 1]) & (Z >= b[2, 0]) & (Z <= b[2, 1])).ravel()
+    rows = [i for i, x in enumerate(xs) if b[0, 0] <= x <= b[0, 1]]
+    step = max(1, 2**19 // Y.size)  # a few x-slabs at a time keeps memory small
+    for first in range(0, len(rows), step):
+        slabs = rows[first : first + step]
+        X = np.column_stack([np.repeat(xs[slabs], Y.size), np.tile(Y.ravel(), len(slabs)), np.tile(Z.ravel(), len(slabs))])
+        alive = np.flatnonzero(np.tile(in_yz, len(slabs)))  # the centres no `tolerance` views have ruled out yet
         outs = np.zeros(len(X), dtype=int)
         for mask, cam, keep in zip(masks, cameras, keep_outside):
-            uv = cam.project(X)
+            uv = cam.project(X[alive])
             u = np.floor(uv[:, 0] + 0.5)
             v = np.floor(uv[:, 1] + 0.5)
             ok = np.isfinite(u) & (u >= 0) & (u < mask.shape[1]) & (v >= 0) & (v < mask.shape[0])
-            out = np.full(len(X), not keep)
+            out = np.full(len(alive), not keep)
             out[ok] = ~mask[v[ok].astype(int), u[ok].astype(int)]
-            outs += out
-        occ[i] = (inside & (outs < tolerance)).reshape(n, n)
+            outs[alive] += out
+            alive = alive[outs[alive] < tolerance]
+        kept = np.zeros(len(X), dtype=bool)
+        kept[alive] = True
+        occ[slabs] = kept.reshape(len(slabs), n, n)
     return occ, h
 
 

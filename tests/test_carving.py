@@ -21,6 +21,13 @@ def sphere(tmp_path_factory):
     return _scan(tmp_path_factory, "sphere")
 
 
+@pytest.fixture(scope="module")
+def sphere_dense8(sphere):
+    """The sphere's dense centre-test hull at level 8, made once for both carving paths."""
+    scan, masks, cams = sphere
+    return dense_carve(masks, cams, scan.bounds, 8)
+
+
 @pytest.fixture(params=["compiled", "numpy"])
 def kernel(request, monkeypatch):
     """Both carving paths: the compiled kernels and their numpy references."""
@@ -33,10 +40,10 @@ def iou(a, b):
     return (a & b).sum() / (a | b).sum()
 
 
-def test_sphere_level8_equals_dense_centre_test(sphere, kernel):
+def test_sphere_level8_equals_dense_centre_test(sphere, sphere_dense8, kernel):
     scan, masks, cams = sphere
     result = octree_carve(masks, cams, scan.bounds, max_level=8)
-    dense, h = dense_carve(masks, cams, scan.bounds, 8)
+    dense, h = sphere_dense8
     assert result.spacing == pytest.approx(h)
     assert np.array_equal(result.full_occupancy(), dense)
     # per-level statistics add up: tested = outside + inside + ambiguous; 8 children per ambiguous cube
