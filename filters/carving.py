@@ -152,16 +152,20 @@ def _padded(lo_idx, hi_idx, n, pad=1):
 
 
 def _dense_occupancy(cubes, max_level, off, end):
-    """The kept cubes expanded into a dense bool crop ``off .. end`` of the finest grid."""
-    occ = np.zeros(tuple(int(x) for x in end - off), dtype=bool)
+    """The kept cubes expanded into a dense bool crop ``off .. end`` of the finest grid,
+    laid out with x varying fastest (Fortran order), as a vtkImageData keeps its points:
+    the image is then a copy of its memory, not a transposition."""
+    occ = np.zeros(tuple(int(x) for x in end - off), dtype=bool, order="F")
     lib = library()
     if lib is not None:
-        o = np.ascontiguousarray(off, dtype=np.int64)
-        shape = np.array(occ.shape, dtype=np.int64)
+        # the kernel fills a C-order (z, y, x) array: the same memory
+        o = np.ascontiguousarray(off[::-1], dtype=np.int64)
+        zyx = occ.transpose(2, 1, 0)
+        shape = np.array(zyx.shape, dtype=np.int64)
         for level, c in cubes:
-            c = np.ascontiguousarray(c, dtype=np.int32)
+            c = np.ascontiguousarray(np.asarray(c)[:, ::-1], dtype=np.int32)
             lib.tc_fill_cubes(len(c), pointer(c, ctypes.c_int32), 2 ** (max_level - level), pointer(o, ctypes.c_int64), pointer(shape, ctypes.c_int64),
-                              pointer(occ.view(np.uint8), ctypes.c_uint8))
+                              pointer(zyx.view(np.uint8), ctypes.c_uint8))
         return occ
     for level, c in cubes:
         if not len(c):

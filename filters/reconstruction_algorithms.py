@@ -250,7 +250,7 @@ class OctreeCarvingFilter(ThermoCarveAlgorithm):
         self.GetOutputInformation(0).Set(vtkStreamingDemandDrivenPipeline.WHOLE_EXTENT(), *extent)
         output.SetSpacing(result.spacing, result.spacing, result.spacing)
         output.SetOrigin(*(np.asarray(result.origin, dtype=float) - np.array([i, j, k]) * result.spacing))
-        arr = numpy_to_vtk(np.ascontiguousarray(occ.transpose(2, 1, 0), dtype=np.uint8).ravel(), deep=True)
+        arr = numpy_to_vtk(np.ascontiguousarray(occ.transpose(2, 1, 0)).view(np.uint8).ravel(), deep=True)  # x fastest: no copy before VTK's
         arr.SetName("Occupancy")
         output.GetPointData().SetScalars(arr)
         fd = output.GetFieldData()
