@@ -552,8 +552,15 @@ def clean_mesh(points, triangles, *, min_component_fraction=0.01, close_holes=Tr
 
 
 def mesh_volume_area(poly):
-    """(volume, area) of a closed triangle mesh (vtkMassProperties)."""
-
+    """(volume, area) of a closed triangle mesh: the compiled sums of a . (b x c) / 6 and
+    of the triangles' areas, or vtkMassProperties (their reference, to rounding; it takes
+    30-40 ms for the 200 k triangles of a level-8 surface, the kernels 1-2 ms)."""
+    lib = library()
+    n = poly.GetNumberOfCells()
+    if lib is not None and n and n == poly.GetNumberOfPolys() and poly.GetPolys().IsHomogeneous() == 3:
+        pts, tris = polydata_arrays(poly)
+        tp, dp = pointer(np.ascontiguousarray(tris), ctypes.c_int64), pointer(np.ascontiguousarray(pts), ctypes.c_double)
+        return abs(float(lib.tc_signed_volume(len(tris), dp, tp))), float(lib.tc_mesh_area(len(tris), dp, tp))
     mp = vtkMassProperties()
     mp.SetInputData(poly)
     mp.Update()

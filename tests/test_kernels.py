@@ -183,6 +183,28 @@ def test_compiled_signed_volume_gives_the_numpy_sum_and_the_orientation(monkeypa
     assert compiled == pytest.approx(reference, rel=1e-12)
 
 
+def test_compiled_volume_and_area_are_vtk_mass_properties(monkeypatch):
+    from vtkmodules.vtkFiltersCore import vtkMassProperties
+
+    from thermocarve.filters.surface import mesh_volume_area
+
+    # the unit corner tetrahedron: volume 1/6, area 3/2 + sqrt(3)/2, whichever way its faces wind
+    tet = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    for f in (faces, faces[:, ::-1].copy()):
+        assert mesh_volume_area(polydata(tet + [3.0, -1.0, 2.0], f)) == pytest.approx((1 / 6, 1.5 + np.sqrt(3) / 2), rel=1e-12)
+    pts, tris = _lat_long_sphere(2.0, 80, 60)
+    meshes = [polydata(pts, tris), _blob_surface()]
+    compiled = [mesh_volume_area(m) for m in meshes]
+    for m, got in zip(meshes, compiled):
+        mp = vtkMassProperties()
+        mp.SetInputData(m)
+        mp.Update()
+        assert got == pytest.approx((mp.GetVolume(), mp.GetSurfaceArea()), rel=1e-10)
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    np.testing.assert_allclose([mesh_volume_area(m) for m in meshes], compiled, rtol=1e-10, atol=0)
+
+
 def _blob_surface():
     # flying edges of an occupancy with convex and concave parts and a through-hole (a
     # torus-like ring beside a ball): float32 points, triangles only, closed

@@ -624,6 +624,21 @@ double tc_signed_volume(int64_t n, const double *pts, const int64_t *tri)
     return s / 6.0;
 }
 
+/* filters/surface.py: mesh_volume_area()'s area of a triangle mesh: the sum over triangles
+ * (a, b, c; tri n*3 into pts) of |(b - a) x (c - a)|, over 2. */
+double tc_mesh_area(int64_t n, const double *pts, const int64_t *tri)
+{
+    double s = 0.0;
+    for (int64_t t = 0; t < n; ++t) {
+        const double *a = pts + 3 * tri[3 * t], *b = pts + 3 * tri[3 * t + 1], *c = pts + 3 * tri[3 * t + 2];
+        double u0 = b[0] - a[0], u1 = b[1] - a[1], u2 = b[2] - a[2];
+        double v0 = c[0] - a[0], v1 = c[1] - a[1], v2 = c[2] - a[2];
+        double x = u1 * v2 - u2 * v1, y = u2 * v0 - u0 * v2, z = u0 * v1 - u1 * v0;
+        s += sqrt(x * x + y * y + z * z);
+    }
+    return s / 2.0;
+}
+
 /* filters/surface.py: smooth_windowed_sinc(), vtkWindowedSincPolyDataFilter's smoothing
  * (VTK 9.2 and later) of a mesh of triangles only, with NonManifoldSmoothing and
  * WeightNonManifoldEdges on, FeatureEdgeSmoothing off: the same stencils, coefficients and
