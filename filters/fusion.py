@@ -201,6 +201,9 @@ def _visible_samples(points, triangles, normals, views, options, channels, share
     a time (:func:`fusion_workers`) and yielded in order. ``share``: ``(mine, exchange)``
     of :func:`thermocarve.parallel.samples_exchange`: this rank works out its views only
     and the ranks exchange their samples."""
+    if len(triangles) and (triangles.min() < 0 or triangles.max() >= len(points)):  # once here, not in each view's rasteriser
+        msg = "triangles must be (M, 3) indices into points"
+        raise InputError(msg)
     edge = _median_edge(points, triangles)
     workers = fusion_workers(len(views))
 
@@ -250,7 +253,7 @@ def _view_samples(index, view, points, triangles, normals, options, channels, ed
         msg = f"view {index}: the mask is {np.shape(view.mask)[::-1]} but the frame is {W}x{H}"
         raise InputError(msg)
     u, v, z = _project(cam, points)
-    zbuf, _ = rasterise(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces)
+    zbuf, _ = rasterise(u, v, z, triangles, W, H, cull_backfaces=cull_backfaces, checked=True)  # (_visible_samples checked the triangles)
     # pixels near a depth step (an occluding rim in front of the cup's bottom, or the
     # outline) mix two surfaces: a vertex that samples them is not used
     edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin))) if occlusion_margin and occlusion_margin > 0 else None

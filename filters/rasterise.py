@@ -14,7 +14,7 @@ from ..kernels import column_pointers, library, pointer
 __all__ = ["rasterise"]
 
 
-def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=False, max_pixels_per_triangle=4096):
+def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=False, max_pixels_per_triangle=4096, checked=False):
     """Rasterise triangles at the pixel centres.
 
     Parameters
@@ -26,6 +26,9 @@ def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=
         triangles wind negatively in the image: u right, v down).
     max_pixels_per_triangle : triangles covering more pixels (close to the camera) are
         rasterised one by one, so that memory stays bounded.
+    checked : the caller has made sure that the triangles index the vertices (fusion
+        checks its mesh once, not in each of its views: the test reads the triangles
+        twice, about a fifth of the rasteriser's time on a 640x480 view).
 
     Returns
     -------
@@ -35,7 +38,7 @@ def rasterise(u, v, z, triangles, width, height, *, values=None, cull_backfaces=
     """
     u, v, z = (np.asarray(a, dtype=np.float64).reshape(-1) for a in (u, v, z))  # (columns of one array stay views)
     tri = np.ascontiguousarray(triangles, dtype=np.int64).reshape(-1, 3)
-    if len(tri) and (tri.min() < 0 or tri.max() >= len(z) or len(u) != len(z) or len(v) != len(z)):
+    if len(u) != len(z) or len(v) != len(z) or (len(tri) and not checked and (tri.min() < 0 or tri.max() >= len(z))):
         msg = "triangles must index u, v and z, which must have one length"
         raise ValueError(msg)
     lib = library()

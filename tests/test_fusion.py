@@ -137,6 +137,13 @@ def test_fusion_invalid_input():
     for args, message in cases:
         with pytest.raises(ValueError, match=message):
             fuse_temperatures(*args)
+    # a negative index, and a caller past fusion's own checks (the coverage of a plan): refused, not read out of bounds
+    with pytest.raises(ValueError, match="indices into points"):
+        fuse_temperatures(pts, np.array([[0, 1, -1]]), pts, [view])
+    from thermocarve.filters.coverage import coverage
+
+    with pytest.raises(ValueError, match="indices into points"):
+        coverage(pts, np.array([[0, -1, 2]]), [cam])
 
 
 def test_rasterised_attribute_is_perspective_correct_and_nearest():
