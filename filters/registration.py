@@ -13,13 +13,16 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from vtkmodules.vtkCommonCore import mutable
-from vtkmodules.vtkCommonDataModel import vtkIterativeClosestPointTransform, vtkStaticCellLocator
+from vtkmodules.util.numpy_support import numpy_to_vtk
+from vtkmodules.vtkCommonCore import vtkPoints
+from vtkmodules.vtkCommonDataModel import vtkIterativeClosestPointTransform
 from vtkmodules.vtkCommonMath import vtkMatrix4x4
+from vtkmodules.vtkCommonTransforms import vtkLandmarkTransform
 
 from ..camera import axis_angle_matrix
 from ..errors import ComparisonError
 from ..vtkglue.arrays import cell_array, polydata
+from .nearest import TriangleLocator
 
 __all__ = ["RegistrationResult", "register_meshes", "detect_unit_scale", "closest_point_distances", "RegistrationWarning"]
 
@@ -115,62 +118,85 @@ def _polydata(points, triangles=None):
 
 
 def closest_point_distances(points, target_points, target_triangles, *, locator=None, within=None):
-    """Distances (N,), closest points (N, 3) and cell ids (N,) from points to a triangle mesh.
+    """Distances (N,), closest points (N, 3) and cell ids (N,) from points to a triangle mesh
+    (:class:`~.nearest.TriangleLocator`; ``locator``: one already built for the mesh).
 
-    ``within``: only a closest point at most this far is looked for (VTK's
-    ``FindClosestPointWithinRadius``: the same point, found without searching the
-    locator's far bins); a point with none so near has distance ``inf``, closest point
-    NaN and cell id -1."""
-
+    ``within``: only a closest point at most this far is looked for (a point with none so
+    near has distance ``inf``, closest point NaN and cell id -1)."""
     if locator is None:
-        locator = vtkStaticCellLocator()
-        locator.SetDataSet(_polydata(target_points, target_triangles))
-        locator.BuildLocator()
-    n = len(points)
-    dist = np.empty(n)
-    closest = np.empty((n, 3))
-    cells = np.empty(n, dtype=np.int64)
-    c = [0.0, 0.0, 0.0]
-    cell_id, sub_id, d2 = mutable(0), mutable(0), mutable(0.0)
-    points = np.asarray(points, dtype=float)
-    if within is None:
-        for i, p in enumerate(points):
-            locator.FindClosestPoint(p.tolist(), c, cell_id, sub_id, d2)
-            dist[i] = np.sqrt(float(d2))
-            closest[i] = c
-            cells[i] = int(cell_id)
-        return dist, closest, cells
-    radius = float(within)
-    for i, p in enumerate(points):
-        if locator.FindClosestPointWithinRadius(p.tolist(), radius, c, cell_id, sub_id, d2):
-            dist[i] = np.sqrt(float(d2))
-            closest[i] = c
-            cells[i] = int(cell_id)
-        else:
-            dist[i] = np.inf
-            closest[i] = np.nan
-            cells[i] = -1
-    return dist, closest, cells
+        locator = TriangleLocator(target_points, target_triangles)
+    return locator.query(points, within=within)
 
 
-def _icp(source_points, target_poly, initial, iterations):
+ICP_LANDMARKS = 1000
+ICP_MEAN_DISTANCE = 1e-7
+
+
+def _icp(source_points, target, initial, iterations):
+    """VTK's rigid ICP (vtkIterativeClosestPointTransform: the landmarks every
+    ``len // 1000``-th point, the mean distance in RMS mode, stopping below 1e-7 or after
+    ``iterations``) from ``initial``; ``target`` the target's ``(vtkPolyData,
+    TriangleLocator)``. With the compiled kernels the closest points come from the
+    locator in one call a step and VTK's vtkLandmarkTransform fits each step (VTK 9.2's
+    ICP takes 4-5x the time, in its cell locator); else VTK's ICP itself."""
+    poly, locator = target
     moved = source_points @ initial[:3, :3].T + initial[:3, 3]
+    if locator.compiled:
+        return _icp_steps(moved, locator, iterations) @ initial
     icp = vtkIterativeClosestPointTransform()
     icp.SetSource(_polydata(moved))
-    icp.SetTarget(target_poly)
+    icp.SetTarget(poly)
     icp.GetLandmarkTransform().SetModeToRigidBody()
     icp.SetMaximumNumberOfIterations(int(iterations))
-    icp.SetMaximumNumberOfLandmarks(min(len(moved), 1000))
+    icp.SetMaximumNumberOfLandmarks(min(len(moved), ICP_LANDMARKS))
     icp.StartByMatchingCentroidsOff()
     icp.CheckMeanDistanceOn()
     icp.SetMeanDistanceModeToRMS()
-    icp.SetMaximumMeanDistance(1e-7)
+    icp.SetMaximumMeanDistance(ICP_MEAN_DISTANCE)
     icp.Modified()
     icp.Update()
     m = vtkMatrix4x4()
     icp.GetMatrix(m)
-    T = np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
-    return T @ initial
+    return _matrix(m) @ initial
+
+
+def _matrix(m):
+    return np.array([[m.GetElement(i, j) for j in range(4)] for i in range(4)])
+
+
+def _icp_steps(source, locator, iterations):
+    """vtkIterativeClosestPointTransform's loop (its InternalUpdate: the landmarks, each
+    step's closest points and landmark transform, the accumulated matrix, the RMS of the
+    landmarks' moves as the stop; its landmarks and closest points kept in float, as its
+    vtkPoints keep them) with the closest points of ``locator``."""
+    step = len(source) // ICP_LANDMARKS if len(source) > ICP_LANDMARKS else 1
+    n = len(source) // step  # (VTK's count: up to twice the maximum, every step-th point)
+    a = np.ascontiguousarray(source[: n * step : step], dtype=np.float32)
+    landmark = vtkLandmarkTransform()
+    landmark.SetModeToRigidBody()
+    src, dst = vtkPoints(), vtkPoints()
+    accumulated = np.eye(4)
+    done = 0
+    while True:
+        _, closest, _ = locator.query(a)
+        src.SetData(numpy_to_vtk(a, deep=True))
+        dst.SetData(numpy_to_vtk(np.ascontiguousarray(closest, dtype=np.float32), deep=True))
+        landmark.SetSourceLandmarks(src)
+        landmark.SetTargetLandmarks(dst)
+        landmark.Modified()
+        landmark.Update()
+        L = _matrix(landmark.GetMatrix())
+        accumulated = L @ accumulated
+        done += 1
+        if done >= iterations:
+            break
+        a64 = a.astype(np.float64)
+        b = a64 @ L[:3, :3].T + L[:3, 3]
+        mean = float(np.sqrt(np.sum((b - a64) ** 2) / n))
+        a = b.astype(np.float32)
+        if mean <= ICP_MEAN_DISTANCE:
+            break
+    return accumulated
 
 
 def register_meshes(
@@ -224,10 +250,8 @@ def register_meshes(
     if scale is None:
         # also with a start: a placement recorded in the scan's unit says nothing of the FEA's
         scale = detect_unit_scale(src, tgt)
-    target_poly = _polydata(tgt, target_triangles)
-    locator = vtkStaticCellLocator()
-    locator.SetDataSet(target_poly)
-    locator.BuildLocator()
+    locator = TriangleLocator(tgt, target_triangles)
+    target = (_polydata(tgt, target_triangles), locator)
     tc, tvals, tvecs = _principal_axes(tgt)
     # a round part: two of three principal moments (nearly) equal; the odd one is its axis
     rel = np.abs(np.diff(tvals)) / max(tvals.max(), 1e-300)
@@ -273,7 +297,7 @@ def register_meshes(
     best = None
     tried = []
     for T0 in candidates:
-        T = _icp(src, target_poly, T0, iterations)
+        T = _icp(src, target, T0, iterations)
         moved = src @ T[:3, :3].T + T[:3, 3]
         d, _, _ = closest_point_distances(moved[:: max(1, len(moved) // 1000)], None, None, locator=locator)
         rms = float(np.sqrt(np.mean(d**2)))
@@ -292,7 +316,7 @@ def register_meshes(
         inliers = d <= limit
         if inliers.sum() < 10:
             break
-        T = _icp(src[inliers], target_poly, T, iterations)
+        T = _icp(src[inliers], target, T, iterations)
     if lock_axial and initial is not None and round_part:
         # undo the correction's shift along the axis, measured at the axis point
         C = T @ np.linalg.inv(starts[0])

@@ -343,3 +343,85 @@ def test_the_corner_fit_kernel_gives_numpy_s_normal_equations_and_fit(monkeypatc
     assert np.isfinite(fast).all()
     np.testing.assert_allclose(fast[:, :2], slow[:, :2], rtol=0, atol=1e-7)
     np.testing.assert_allclose(fast[:, 2], slow[:, 2], rtol=1e-7)
+
+
+def _vtk_closest(points, triangles, queries):
+    from vtkmodules.vtkCommonCore import mutable
+    from vtkmodules.vtkCommonDataModel import vtkStaticCellLocator
+
+    loc = vtkStaticCellLocator()
+    loc.SetDataSet(polydata(points, triangles))
+    loc.BuildLocator()
+    c, cell, sub, d2 = [0.0, 0.0, 0.0], mutable(0), mutable(0), mutable(0.0)
+    dist, closest = np.empty(len(queries)), np.empty((len(queries), 3))
+    for i, x in enumerate(queries):
+        loc.FindClosestPoint(x.tolist(), c, cell, sub, d2)
+        dist[i], closest[i] = np.sqrt(float(d2)), c
+    return dist, closest
+
+
+def _bumpy_sheet(n=30):
+    g = np.linspace(0.0, 50.0, n)
+    x, y = np.meshgrid(g, g, indexing="ij")
+    pts = np.column_stack([x.ravel(), y.ravel(), (4.0 * np.sin(x / 7.0) * np.cos(y / 9.0)).ravel()])
+    k = np.arange(n * (n - 1)).reshape(n - 1, n)[:, : n - 1].ravel()
+    return pts, np.concatenate([np.column_stack([k, k + n, k + 1]), np.column_stack([k + 1, k + n, k + n + 1])])
+
+
+def test_compiled_closest_points_are_vtk_cell_locators(monkeypatch):
+    from thermocarve.filters.nearest import TriangleLocator
+
+    rng = np.random.default_rng(11)
+    # closed with degenerate triangles at its poles; an open sheet; flying edges' blob (a hole, concave parts)
+    meshes = [_lat_long_sphere(20.0, 60, 40), _bumpy_sheet(), polydata_arrays(_blob_surface())]
+    for pts, tris in meshes:
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        span = float((hi - lo).max())
+        queries = np.vstack([rng.uniform(lo - (hi - lo), hi + (hi - lo), (300, 3)),  # about it and far outside it
+                             pts[rng.choice(len(pts), 300)] + rng.normal(0.0, 0.02 * span, (300, 3))])  # near its surface
+        ref_d, ref_c = _vtk_closest(pts, tris, queries)
+        locator = TriangleLocator(pts, tris)
+        assert locator.compiled
+        d, c, cells = locator.query(queries)
+        np.testing.assert_allclose(d, ref_d, rtol=0, atol=1e-9 * span)
+        np.testing.assert_allclose(c, ref_c, rtol=0, atol=1e-7 * span)
+        # the cell holds the closest point: its distance to that triangle is the distance
+        a, b, e = (pts[tris[cells, i]] for i in range(3))
+        normal = np.cross(b - a, e - a)
+        on_plane = np.abs(np.einsum("ij,ij->i", c - a, normal)) <= 1e-9 * span * np.linalg.norm(normal, axis=1) + 1e-12
+        assert on_plane.all()
+        radius = 0.05 * span
+        dw, cw, cellsw = locator.query(queries, within=radius)
+        clear = np.abs(ref_d - radius) > 1e-9 * span
+        assert np.array_equal(np.isfinite(dw)[clear], (ref_d <= radius)[clear])
+        near = np.isfinite(dw)
+        np.testing.assert_allclose(dw[near], ref_d[near], rtol=0, atol=1e-9 * span)
+        assert np.isnan(cw[~near]).all() and (cellsw[~near] == -1).all()
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    pts, tris = meshes[1]
+    fallback = TriangleLocator(pts, tris)
+    assert not fallback.compiled
+    np.testing.assert_array_equal(fallback.query(queries[:50])[0], _vtk_closest(pts, tris, queries[:50])[0])
+
+
+def test_icp_on_the_compiled_locator_is_vtks_icp():
+    from thermocarve.camera import axis_angle_matrix
+    from thermocarve.filters.nearest import TriangleLocator
+    from thermocarve.filters.registration import _icp, _polydata
+
+    pts, tris = polydata_arrays(_blob_surface())
+    rng = np.random.default_rng(12)
+    src = pts[rng.choice(len(pts), 2500, replace=False)]
+    start = np.eye(4)
+    start[:3, :3] = axis_angle_matrix(np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2]), np.deg2rad(4.0))
+    start[:3, 3] = [0.8, -0.5, 0.3]
+    poly = _polydata(pts, tris)
+    locator = TriangleLocator(pts, tris)
+    vtk_only = type("NoKernel", (), {"compiled": False})()
+    for steps in (1, 5, 60):
+        ours = _icp(src, (poly, locator), start, steps)
+        theirs = _icp(src, (poly, vtk_only), start, steps)
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
+    # and it undoes the start: the blob's own points come back onto it
+    moved = src @ ours[:3, :3].T + ours[:3, 3]
+    assert np.sqrt(np.mean(locator.query(moved)[0] ** 2)) < 0.05

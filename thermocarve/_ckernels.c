@@ -988,3 +988,172 @@ void tc_corner_normal(int64_t P, int64_t n, const double *p, const double *x, co
         cost[q] = ss;
     }
 }
+
+/* filters/nearest.py: closest points of a triangle mesh (tri m*3 into pts) to many points,
+ * over a uniform grid of cells (dims[3], origin[3], cell size h) in which each triangle is
+ * listed in every cell its bounding box overlaps: cell_start (ncells + 1) and cell_tris.
+ * tc_tri_grid_cells() counts (fill == 0) or lists (fill == 1: cell_start given, cursor a
+ * scratch copy of it) the triangles per cell. */
+static inline int64_t grid_index(double x, double o, double h, int64_t n)
+{
+    double f = (x - o) / h;
+    if (!(f > 0))
+        return 0;
+    if (f >= (double)n)
+        return n - 1;
+    return (int64_t)f;
+}
+
+void tc_tri_grid_cells(const double *pts, const int64_t *tri, int64_t m, const int64_t *dims, const double *origin, double h, int fill,
+                       int64_t *counts, int64_t *cursor, int64_t *cell_tris)
+{
+    for (int64_t t = 0; t < m; ++t) {
+        int64_t lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) {
+            const double x0 = pts[3 * tri[3 * t] + a], x1 = pts[3 * tri[3 * t + 1] + a], x2 = pts[3 * tri[3 * t + 2] + a];
+            lo[a] = grid_index(min3(x0, x1, x2), origin[a], h, dims[a]);
+            hi[a] = grid_index(max3(x0, x1, x2), origin[a], h, dims[a]);
+        }
+        for (int64_t i = lo[0]; i <= hi[0]; ++i)
+            for (int64_t j = lo[1]; j <= hi[1]; ++j)
+                for (int64_t k = lo[2]; k <= hi[2]; ++k) {
+                    const int64_t c = (i * dims[1] + j) * dims[2] + k;
+                    if (fill)
+                        cell_tris[cursor[c]++] = t;
+                    else
+                        ++counts[c];
+                }
+    }
+}
+
+/* the closest point q of triangle (a, b, c) to p and its squared distance: the
+ * projection onto the triangle's plane where it falls inside, else the nearest of the
+ * three edges' closest points (a degenerate triangle has only its edges) */
+static double closest_on_triangle(const double *p, const double *a, const double *b, const double *c, double *q)
+{
+    const double *ends[3][2] = {{a, b}, {b, c}, {c, a}};
+    double best = INFINITY;
+    for (int e = 0; e < 3; ++e) {
+        const double *s = ends[e][0], *f = ends[e][1];
+        const double d0 = f[0] - s[0], d1 = f[1] - s[1], d2 = f[2] - s[2];
+        const double dd = d0 * d0 + d1 * d1 + d2 * d2;
+        double t = dd > 0 ? ((p[0] - s[0]) * d0 + (p[1] - s[1]) * d1 + (p[2] - s[2]) * d2) / dd : 0.0;
+        t = t < 0 ? 0.0 : (t > 1 ? 1.0 : t);
+        const double x = s[0] + t * d0, y = s[1] + t * d1, z = s[2] + t * d2;
+        const double r = (p[0] - x) * (p[0] - x) + (p[1] - y) * (p[1] - y) + (p[2] - z) * (p[2] - z);
+        if (r < best) {
+            best = r;
+            q[0] = x, q[1] = y, q[2] = z;
+        }
+    }
+    const double e0[3] = {b[0] - a[0], b[1] - a[1], b[2] - a[2]}, e1[3] = {c[0] - a[0], c[1] - a[1], c[2] - a[2]};
+    const double w[3] = {p[0] - a[0], p[1] - a[1], p[2] - a[2]};
+    const double d00 = e0[0] * e0[0] + e0[1] * e0[1] + e0[2] * e0[2], d01 = e0[0] * e1[0] + e0[1] * e1[1] + e0[2] * e1[2];
+    const double d11 = e1[0] * e1[0] + e1[1] * e1[1] + e1[2] * e1[2];
+    const double d20 = w[0] * e0[0] + w[1] * e0[1] + w[2] * e0[2], d21 = w[0] * e1[0] + w[1] * e1[1] + w[2] * e1[2];
+    const double det = d00 * d11 - d01 * d01;
+    if (det > 1e-14 * d00 * d11) {
+        const double v = (d11 * d20 - d01 * d21) / det, u = (d00 * d21 - d01 * d20) / det;
+        if (v >= 0 && u >= 0 && u + v <= 1) {
+            const double x = a[0] + v * e0[0] + u * e1[0], y = a[1] + v * e0[1] + u * e1[1], z = a[2] + v * e0[2] + u * e1[2];
+            const double r = (p[0] - x) * (p[0] - x) + (p[1] - y) * (p[1] - y) + (p[2] - z) * (p[2] - z);
+            if (r < best) {
+                best = r;
+                q[0] = x, q[1] = y, q[2] = z;
+            }
+        }
+    }
+    return best;
+}
+
+/* For each of the n points: its squared distance d2, closest point q (n*3) and triangle
+ * cell (-1, d2 inf, q NaN where none is within sqrt(within2); within2 inf: no limit). The
+ * cells are searched in growing shells about the point's cell until no unsearched cell
+ * can hold a nearer point (each triangle lies wholly in the cells its box overlaps). */
+void tc_closest_points(const double *pts, const int64_t *tri, const int64_t *dims, const double *origin, double h, const int64_t *cell_start,
+                       const int64_t *cell_tris, int64_t n, const double *p, double within2, double *d2, double *q, int64_t *cell)
+{
+    const int64_t maxdim = dims[0] > dims[1] ? (dims[0] > dims[2] ? dims[0] : dims[2]) : (dims[1] > dims[2] ? dims[1] : dims[2]);
+    for (int64_t s = 0; s < n; ++s) {
+        const double *x = p + 3 * s;
+        int64_t centre[3];
+        for (int a = 0; a < 3; ++a)
+            centre[a] = grid_index(x[a], origin[a], h, dims[a]);
+        double best = INFINITY, bq[3] = {NAN, NAN, NAN};
+        int64_t bc = -1;
+        for (int64_t r = 0; r <= maxdim; ++r) {
+            int64_t lo[3], hi[3];
+            int whole = 1;
+            for (int a = 0; a < 3; ++a) {
+                lo[a] = centre[a] - r < 0 ? 0 : centre[a] - r;
+                hi[a] = centre[a] + r > dims[a] - 1 ? dims[a] - 1 : centre[a] + r;
+                whole &= lo[a] == 0 && hi[a] == dims[a] - 1;
+            }
+            for (int64_t i = lo[0]; i <= hi[0]; ++i)
+                for (int64_t j = lo[1]; j <= hi[1]; ++j) {
+                    /* the shell only: cells at Chebyshev distance r from the centre (all of a
+                     * column on the shell's sides, its two ends elsewhere) */
+                    const int side = i == centre[0] - r || i == centre[0] + r || j == centre[1] - r || j == centre[1] + r;
+                    const int64_t kstep = side || r == 0 ? 1 : 2 * r;
+                    for (int64_t k = side ? lo[2] : centre[2] - r; k <= hi[2]; k += kstep) {
+                        if (k < lo[2])
+                            continue;
+                        const int64_t c = (i * dims[1] + j) * dims[2] + k;
+                        if (cell_start[c] == cell_start[c + 1])
+                            continue;
+                        /* a cell no nearer than the best so far holds no nearer point */
+                        const int64_t ijk[3] = {i, j, k};
+                        double box = 0.0;
+                        for (int a = 0; a < 3; ++a) {
+                            const double c0 = origin[a] + (double)ijk[a] * h, c1 = c0 + h;
+                            const double g = x[a] < c0 ? c0 - x[a] : (x[a] > c1 ? x[a] - c1 : 0.0);
+                            box += g * g;
+                        }
+                        if (box > best || box > within2)
+                            continue;
+                        for (int64_t l = cell_start[c]; l < cell_start[c + 1]; ++l) {
+                            const int64_t t = cell_tris[l];
+                            const double *ta = pts + 3 * tri[3 * t], *tb = pts + 3 * tri[3 * t + 1], *tc = pts + 3 * tri[3 * t + 2];
+                            double tbox = 0.0; /* the triangle's bounding box first */
+                            for (int a = 0; a < 3; ++a) {
+                                const double c0 = min3(ta[a], tb[a], tc[a]), c1 = max3(ta[a], tb[a], tc[a]);
+                                const double g = x[a] < c0 ? c0 - x[a] : (x[a] > c1 ? x[a] - c1 : 0.0);
+                                tbox += g * g;
+                            }
+                            if (tbox > best)
+                                continue;
+                            double qq[3];
+                            const double dd = closest_on_triangle(x, ta, tb, tc, qq);
+                            if (dd < best || (dd == best && t < bc)) {
+                                best = dd, bc = t;
+                                bq[0] = qq[0], bq[1] = qq[1], bq[2] = qq[2];
+                            }
+                        }
+                    }
+                }
+            if (whole)
+                break;
+            /* the nearest an unsearched cell can be: the searched box's faces with cells beyond */
+            double bound = INFINITY;
+            for (int a = 0; a < 3; ++a) {
+                if (lo[a] > 0) {
+                    const double f = x[a] - (origin[a] + (double)lo[a] * h);
+                    bound = f < bound ? f : bound;
+                }
+                if (hi[a] < dims[a] - 1) {
+                    const double f = (origin[a] + (double)(hi[a] + 1) * h) - x[a];
+                    bound = f < bound ? f : bound;
+                }
+            }
+            if (bound > 0 && (bound * bound >= best || bound * bound > within2))
+                break;
+        }
+        if (best <= within2) {
+            d2[s] = best, cell[s] = bc;
+            q[3 * s] = bq[0], q[3 * s + 1] = bq[1], q[3 * s + 2] = bq[2];
+        } else {
+            d2[s] = INFINITY, cell[s] = -1;
+            q[3 * s] = q[3 * s + 1] = q[3 * s + 2] = NAN;
+        }
+    }
+}

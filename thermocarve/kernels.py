@@ -51,6 +51,8 @@ def _declare(lib):
         "tc_fill_cubes": (None, [i64, p(i32), i64, p(i64), p(i64), p(u8)]),
         "tc_signed_volume": (dbl, [i64, p(dbl), p(i64)]),
         "tc_mesh_area": (dbl, [i64, p(dbl), p(i64)]),
+        "tc_tri_grid_cells": (None, [p(dbl), p(i64), i64, p(i64), p(dbl), dbl, ctypes.c_int, p(i64), p(i64), p(i64)]),
+        "tc_closest_points": (None, [p(dbl), p(i64), p(i64), p(dbl), dbl, p(i64), p(i64), i64, p(dbl), dbl, p(dbl), p(dbl), p(i64)]),
         "tc_sinc_coefficients": (ctypes.c_int, [ctypes.c_int, dbl, ctypes.c_int, p(dbl)]),
         "tc_sinc_edges": (ctypes.c_int, [i64, i64, p(i64), p(i64), p(i64)]),
         "tc_sinc_classify": (None, [i64, i64, p(dbl), dbl, p(i64), p(i64), p(u8)]),
