@@ -39,7 +39,8 @@ class TriangleLocator:
         if self.triangles.min() < 0 or self.triangles.max() >= len(self.points):
             msg = "triangles must be (M, 3) indices into points"
             raise ValueError(msg)
-        self._lib = library()
+        used = self.points[np.unique(self.triangles)]
+        self._lib = library() if np.isfinite(used).all() else None  # (a mesh with non-finite points: VTK's locator)
         self.compiled = self._lib is not None
         self._vtk = None
         if self._lib is None:
@@ -47,7 +48,6 @@ class TriangleLocator:
             self._vtk.SetDataSet(polydata(self.points, self.triangles))
             self._vtk.BuildLocator()
             return
-        used = self.points[np.unique(self.triangles)]
         lo, hi = used.min(axis=0), used.max(axis=0)
         a, b, c = (self.points[self.triangles[:, i]] for i in range(3))
         area = 0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1)
