@@ -3,8 +3,8 @@ registers the measured mesh to the FEA surface, brings the measured temperature 
 FEA's points (and the prediction onto the measured mesh), differences them (plain and
 normalised), and diagnoses (regions, hot spots, symmetry).
 
-Mapping uses VTK's cell locator: each target point takes the field at the closest
-point of the source surface (barycentric in its triangle); a point farther than
+Mapping: each target point takes the field at the closest point of the source surface
+(:class:`~.nearest.TriangleLocator`; barycentric in its triangle); a point farther than
 ``max_distance`` from the source, or whose source triangle is not fully observed, has
 no counterpart (``Valid`` = 0, NaN fields).
 """

@@ -1,7 +1,7 @@
 """Registration of the measured mesh onto the FEA mesh: unit detection, an automatic
 initial alignment (centroids, principal axes, their sign flips and, for round parts,
-turns about the symmetry axis) and VTK's ICP, keeping the start with the smallest
-residual.
+turns about the symmetry axis) and VTK's ICP (its loop and landmark transform, on the
+closest points of :mod:`.nearest`), keeping the start with the smallest residual.
 
 The result maps measured (scan) coordinates into the FEA file's frame and length
 unit: ``x_fea = T @ [x_measured, 1]`` with ``T`` a 4x4 similarity (rotation, the unit
