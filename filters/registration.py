@@ -132,20 +132,19 @@ ICP_LANDMARKS = 1000
 ICP_MEAN_DISTANCE = 1e-7
 
 
-def _icp(source_points, target, initial, iterations):
+def _icp(source_points, locator, initial, iterations):
     """VTK's rigid ICP (vtkIterativeClosestPointTransform: the landmarks every
     ``len // 1000``-th point, the mean distance in RMS mode, stopping below 1e-7 or after
-    ``iterations``) from ``initial``; ``target`` the target's ``(vtkPolyData,
-    TriangleLocator)``. With the compiled kernels the closest points come from the
+    ``iterations``) from ``initial`` onto the mesh of ``locator`` (a
+    :class:`~.nearest.TriangleLocator`). With the compiled kernels the closest points come from the
     locator in one call a step and VTK's vtkLandmarkTransform fits each step (VTK 9.2's
     ICP takes 4-5x the time, in its cell locator); else VTK's ICP itself."""
-    poly, locator = target
     moved = source_points @ initial[:3, :3].T + initial[:3, 3]
     if locator.compiled:
         return _icp_steps(moved, locator, iterations) @ initial
     icp = vtkIterativeClosestPointTransform()
     icp.SetSource(_polydata(moved))
-    icp.SetTarget(poly)
+    icp.SetTarget(_polydata(locator.points, locator.triangles))
     icp.GetLandmarkTransform().SetModeToRigidBody()
     icp.SetMaximumNumberOfIterations(int(iterations))
     icp.SetMaximumNumberOfLandmarks(min(len(moved), ICP_LANDMARKS))
@@ -251,7 +250,6 @@ def register_meshes(
         # also with a start: a placement recorded in the scan's unit says nothing of the FEA's
         scale = detect_unit_scale(src, tgt)
     locator = TriangleLocator(tgt, target_triangles)
-    target = (_polydata(tgt, target_triangles), locator)
     tc, tvals, tvecs = _principal_axes(tgt)
     # a round part: two of three principal moments (nearly) equal; the odd one is its axis
     rel = np.abs(np.diff(tvals)) / max(tvals.max(), 1e-300)
@@ -297,7 +295,7 @@ def register_meshes(
     best = None
     tried = []
     for T0 in candidates:
-        T = _icp(src, target, T0, iterations)
+        T = _icp(src, locator, T0, iterations)
         moved = src @ T[:3, :3].T + T[:3, 3]
         d, _, _ = closest_point_distances(moved[:: max(1, len(moved) // 1000)], None, None, locator=locator)
         rms = float(np.sqrt(np.mean(d**2)))
@@ -316,7 +314,7 @@ def register_meshes(
         inliers = d <= limit
         if inliers.sum() < 10:
             break
-        T = _icp(src[inliers], target, T, iterations)
+        T = _icp(src[inliers], locator, T, iterations)
     if lock_axial and initial is not None and round_part:
         # undo the correction's shift along the axis, measured at the axis point
         C = T @ np.linalg.inv(starts[0])

@@ -404,10 +404,10 @@ def test_compiled_closest_points_are_vtk_cell_locators(monkeypatch):
     np.testing.assert_array_equal(fallback.query(queries[:50])[0], _vtk_closest(pts, tris, queries[:50])[0])
 
 
-def test_icp_on_the_compiled_locator_is_vtks_icp():
+def test_icp_on_the_compiled_locator_is_vtks_icp(monkeypatch):
     from thermocarve.camera import axis_angle_matrix
     from thermocarve.filters.nearest import TriangleLocator
-    from thermocarve.filters.registration import _icp, _polydata
+    from thermocarve.filters.registration import _icp
 
     pts, tris = polydata_arrays(_blob_surface())
     rng = np.random.default_rng(12)
@@ -415,12 +415,14 @@ def test_icp_on_the_compiled_locator_is_vtks_icp():
     start = np.eye(4)
     start[:3, :3] = axis_angle_matrix(np.array([0.3, 1.0, 0.2]) / np.linalg.norm([0.3, 1.0, 0.2]), np.deg2rad(4.0))
     start[:3, 3] = [0.8, -0.5, 0.3]
-    poly = _polydata(pts, tris)
     locator = TriangleLocator(pts, tris)
-    vtk_only = type("NoKernel", (), {"compiled": False})()
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    vtk_only = TriangleLocator(pts, tris)  # VTK's locator, and so VTK's ICP
+    monkeypatch.delenv("THERMOCARVE_KERNELS")
+    assert locator.compiled and not vtk_only.compiled
     for steps in (1, 5, 60):
-        ours = _icp(src, (poly, locator), start, steps)
-        theirs = _icp(src, (poly, vtk_only), start, steps)
+        ours = _icp(src, locator, start, steps)
+        theirs = _icp(src, vtk_only, start, steps)
         np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-9)
     # and it undoes the start: the blob's own points come back onto it
     moved = src @ ours[:3, :3].T + ours[:3, 3]
