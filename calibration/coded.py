@@ -76,32 +76,42 @@ def _dictionary(bits):
     return cv2.aruco.Dictionary(cv2.aruco.Dictionary.getByteListFromBits(bits.astype(np.uint8)), n, 0)
 
 
-def _saddle(img, u, v, radius, iterations=4):
-    """Refine a corner by the saddle point of a quadratic fitted to the image around it."""
+def _saddles(img, starts, radius, iterations=4):
+    """Refine corners (``starts``, (K, 2)) by the saddle point of a quadratic fitted (Gaussian
+    weights) to the image around each, moved there and fitted again up to ``iterations``
+    times: ``(uv (K, 2), ok (K,))``, ``ok`` false where the window left the image, the
+    quadratic had no saddle or its saddle lay farther than ``radius`` (their ``uv`` NaN).
+    The quadratic is fitted on the window's pixel grid (one pseudo-inverse for all
+    windows); its saddle does not depend on where the grid's origin lies."""
     h, w = img.shape
     r = int(radius)
     yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
-    weight = np.exp(-(xx**2 + yy**2) / (2 * (0.6 * r) ** 2)).ravel()
+    X, Y = xx.ravel(), yy.ravel()
+    weight = np.exp(-(X**2 + Y**2) / (2 * (0.6 * r) ** 2))
+    A = np.column_stack([X * X, X * Y, Y * Y, X, Y, np.ones_like(X)]) * weight[:, None]
+    fit = (np.linalg.pinv(A) * weight).T  # (n, 6): a window's values -> its quadratic's coefficients
+    uv = np.array(starts, dtype=np.float64).reshape(-1, 2).copy()
+    ok = np.ones(len(uv), dtype=bool)
+    active = np.arange(len(uv))
     for _ in range(iterations):
-        iu, iv = int(round(u)), int(round(v))
-        if not (r <= iu < w - r and r <= iv < h - r):
-            return None
-        patch = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel()
-        X = xx.ravel() + (iu - u)
-        Y = yy.ravel() + (iv - v)
-        A = np.column_stack([X * X, X * Y, Y * Y, X, Y, np.ones_like(X)]) * weight[:, None]
-        coef, *_ = np.linalg.lstsq(A, patch * weight, rcond=None)
-        a, b, c, d, e, _ = coef
-        M = np.array([[2 * a, b], [b, 2 * c]])
-        if np.linalg.det(M) >= 0:  # not a saddle
-            return None
-        dx, dy = np.linalg.solve(M, [-d, -e])
-        if abs(dx) > r or abs(dy) > r:
-            return None
-        u, v = u + dx, v + dy
-        if abs(dx) < 1e-3 and abs(dy) < 1e-3:
+        if not active.size:
             break
-    return u, v
+        u, v = uv[active, 0], uv[active, 1]
+        iu, iv = np.round(u).astype(np.int64), np.round(v).astype(np.int64)
+        inside = (r <= iu) & (iu < w - r) & (r <= iv) & (iv < h - r)
+        iu, iv = np.where(inside, iu, r), np.where(inside, iv, r)
+        a, b, c, d, e, _ = (img[iv[:, None] + Y, iu[:, None] + X] @ fit).T
+        det = 4.0 * a * c - b * b  # of [[2a, b], [b, 2c]]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dx = iu + (b * e - 2.0 * c * d) / det - u
+            dy = iv + (b * d - 2.0 * a * e) / det - v
+        good = inside & (det < 0) & (np.abs(dx) <= r) & (np.abs(dy) <= r)
+        ok[active[~good]] = False
+        uv[active, 0] += np.where(good, dx, 0.0)
+        uv[active, 1] += np.where(good, dy, 0.0)
+        active = active[good & ~((np.abs(dx) < 1e-3) & (np.abs(dy) < 1e-3))]
+    uv[~ok] = np.nan
+    return uv, ok
 
 
 def detect_coded(image, target, *, min_corners=12, model_fit=True):
@@ -135,10 +145,11 @@ def detect_coded(image, target, *, min_corners=12, model_fit=True):
         step = np.linalg.norm(cv2.perspectiveTransform(np.array([[[0.0, 0.0]], [[target.square, 0.0]]]), Hm).reshape(2, 2)[1]
                               - cv2.perspectiveTransform(np.array([[[0.0, 0.0]], [[target.square, 0.0]]]), Hm).reshape(2, 2)[0])
         radius = max(2, int(0.3 * step))
-        for k in np.nonzero(valid & (dist <= limit + 1e-9))[0]:
-            res = _saddle(smooth, pred[k, 0], pred[k, 1], radius)
-            if res is not None and np.hypot(res[0] - pred[k, 0], res[1] - pred[k, 1]) < 0.4 * step:
-                good[k] = res
+        near = np.nonzero(valid & (dist <= limit + 1e-9))[0]
+        uv, ok = _saddles(smooth, pred[near], radius)
+        for k, res, found_k in zip(near, uv, ok):
+            if found_k and np.hypot(res[0] - pred[k, 0], res[1] - pred[k, 1]) < 0.4 * step:
+                good[k] = (float(res[0]), float(res[1]))
         if len(good) >= 6:
             idx = np.array(sorted(good))
             Hm2, inl = cv2.findHomography(obj[idx, :2], np.array([good[k] for k in idx]), cv2.RANSAC, 2.0)

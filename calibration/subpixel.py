@@ -28,7 +28,8 @@ def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     corner (directions ``e1``, ``e2`` in the image), blurred by a Gaussian, in a
     checker pattern, over a linear background (uneven heating):
     ``I = a + g . (x - x0) + b erf(d1 / (sqrt(2) s)) erf(d2 / (sqrt(2) s))``, by MINPACK's
-    Levenberg-Marquardt (scipy's ``leastsq``). ``(cx, cy)`` (and the mean squared residual with
+    Levenberg-Marquardt (scipy's ``leastsq``) on the compiled model where there is one (the
+    same to rounding: libm's erf), else numpy's. ``(cx, cy)`` (and the mean squared residual with
     ``return_cost``), or ``None`` where the window leaves the image or the fit runs off.
     (:func:`fit_blurred_corners` fits many corners at once.)"""
 
@@ -42,15 +43,43 @@ def fit_blurred_corner(img, u, v, radius, e1, e2, *, return_cost=False):
     z = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel().astype(float)
     at = np.array([u]), np.array([v])
     p0 = _corner_start(x, y, z[None], *at, np.asarray(e1, dtype=float).reshape(1, 2), np.asarray(e2, dtype=float).reshape(1, 2))[0]
+    residuals, jacobian = _corner_callbacks(library(), x, y, z, u, v)
     # MINPACK's lmder as least_squares(method="lm", max_nfev=200) calls it (tolerances 1e-8,
     # step bound 100, MINPACK's own scaling of the parameters), without its wrappers' cost
-    px, _, info, _, _ = leastsq(lambda p: _corner_model(p[None], x, y, *at, jacobian=False)[0][0] - z, p0,
-                                Dfun=lambda p: _corner_model(p[None], x, y, *at)[1][0].T, full_output=True,
+    px, _, info, _, _ = leastsq(residuals, p0, Dfun=jacobian, col_deriv=True, full_output=True,
                                 ftol=1e-8, xtol=1e-8, gtol=1e-8, maxfev=200, factor=100.0, diag=None)
     cx, cy = px[0], px[1]
     if not np.isfinite(cx) or np.hypot(cx - u, cy - v) > 0.5 * r:
         return None
     return (cx, cy, float(np.mean(info["fvec"] ** 2))) if return_cost else (cx, cy)
+
+
+def _corner_callbacks(lib, x, y, z, u, v):
+    """MINPACK's two callbacks of one corner's fit (pixels ``x, y`` (1, n) of values ``z``
+    (n,) about the start ``u, v``): the residuals (n,) and their derivatives (9, n), by the
+    compiled model (``lib``: one call each, libm's erf), else :func:`_corner_model`."""
+    if lib is None:
+        at = np.array([u]), np.array([v])
+        return (lambda p: _corner_model(p[None], x, y, *at, jacobian=False)[0][0] - z,
+                lambda p: _corner_model(p[None], x, y, *at)[1][0])
+    n = z.size
+    x, y, z = (np.ascontiguousarray(a, dtype=np.float64).reshape(-1) for a in (x, y, z))
+    p, f, J = np.empty(9), np.empty(n), np.empty((9, n))  # MINPACK copies what the callbacks return
+    ax, ay, az, ap, af, aJ, u, v = x.ctypes.data, y.ctypes.data, z.ctypes.data, p.ctypes.data, f.ctypes.data, J.ctypes.data, float(u), float(v)
+    model = lib.tc_corner_model
+
+    def residuals(q):
+        p[:] = q
+        model(n, ap, ax, ay, az, u, v, af, None)
+        return f
+
+    def jacobian(q):
+        p[:] = q
+        model(n, ap, ax, ay, az, u, v, af, aJ)
+        return J
+
+    residuals.keep = (x, y, z, p, f, J)  # the arrays the kernel reads and writes
+    return residuals, jacobian
 
 
 def _corner_start(x, y, z, u, v, e1, e2):

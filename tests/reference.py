@@ -62,3 +62,32 @@ def monte_carlo_hull_volume(masks, cameras, bounds, n_points, rng):
     box = np.prod(b[:, 1] - b[:, 0])
     p = keep.mean()
     return box * p, box * np.sqrt(p * (1 - p) / n_points)
+
+
+def saddle_point(img, u, v, radius, iterations=4):
+    """One corner refined by the saddle of a Gaussian-weighted quadratic fitted (numpy's
+    lstsq, coordinates about the current point) to the image around it, moved there up to
+    ``iterations`` times; ``None`` where the window leaves the image, the quadratic has no
+    saddle or the step is longer than ``radius``."""
+    h, w = img.shape
+    r = int(radius)
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    weight = np.exp(-(xx**2 + yy**2) / (2 * (0.6 * r) ** 2)).ravel()
+    for _ in range(iterations):
+        iu, iv = int(round(u)), int(round(v))
+        if not (r <= iu < w - r and r <= iv < h - r):
+            return None
+        patch = img[iv - r : iv + r + 1, iu - r : iu + r + 1].ravel()
+        X, Y = xx.ravel() + (iu - u), yy.ravel() + (iv - v)
+        A = np.column_stack([X * X, X * Y, Y * Y, X, Y, np.ones_like(X)]) * weight[:, None]
+        a, b, c, d, e, _ = np.linalg.lstsq(A, patch * weight, rcond=None)[0]
+        M = np.array([[2 * a, b], [b, 2 * c]])
+        if np.linalg.det(M) >= 0:
+            return None
+        dx, dy = np.linalg.solve(M, [-d, -e])
+        if abs(dx) > r or abs(dy) > r:
+            return None
+        u, v = u + dx, v + dy
+        if abs(dx) < 1e-3 and abs(dy) < 1e-3:
+            break
+    return u, v

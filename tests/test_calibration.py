@@ -531,6 +531,42 @@ def test_real_coded_infrared_board():
     assert result.corners_used >= 3000 and result.corners_rejected <= 60
 
 
+def test_the_coded_board_s_saddles_are_the_quadratics_saddles():
+    # a field that is a quadratic saddle about a known point: each window's fit is exact,
+    # so its saddle is that point, from starts up to 2 px off; blurred checker corners:
+    # the saddles of all windows at once equal one corner at a time by numpy's lstsq
+    # (tests/reference.py), misses included (a bowl, a window off the image)
+    from thermocarve.calibration.coded import _saddles
+
+    from .reference import saddle_point
+
+    rng = np.random.default_rng(11)
+    yy, xx = np.mgrid[0:120, 0:160].astype(float)
+    x0, y0, t = 71.37, 52.81, 0.4
+    p, q = (xx - x0) * np.cos(t) + (yy - y0) * np.sin(t), -(xx - x0) * np.sin(t) + (yy - y0) * np.cos(t)
+    field = 3.0 * p * p - 2.0 * q * q + 0.7 * p * q + 50.0
+    starts = np.array([x0, y0]) + rng.uniform(-2, 2, (6, 2))
+    uv, ok = _saddles(field, starts, 6)
+    assert ok.all() and np.abs(uv - [x0, y0]).max() < 1e-9
+    image = 100.0 + 0.05 * xx + rng.normal(0, 0.5, xx.shape)
+    truth = [(30.3, 40.7), (90.55, 38.2), (130.25, 90.4), (50.6, 95.1)]
+    for k, (cu, cv) in enumerate(truth):
+        a1, a2 = 0.2 + 0.1 * k, 1.75 - 0.05 * k
+        d1, d2 = (xx - cu) * np.cos(a1) + (yy - cv) * np.sin(a1), (xx - cu) * np.cos(a2) + (yy - cv) * np.sin(a2)
+        image += ((np.abs(xx - cu) < 14) & (np.abs(yy - cv) < 14)) * 60.0 * erf(d1 / (np.sqrt(2) * 1.3)) * erf(d2 / (np.sqrt(2) * 1.3))
+    image[60:80, 10:30] = 200.0 - ((xx[60:80, 10:30] - 20.0) ** 2 + (yy[60:80, 10:30] - 70.0) ** 2)  # a bowl: no saddle
+    image = cv2.GaussianBlur(image, (0, 0), 1.0)
+    starts = np.array([(u + 0.8, v - 0.6) for u, v in truth] + [(20.2, 69.7), (3.0, 60.0), (157.5, 20.0)])
+    uv, ok = _saddles(image, starts, 5)
+    assert ok.tolist() == [True] * 4 + [False] * 3 and np.isnan(uv[~ok]).all()
+    for (u, v), got, found in zip(starts, uv, ok):
+        one = saddle_point(image, u, v, 5)
+        assert (one is not None) == found
+        if found:
+            assert np.abs(np.array(one) - got).max() < 1e-9
+    assert np.abs(uv[:4] - truth).max() < 0.05  # (a quadratic's saddle: near the corner; measured 0.022 px)
+
+
 def test_the_wire_width_reaches_a_box_of_nets():
     # the renderer's wire= (wire width as a fraction of the pitch) holds for a box of nets
     # as for a flat net: wider wires, more of the hot wire temperature in the image

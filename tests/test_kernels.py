@@ -427,3 +427,38 @@ def test_icp_on_the_compiled_locator_is_vtks_icp(monkeypatch):
     # and it undoes the start: the blob's own points come back onto it
     moved = src @ ours[:3, :3].T + ours[:3, 3]
     assert np.sqrt(np.mean(locator.query(moved)[0] ** 2)) < 0.05
+
+
+def test_the_corner_model_kernel_gives_numpy_s_residuals_derivatives_and_fit(monkeypatch):
+    # one corner's residuals and derivatives as MINPACK's callbacks get them, by the kernel
+    # and by numpy's model (the blur below its floor, zero and negative included): the same
+    # to rounding; MINPACK's fit of rendered corners (known places) with each: the same corner
+    from scipy.special import erf
+
+    from thermocarve.calibration.subpixel import _corner_callbacks, fit_blurred_corner
+
+    rng = np.random.default_rng(5)
+    n = 121
+    for sig in (0.0, 0.1, 1.3, -2.0):
+        x, y = rng.uniform(0, 20, (1, n)), rng.uniform(0, 20, (1, n))
+        z, u, v = rng.normal(100, 30, n), rng.uniform(8, 12), rng.uniform(8, 12)
+        p = np.array([u + 0.3, v - 0.2, rng.uniform(0, 3), rng.uniform(0, 3), sig, rng.normal(100, 5), rng.normal(40, 5), rng.normal(0, 1), rng.normal(0, 1)])
+        fast, slow = _corner_callbacks(kernels.library(), x, y, z, u, v), _corner_callbacks(None, x, y, z, u, v)
+        for a, b, shape in ((fast[0](p), slow[0](p), (n,)), (fast[1](p), slow[1](p), (9, n))):
+            assert a.shape == b.shape == shape
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+    yy, xx = np.mgrid[0:120, 0:160].astype(float)
+    image, truth, e1s, e2s = 100.0 + 0.05 * xx + rng.normal(0, 0.5, xx.shape), [(40.3, 50.7), (110.55, 48.2), (70.25, 90.4)], [], []
+    for k, (cu, cv) in enumerate(truth):
+        a1, a2 = 0.2 + 0.1 * k, 1.75 - 0.05 * k
+        d1, d2 = (xx - cu) * np.cos(a1) + (yy - cv) * np.sin(a1), (xx - cu) * np.cos(a2) + (yy - cv) * np.sin(a2)
+        image += ((np.abs(xx - cu) < 25) & (np.abs(yy - cv) < 25)) * 60.0 * erf(d1 / (np.sqrt(2) * 1.3)) * erf(d2 / (np.sqrt(2) * 1.3))
+        e1s.append((-np.sin(a1), np.cos(a1)))
+        e2s.append((-np.sin(a2), np.cos(a2)))
+    args = [(cu + 0.6, cv - 0.5, 7, e1, e2) for (cu, cv), e1, e2 in zip(truth, e1s, e2s)]
+    fast = np.array([fit_blurred_corner(image, *a, return_cost=True) for a in args])
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    slow = np.array([fit_blurred_corner(image, *a, return_cost=True) for a in args])
+    assert np.abs(fast[:, :2] - truth).max() < 0.02
+    np.testing.assert_allclose(fast[:, :2], slow[:, :2], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(fast[:, 2], slow[:, 2], rtol=1e-8)

@@ -989,6 +989,41 @@ void tc_corner_normal(int64_t P, int64_t n, const double *p, const double *x, co
     }
 }
 
+/* calibration/subpixel.py: fit_blurred_corner()'s residuals and derivatives for MINPACK, one
+ * corner of n pixels: p (9: cx, cy, a1, a2, sig, a, b, gx, gy), the pixels x, y (n), their
+ * values z (n), the start (u, v). Writes f (n), the model less z, and where J is not NULL
+ * the model's derivatives J (9*n, one row a parameter: _corner_model()'s, libm's erf). */
+void tc_corner_model(int64_t n, const double *p, const double *x, const double *y, const double *z, double u, double v, double *f, double *J)
+{
+    const double two_over_sqrt_pi = 2.0 / sqrt(3.14159265358979323846);
+    const double cx = p[0], cy = p[1], a1 = p[2], a2 = p[3], sig = p[4], a = p[5], b = p[6], gx = p[7], gy = p[8];
+    const double c1 = cos(a1), s1 = sin(a1), c2 = cos(a2), s2 = sin(a2);
+    const double asig = fabs(sig);
+    const double k = 1.0 / (sqrt(2.0) * (asig > 0.2 ? asig : 0.2));
+    const double dk = asig > 0.2 ? -k / (sig == 0 ? 1.0 : sig) : 0.0;
+    for (int64_t i = 0; i < n; ++i) {
+        const double dx = x[i] - cx, dy = y[i] - cy;
+        const double d1 = dx * c1 + dy * s1, d2 = dx * c2 + dy * s2;
+        const double t1 = d1 * k, t2 = d2 * k;
+        const double e1 = erf(t1), e2 = erf(t2);
+        const double xu = x[i] - u, yv = y[i] - v;
+        f[i] = a + gx * xu + gy * yv + b * e1 * e2 - z[i];
+        if (J) {
+            const double g1 = b * e2 * two_over_sqrt_pi * exp(-(t1 * t1));
+            const double g2 = b * e1 * two_over_sqrt_pi * exp(-(t2 * t2));
+            J[i] = -(g1 * c1 + g2 * c2) * k;
+            J[n + i] = -(g1 * s1 + g2 * s2) * k;
+            J[2 * n + i] = g1 * k * (-dx * s1 + dy * c1);
+            J[3 * n + i] = g2 * k * (-dx * s2 + dy * c2);
+            J[4 * n + i] = (g1 * d1 + g2 * d2) * dk;
+            J[5 * n + i] = 1.0;
+            J[6 * n + i] = e1 * e2;
+            J[7 * n + i] = xu;
+            J[8 * n + i] = yv;
+        }
+    }
+}
+
 /* filters/nearest.py: closest points of a triangle mesh (tri m*3 into pts) to many points,
  * over a uniform grid of cells (dims[3], origin[3], cell size h) in which each triangle is
  * listed in every cell its bounding box overlaps: cell_start (ncells + 1) and cell_tris.
