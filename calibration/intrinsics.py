@@ -10,9 +10,10 @@ import numpy as np
 
 from ..camera import CAMERA_FORMAT, FILE_VERSION, decompose_projection
 from ..errors import CalibrationError
+from ..threads import ordered_imap
 from .detect import detect_target
 from .projective import dlt
-from .quality import assess_calibration
+from .quality import LM_CRITERIA, assess_calibration
 from .subpixel import circle_centroid_bias
 from .target import Detection
 
@@ -90,7 +91,10 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
     fix_k3 : keep k3 at 0 (the sixth-order term is rarely identifiable for an infrared
         lens and trades off against k2).
     detector : ``detector(image) -> Detection or None``; default :func:`detect_target`
-        with ``spec`` (e.g. :func:`~thermocarve.calibration.coded.detect_coded`).
+        with ``spec`` (e.g. :func:`~thermocarve.calibration.coded.detect_coded`). The images
+        are detected side by side on :func:`~thermocarve.threads.worker_count` threads
+        (``THERMOCARVE_THREADS=1``: one at a time), so a detector is called from several
+        threads at once; the results and ``progress`` come in the images' order.
     reject_corners : drop single corners whose residual exceeds ``corner_sigmas`` robust
         standard deviations (1.4826 x the median residual, at least ``corner_min_px``),
         then calibrate again; the count is reported.
@@ -122,8 +126,10 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
     H, W = sizes.pop()
     rejected = []
     found = []
-    for i, (name, im) in enumerate(zip(names, images)):
-        det = detector(im) if detector is not None else detect_target(im, spec, partial=True)
+    detect = detector if detector is not None else (lambda im: detect_target(im, spec, partial=True))
+    # the images one by one, each on its own (OpenCV's detectors run without Python's lock):
+    # side by side, handed on in order
+    for i, (name, det) in enumerate(zip(names, ordered_imap(detect, images))):
         if det is None:
             rejected.append({"image": name, "reason": "target not found"})
         else:
@@ -146,7 +152,7 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
             # non-coplanar points: OpenCV needs a first guess of K, the DLT's of each image
             K0 = _intrinsics_guess(obj, img)
             use |= cv2.CALIB_USE_INTRINSIC_GUESS
-        rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), K0, None, flags=use)
+        rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), K0, None, flags=use, criteria=LM_CRITERIA)
         errors = _per_image_errors(obj, img, rvecs, tvecs, K, dist)
         per_rms = np.array([np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errors])
         worst = int(np.argmax(per_rms))
@@ -175,7 +181,8 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
         for _ in range(4):
             img = [(m - circle_centroid_bias(o, rv, tv, K, dist, 0.5 * spec.dot_diameter)).astype(np.float32)
                    for m, o, rv, tv in zip(measured, obj, rvecs, tvecs)]
-            rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), K, dist, flags=use | cv2.CALIB_USE_INTRINSIC_GUESS)
+            rms, K, dist, rvecs, tvecs, std_intr, _, _ = cv2.calibrateCameraExtended(obj, img, (W, H), K, dist, flags=use | cv2.CALIB_USE_INTRINSIC_GUESS,
+                                                                                  criteria=LM_CRITERIA)
             bias_passes += 1
         errors = _per_image_errors(obj, img, rvecs, tvecs, K, dist)
         per_rms = np.array([np.sqrt(np.mean(np.sum(e**2, axis=1))) for e in errors])

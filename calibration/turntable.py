@@ -12,6 +12,7 @@ from scipy.optimize import least_squares
 from ..camera import Ring, TurntableRig, axis_angle_matrix
 from ..errors import CalibrationError
 from ..jsonio import write_json
+from ..threads import ordered_imap
 from .detect import detect_target
 from .target import Detection
 
@@ -81,8 +82,8 @@ def calibrate_turntable(images, steps, spec, K, distortion, *, names=None, axis=
     dist = np.asarray(distortion, dtype=float).ravel()
     names = list(names) if names is not None else [f"image-{i}" for i in range(len(images))]
     dets, angles, used = [], [], []
-    for name, im, a in zip(names, images, steps):
-        d = detect_target(im, spec)
+    # side by side, in order (OpenCV's detectors run without Python's lock)
+    for name, d, a in zip(names, ordered_imap(lambda im: detect_target(im, spec), images), steps):
         if d is not None:
             dets.append(d)
             angles.append(float(a))

@@ -59,6 +59,35 @@ def test_intrinsics_recovered(target):
     assert result.mean_abs_dx < 0.08 and result.mean_abs_dy < 0.08
 
 
+def test_side_by_side_detection_and_the_calibration_s_stop(monkeypatch):
+    # the images detected on two threads and on one: the same corners, camera and gates to
+    # the bit (OpenCV's detector draws from a generator each thread has); the
+    # Levenberg-Marquardt stopped at 1e-9 (LM_CRITERIA) against OpenCV's own stop
+    # (DBL_EPSILON, 30 steps): the same camera to 1e-9
+    from thermocarve.calibration.quality import LM_CRITERIA
+
+    spec = parse_target("chessboard:9x6:25")
+    images, _ = board_views(spec, 10, seed=4)
+    images.insert(3, np.full_like(images[0], images[0].min()))  # no board: rejected in its place
+    monkeypatch.setenv("THERMOCARVE_THREADS", "2")
+    seen = []
+    two = calibrate(images, spec, progress=lambda i, n: seen.append(i))
+    monkeypatch.setenv("THERMOCARVE_THREADS", "1")
+    one = calibrate(images, spec)
+    assert seen == list(range(1, 12)) and two.images_rejected == one.images_rejected == [{"image": "image-3", "reason": "target not found"}]
+    assert [n for n, _ in two.detections] == [n for n, _ in one.detections]
+    for (_, a), (_, b) in zip(two.detections, one.detections):
+        assert np.array_equal(a.image_points, b.image_points)
+    assert two.K == one.K and two.distortion == one.distortion and two.quality == one.quality
+    obj = [d.object_points.astype(np.float32) for _, d in one.detections]
+    img = [d.image_points.astype(np.float32) for _, d in one.detections]
+    ours = cv2.calibrateCamera(obj, img, (320, 240), None, None, flags=cv2.CALIB_FIX_K3, criteria=LM_CRITERIA)
+    opencv = cv2.calibrateCamera(obj, img, (320, 240), None, None, flags=cv2.CALIB_FIX_K3)
+    np.testing.assert_allclose(ours[1], opencv[1], rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(ours[2], opencv[2], rtol=1e-9, atol=1e-9)
+    assert ours[0] == pytest.approx(opencv[0], rel=1e-9)
+
+
 def test_dot_centroids_follow_the_projected_circles():
     """A circle's image is not centred on the image of its centre: the measured dot centres
     agree with the centroids of the projected circles (computed from the true camera), and
