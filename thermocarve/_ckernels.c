@@ -931,45 +931,65 @@ SINC_PASS(tc_sinc_pass_f64, double)
 POINT_NORMALS(tc_point_normals_f32, float)
 POINT_NORMALS(tc_point_normals_f64, double)
 
-/* calibration/subpixel.py: fit_blurred_corners()' model and normal equations, for P
- * problems of n pixels each: p (P*9: cx, cy, a1, a2, sig, a, b, gx, gy), the pixels x, y and
- * their values z (P*n), the starts u, v (P). Writes per problem the residuals' sum of
- * squares cost (P), A = J J^T (P*81) and g = J f (P*9), f the model less z and J the
- * model's derivatives (_corner_model()). Not the numpy bits: libm's erf, and the sums
- * taken pixel by pixel (the numpy reference's matrix products sum in their own order);
- * the same to rounding. */
+/* calibration/subpixel.py: the blurred-corner model (_corner_model()) of one problem p (9: cx,
+ * cy, a1, a2, sig, a, b, gx, gy) about its start (u, v): its per-problem terms once, then
+ * per pixel (x, y) of value z the residual f (the model less z) and, where J is not NULL, the
+ * model's derivatives J[0..8]. libm's erf. */
+typedef struct {
+    double cx, cy, c1, s1, c2, s2, k, dk, a, b, gx, gy, u, v;
+} corner_terms;
+
+static corner_terms corner_setup(const double *p, double u, double v)
+{
+    corner_terms t;
+    t.cx = p[0], t.cy = p[1], t.a = p[5], t.b = p[6], t.gx = p[7], t.gy = p[8], t.u = u, t.v = v;
+    t.c1 = cos(p[2]), t.s1 = sin(p[2]), t.c2 = cos(p[3]), t.s2 = sin(p[3]);
+    const double sig = p[4], asig = fabs(sig);
+    t.k = 1.0 / (sqrt(2.0) * (asig > 0.2 ? asig : 0.2));
+    t.dk = asig > 0.2 ? -t.k / (sig == 0 ? 1.0 : sig) : 0.0;
+    return t;
+}
+
+static inline double corner_pixel(const corner_terms *t, double x, double y, double z, double *J)
+{
+    const double two_over_sqrt_pi = 2.0 / sqrt(3.14159265358979323846);
+    const double dx = x - t->cx, dy = y - t->cy;
+    const double d1 = dx * t->c1 + dy * t->s1, d2 = dx * t->c2 + dy * t->s2;
+    const double t1 = d1 * t->k, t2 = d2 * t->k;
+    const double e1 = erf(t1), e2 = erf(t2);
+    const double xu = x - t->u, yv = y - t->v;
+    const double f = t->a + t->gx * xu + t->gy * yv + t->b * e1 * e2 - z;
+    if (J) {
+        const double g1 = t->b * e2 * two_over_sqrt_pi * exp(-(t1 * t1));
+        const double g2 = t->b * e1 * two_over_sqrt_pi * exp(-(t2 * t2));
+        J[0] = -(g1 * t->c1 + g2 * t->c2) * t->k;
+        J[1] = -(g1 * t->s1 + g2 * t->s2) * t->k;
+        J[2] = g1 * t->k * (-dx * t->s1 + dy * t->c1);
+        J[3] = g2 * t->k * (-dx * t->s2 + dy * t->c2);
+        J[4] = (g1 * d1 + g2 * d2) * t->dk;
+        J[5] = 1.0;
+        J[6] = e1 * e2;
+        J[7] = xu;
+        J[8] = yv;
+    }
+    return f;
+}
+
+/* fit_blurred_corners()' model and normal equations, for P problems of n pixels each: p
+ * (P*9), the pixels x, y and their values z (P*n), the starts u, v (P). Writes per problem
+ * the residuals' sum of squares cost (P), A = J J^T (P*81) and g = J f (P*9). Not the numpy
+ * bits: libm's erf, and the sums taken pixel by pixel (the numpy reference's matrix
+ * products sum in their own order); the same to rounding. */
 void tc_corner_normal(int64_t P, int64_t n, const double *p, const double *x, const double *y, const double *z, const double *u,
                       const double *v, double *cost, double *A, double *g)
 {
-    const double two_over_sqrt_pi = 2.0 / sqrt(3.14159265358979323846);
     for (int64_t q = 0; q < P; ++q) {
-        const double *pp = p + 9 * q;
-        const double cx = pp[0], cy = pp[1], a1 = pp[2], a2 = pp[3], sig = pp[4], a = pp[5], b = pp[6], gx = pp[7], gy = pp[8];
-        const double c1 = cos(a1), s1 = sin(a1), c2 = cos(a2), s2 = sin(a2);
-        const double asig = fabs(sig);
-        const double k = 1.0 / (sqrt(2.0) * (asig > 0.2 ? asig : 0.2));
-        const double dk = asig > 0.2 ? -k / (sig == 0 ? 1.0 : sig) : 0.0;
+        const corner_terms t = corner_setup(p + 9 * q, u[q], v[q]);
         double acc[45] = {0.0}, gg[9] = {0.0}, ss = 0.0;
         const double *xq = x + n * q, *yq = y + n * q, *zq = z + n * q;
         for (int64_t i = 0; i < n; ++i) {
-            const double dx = xq[i] - cx, dy = yq[i] - cy;
-            const double d1 = dx * c1 + dy * s1, d2 = dx * c2 + dy * s2;
-            const double t1 = d1 * k, t2 = d2 * k;
-            const double e1 = erf(t1), e2 = erf(t2);
-            const double xu = xq[i] - u[q], yv = yq[i] - v[q];
-            const double f = a + gx * xu + gy * yv + b * e1 * e2 - zq[i];
-            const double g1 = b * e2 * two_over_sqrt_pi * exp(-(t1 * t1));
-            const double g2 = b * e1 * two_over_sqrt_pi * exp(-(t2 * t2));
             double J[9];
-            J[0] = -(g1 * c1 + g2 * c2) * k;
-            J[1] = -(g1 * s1 + g2 * s2) * k;
-            J[2] = g1 * k * (-dx * s1 + dy * c1);
-            J[3] = g2 * k * (-dx * s2 + dy * c2);
-            J[4] = (g1 * d1 + g2 * d2) * dk;
-            J[5] = 1.0;
-            J[6] = e1 * e2;
-            J[7] = xu;
-            J[8] = yv;
+            const double f = corner_pixel(&t, xq[i], yq[i], zq[i], J);
             int m = 0;
             for (int r = 0; r < 9; ++r) {
                 gg[r] += J[r] * f;
@@ -989,38 +1009,18 @@ void tc_corner_normal(int64_t P, int64_t n, const double *p, const double *x, co
     }
 }
 
-/* calibration/subpixel.py: fit_blurred_corner()'s residuals and derivatives for MINPACK, one
- * corner of n pixels: p (9: cx, cy, a1, a2, sig, a, b, gx, gy), the pixels x, y (n), their
- * values z (n), the start (u, v). Writes f (n), the model less z, and where J is not NULL
- * the model's derivatives J (9*n, one row a parameter: _corner_model()'s, libm's erf). */
+/* fit_blurred_corner()'s residuals and derivatives for MINPACK, one corner of n pixels: p
+ * (9), the pixels x, y (n), their values z (n), the start (u, v). Writes f (n), the model
+ * less z, and where J is not NULL the derivatives J (9*n, one row a parameter). */
 void tc_corner_model(int64_t n, const double *p, const double *x, const double *y, const double *z, double u, double v, double *f, double *J)
 {
-    const double two_over_sqrt_pi = 2.0 / sqrt(3.14159265358979323846);
-    const double cx = p[0], cy = p[1], a1 = p[2], a2 = p[3], sig = p[4], a = p[5], b = p[6], gx = p[7], gy = p[8];
-    const double c1 = cos(a1), s1 = sin(a1), c2 = cos(a2), s2 = sin(a2);
-    const double asig = fabs(sig);
-    const double k = 1.0 / (sqrt(2.0) * (asig > 0.2 ? asig : 0.2));
-    const double dk = asig > 0.2 ? -k / (sig == 0 ? 1.0 : sig) : 0.0;
+    const corner_terms t = corner_setup(p, u, v);
     for (int64_t i = 0; i < n; ++i) {
-        const double dx = x[i] - cx, dy = y[i] - cy;
-        const double d1 = dx * c1 + dy * s1, d2 = dx * c2 + dy * s2;
-        const double t1 = d1 * k, t2 = d2 * k;
-        const double e1 = erf(t1), e2 = erf(t2);
-        const double xu = x[i] - u, yv = y[i] - v;
-        f[i] = a + gx * xu + gy * yv + b * e1 * e2 - z[i];
-        if (J) {
-            const double g1 = b * e2 * two_over_sqrt_pi * exp(-(t1 * t1));
-            const double g2 = b * e1 * two_over_sqrt_pi * exp(-(t2 * t2));
-            J[i] = -(g1 * c1 + g2 * c2) * k;
-            J[n + i] = -(g1 * s1 + g2 * s2) * k;
-            J[2 * n + i] = g1 * k * (-dx * s1 + dy * c1);
-            J[3 * n + i] = g2 * k * (-dx * s2 + dy * c2);
-            J[4 * n + i] = (g1 * d1 + g2 * d2) * dk;
-            J[5 * n + i] = 1.0;
-            J[6 * n + i] = e1 * e2;
-            J[7 * n + i] = xu;
-            J[8 * n + i] = yv;
-        }
+        double Ji[9];
+        f[i] = corner_pixel(&t, x[i], y[i], z[i], J ? Ji : NULL);
+        if (J)
+            for (int r = 0; r < 9; ++r)
+                J[r * n + i] = Ji[r];
     }
 }
 
