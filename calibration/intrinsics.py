@@ -127,7 +127,7 @@ def calibrate(images, spec, *, names=None, min_images=None, reject_factor=3.0, r
     rejected = []
     found = []
     detect = detector if detector is not None else (lambda im: detect_target(im, spec, partial=True))
-    # the images one by one, each on its own (OpenCV's detectors run without Python's lock):
+    # each image is detected on its own (OpenCV's detectors run without Python's lock):
     # side by side, handed on in order
     for i, (name, det) in enumerate(zip(names, ordered_imap(detect, images))):
         if det is None:
