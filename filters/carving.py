@@ -689,7 +689,7 @@ class _KernelViews:
         return kept[:n_kept].copy(), (amb_ijk[:n_amb].copy(), amb_pending[:n_amb].copy(), amb_outs[:n_amb].copy()), status
 
 
-LEVEL_CUBES_ON_THREADS = 4096  # parents of a level from which its chunks are classified side by side
+LEVEL_CUBES_ON_THREADS = 1024  # parents of a level from which its chunks are classified side by side
 
 
 def _level_chunks(n, step):

@@ -124,3 +124,26 @@ def test_invalid_input(sphere):
     b[3] = 0.5 * (b[2] + b[3])
     with pytest.warns(CarvingWarning, match="touches the bounds at ymax"):
         octree_carve(masks, cams, b, max_level=5)
+
+
+def test_a_level_cut_into_chunks_on_threads_gives_the_dense_hull(sphere, sphere_dense8, kernel, monkeypatch):
+    """Every level cut into chunks classified side by side (three threads, uneven
+    chunks): the same hull as the dense centre test, and the same cubes, statistics and
+    tree as one thread."""
+    from thermocarve.filters import carving
+
+    scan, masks, cams = sphere
+    monkeypatch.setenv("THERMOCARVE_THREADS", "1")
+    one = octree_carve(masks, cams, scan.bounds, max_level=8, record_tree=True)
+    monkeypatch.setenv("THERMOCARVE_THREADS", "3")
+    monkeypatch.setattr(carving, "LEVEL_CUBES_ON_THREADS", 1)
+    many = octree_carve(masks, cams, scan.bounds, max_level=8, record_tree=True)
+    assert np.array_equal(many.full_occupancy(), sphere_dense8[0])
+    assert many.stats == one.stats
+    def kept(result, level):
+        return np.concatenate([c for lv, c in result.cubes if lv == level] or [np.zeros((0, 3), dtype=np.int32)])
+
+    for level in range(9):
+        assert np.array_equal(kept(many, level), kept(one, level))
+    for (la, sa), (lb, sb) in zip(many.tree["levels"], one.tree["levels"]):
+        assert la == lb and np.array_equal(sa, sb)
