@@ -127,6 +127,26 @@ def _trimmed_mean(r2, trim=TRIM):
     return float(out) if np.ndim(out) == 0 else out
 
 
+def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
+    """The coarse stage of :func:`fit_cooling`: ``(cost, tau, delay)`` of the grid's
+    least trimmed mean square of ``ys - ambient - exp(-(d + t) / tau) D(d + t)``
+    (samples ``ys`` of node columns ``cs`` at times ``ts`` after the first view; ``D``
+    the diffusion alone, a :class:`_Series`), the first best in the delays' order.
+    ``exp(-(d + t) / tau)`` is taken as ``exp(-d / tau) exp(-t / tau)``: one exponential
+    a sample and time constant, not one a delay too (within a few units of the last
+    place of the direct one)."""
+    best = (np.inf, None, None)
+    after = np.exp(-ts[None, :] / taus[:, None])
+    for d in delays:
+        base = D.at(d + ts, cs)
+        decay = np.exp(-d / taus)[:, None] * after
+        costs = np.atleast_1d(_trimmed_ms(ys[None, :] - ambient - decay * base[None, :]))
+        k = int(np.argmin(costs))
+        if costs[k] < best[0]:
+            best = (costs[k], taus[k], d)
+    return best
+
+
 class _Series:
     """A heat solution on the observed nodes on a regular time grid, interpolated at any time."""
 
@@ -193,16 +213,8 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
     D = _Series(diffusion.solve(initial, grid_t, h=0.0, ambient=ambient, dt=step, nodes=used) - ambient, step)
     taus = np.array([tau_s]) if tau_s is not None else np.geomspace(tau_min, tau_max, 40)
     delays = np.arange(d_lo, d_hi + 1e-9, 5.0) if delay_s is None else np.array([delay_s])
-    best = (np.inf, None, None)
     ys, cs, ts = y[sub], cols[sub], t_s[sub]
-    for d in delays:
-        base = D.at(d + ts, cs)
-        decay = np.exp(-(d + ts)[None, :] / taus[:, None])
-        costs = np.atleast_1d(_trimmed_ms(ys[None, :] - ambient - decay * base[None, :]))
-        k = int(np.argmin(costs))
-        if costs[k] < best[0]:
-            best = (costs[k], taus[k], d)
-    cost0, tau0, d0 = best
+    cost0, tau0, d0 = _separable_grid(D, ys, cs, ts, taus, delays, ambient)
     if only_if_better is not None and not np.sqrt(cost0) < only_if_better * static_rms:
         off = CoolingFit("off", "off: the views show no cooling (one instant explains them as well)", residual_rms=float(np.sqrt(cost0)),
                          static_residual_rms=static_rms, ambient_c=float(ambient), emissivity=float(emissivity))

@@ -289,3 +289,30 @@ def test_newton_subsample_keeps_each_vertex_whole_so_a_part_that_does_not_cool_s
     assert compensated is None and fit["model"] == "off"
     _, forced = cooling.compensate_newton(obs, n, ambient=ambient)
     assert forced["tau_s"] > 2_000.0
+
+
+def test_the_cooling_fit_s_coarse_grid_is_the_direct_one():
+    """The coarse stage's exp(-d / tau) exp(-t / tau) gives the grid point of the direct
+    exp(-(d + t) / tau) (costs to 1e-12), which is the samples' own time constant and delay."""
+    from thermocarve.filters.cooling import TRIM, _separable_grid, _Series
+
+    rng = np.random.default_rng(5)
+    nodes, step = 300, 4.0
+    grid_t = np.arange(0.0, 400.0, step)
+    D = _Series(30.0 * np.exp(-grid_t[:, None] / rng.uniform(500.0, 900.0, nodes)[None, :]), step)  # the diffusion alone, per node
+    cs = rng.integers(0, nodes, 5000)
+    ts = rng.uniform(0.0, 72.0, 5000)
+    taus, delays = np.geomspace(15.0, 2000.0, 40), np.arange(0.0, 120.0 + 1e-9, 5.0)
+    tau_true, d_true, ambient = taus[23], 35.0, 22.0
+    ys = ambient + np.exp(-(d_true + ts) / tau_true) * D.at(d_true + ts, cs) + rng.normal(0.0, 0.05, len(ts))
+    ys[:400] += 8.0  # a hot spot the trimmed mean leaves out
+
+    def direct(d, tau):
+        r2 = np.sort((ys - ambient - np.exp(-(d + ts) / tau) * D.at(d + ts, cs)) ** 2)
+        return r2[: int(len(r2) * (1.0 - TRIM))].mean()
+
+    costs = np.array([[direct(d, tau) for tau in taus] for d in delays])
+    i, k = np.unravel_index(np.argmin(costs), costs.shape)
+    cost, tau, d = _separable_grid(D, ys, cs, ts, taus, delays, ambient)
+    assert (tau, d) == (taus[k], delays[i]) == (tau_true, d_true)
+    assert cost == pytest.approx(costs[i, k], rel=1e-12)
