@@ -133,8 +133,8 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
     (samples ``ys`` of node columns ``cs`` at times ``ts`` after the first view; ``D``
     the diffusion alone, a :class:`_Series`), the first best in the delays' order.
     ``exp(-(d + t) / tau)`` is taken as ``exp(-d / tau) exp(-t / tau)``: one exponential
-    a sample and time constant, not one a delay too (within a few units of the last
-    place of the direct one)."""
+    a sample and time constant, not one a delay too (within 2e-14 of the direct one,
+    relative: up to 81 units of the last place over the fit's range of tau, d and t)."""
     best = (np.inf, None, None)
     after = np.exp(-ts[None, :] / taus[:, None])
     for d in delays:
