@@ -53,3 +53,22 @@ def test_ordered_imap_raises_the_first_failure_in_order(monkeypatch):
         for x in ordered_imap(fails_at_five, range(12)):
             got.append(x)
     assert got == [0, 1, 2, 3, 4]
+
+
+def test_blas_runs_on_one_thread_inside_and_as_before_after():
+    """BLAS on one thread a call inside ``blas_on_one_thread`` (the factorisations side by
+    side), and its own setting back afterwards."""
+    import scipy.sparse.linalg  # noqa: F401  (scipy's BLAS loaded, as where the heat solver uses it)
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from thermocarve.threads import blas_on_one_thread
+
+    def blas():
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"}
+
+    with threadpool_limits(limits=2, user_api="blas"):  # (two threads, whatever this machine's cores)
+        before = blas()
+        assert 2 in before.values()  # numpy's and scipy's BLAS are seen (a build without threads stays at 1)
+        with blas_on_one_thread():
+            assert set(blas().values()) == {1}
+        assert blas() == before

@@ -25,7 +25,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from .errors import InputError
-from .threads import ordered_map
+from .threads import blas_on_one_thread, ordered_map
 
 __all__ = ["SIGMA", "ShellHeat", "CoolingParameters", "film_coefficient", "radiation_coefficient", "plate_time_constant"]
 
@@ -179,7 +179,8 @@ class ShellHeat:
         h_rad = radiation_coefficient(self.emissivity, ambient)
         jobs = [(("euler", dt, h + h_rad), 1.0 / dt, h + h_rad) for h in hs] + [(("bdf2", dt, h + h_rad), 1.5 / dt, h + h_rad) for h in hs]
         jobs = [j for j in jobs if j[0] not in self._lu][: self.CACHE - len(self._lu)]
-        factors = ordered_map(lambda j: self._new_factor(j[1], j[2]), jobs)
+        with blas_on_one_thread():
+            factors = ordered_map(lambda j: self._new_factor(j[1], j[2]), jobs)
         for (key, _, _), lu in zip(jobs, factors):
             self._lu[key] = lu
 

@@ -6,8 +6,15 @@ from __future__ import annotations
 import os
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
+from functools import cache
 
-__all__ = ["worker_count", "ordered_map", "ordered_imap"]
+try:
+    from threadpoolctl import ThreadpoolController
+except ImportError:  # (a dependency, but without it BLAS only keeps its own threads)
+    ThreadpoolController = None
+
+__all__ = ["worker_count", "ordered_map", "ordered_imap", "blas_on_one_thread"]
 
 
 def worker_count(n_tasks):
@@ -51,3 +58,24 @@ def ordered_imap(fn, items):
         finally:
             for future in pending:
                 future.cancel()
+
+
+@cache
+def _blas_controller():
+    return None if ThreadpoolController is None else ThreadpoolController()
+
+
+@contextmanager
+def blas_on_one_thread():
+    """BLAS (OpenBLAS, MKL, ...) on one thread a call while ours work side by side on
+    what calls it (SuperLU's factorisations): Debian's OpenBLAS starts threads of its own
+    in each call, and two of ours then fight over the cores (six factorisations of the demo
+    cup's heat matrix: 0.23 s one after the other, 0.47-0.66 s side by side, 0.21-0.28 s
+    side by side with this). The same results; BLAS's own setting is back afterwards.
+    Nothing where threadpoolctl is missing."""
+    controller = _blas_controller()
+    if controller is None:
+        yield
+        return
+    with controller.limit(limits=1, user_api="blas"):
+        yield
