@@ -137,10 +137,20 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
     relative: up to 81 units of the last place over the fit's range of tau, d and t)."""
     best = (np.inf, None, None)
     after = np.exp(-ts[None, :] / taus[:, None])
+    above = ys[None, :] - ambient
+    keep = max(1, int(len(ys) * (1.0 - TRIM)))
+    # one buffer for every delay's residuals, worked in place: fresh memory of that size
+    # costs more than the arithmetic on it where the pages come new from the system (a
+    # process's first fit); the same operations as _trimmed_ms(above - decay * base)
+    r = np.empty_like(after)
     for d in delays:
         base = D.at(d + ts, cs)
-        decay = np.exp(-d / taus)[:, None] * after
-        costs = np.atleast_1d(_trimmed_ms(ys[None, :] - ambient - decay * base[None, :]))
+        np.multiply(np.exp(-d / taus)[:, None], after, out=r)  # the decay,
+        r *= base[None, :]
+        np.subtract(above, r, out=r)  # the residuals,
+        r *= r
+        r.partition(keep - 1, axis=-1)  # (np.partition's own work, on its copy)
+        costs = np.mean(r[:, :keep], axis=-1)
         k = int(np.argmin(costs))
         if costs[k] < best[0]:
             best = (costs[k], taus[k], d)
