@@ -120,10 +120,15 @@ def _trimmed_ms(r, trim=TRIM):
     return _trimmed_mean(r * r, trim)
 
 
-def _trimmed_mean(r2, trim=TRIM):
-    """Mean of ``r2`` (along the last axis), the largest ``trim`` fraction left out."""
+def _trimmed_mean(r2, trim=TRIM, *, in_place=False):
+    """Mean of ``r2`` (along the last axis), the largest ``trim`` fraction left out;
+    ``in_place``: ``r2`` itself partitioned (no copy; the same result)."""
     keep = max(1, int(r2.shape[-1] * (1.0 - trim)))
-    out = np.mean(np.partition(r2, keep - 1, axis=-1)[..., :keep], axis=-1)
+    if in_place:
+        r2.partition(keep - 1, axis=-1)  # (np.partition's own work, on its copy)
+    else:
+        r2 = np.partition(r2, keep - 1, axis=-1)
+    out = np.mean(r2[..., :keep], axis=-1)
     return float(out) if np.ndim(out) == 0 else out
 
 
@@ -138,7 +143,6 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
     best = (np.inf, None, None)
     after = np.exp(-ts[None, :] / taus[:, None])
     above = ys[None, :] - ambient
-    keep = max(1, int(len(ys) * (1.0 - TRIM)))
     # one buffer for every delay's residuals, worked in place: fresh memory of that size
     # costs more than the arithmetic on it where the pages come new from the system (a
     # process's first fit); the same operations as _trimmed_ms(above - decay * base)
@@ -149,8 +153,7 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
         r *= base[None, :]
         np.subtract(above, r, out=r)  # the residuals,
         r *= r
-        r.partition(keep - 1, axis=-1)  # (np.partition's own work, on its copy)
-        costs = np.mean(r[:, :keep], axis=-1)
+        costs = _trimmed_mean(r, in_place=True)
         k = int(np.argmin(costs))
         if costs[k] < best[0]:
             best = (costs[k], taus[k], d)

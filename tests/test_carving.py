@@ -140,6 +140,7 @@ def test_a_level_cut_into_chunks_on_threads_gives_the_dense_hull(sphere, sphere_
     many = octree_carve(masks, cams, scan.bounds, max_level=8, record_tree=True)
     assert np.array_equal(many.full_occupancy(), sphere_dense8[0])
     assert many.stats == one.stats
+
     def kept(result, level):
         return np.concatenate([c for lv, c in result.cubes if lv == level] or [np.zeros((0, 3), dtype=np.int32)])
 
