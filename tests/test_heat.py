@@ -3,7 +3,9 @@ Gaussian spot's 2-D diffusion, a radiating plate's ODE (integrated by scipy), an
 energy it holds."""
 import numpy as np
 import pytest
+import scipy.sparse as sp
 from scipy.integrate import solve_ivp
+from scipy.sparse.linalg import spsolve
 
 from thermocarve.errors import InputError
 from thermocarve.heat import SIGMA, ShellHeat, film_coefficient, plate_time_constant, radiation_coefficient
@@ -43,12 +45,31 @@ def test_factorisations_made_beforehand_are_the_ones_the_solves_use():
     initial = 22.0 + 50.0 * np.exp(-np.sum(pts**2, axis=1) / 400.0)
     model.prefactor([4.0, 9.0], ambient=22.0, dt=2.0)
     ready = dict(model._lu)
-    assert len(ready) == 4
+    assert sorted(k[0] for k in ready) == ["bdf2", "bdf2"]  # the Euler step needs none of its own
     out = [model.solve(initial, [10.0, 40.0], h=h, ambient=22.0, dt=2.0) for h in (4.0, 9.0)]
     assert model._lu == ready  # nothing factorised again
     fresh = ShellHeat(pts, tris, 1.0, emissivity=0.9, **STEEL)
     for h, o in zip((4.0, 9.0), out):
         assert np.array_equal(o, fresh.solve(initial, [10.0, 40.0], h=h, ambient=22.0, dt=2.0))
+
+
+def test_the_first_step_by_conjugate_gradients_is_the_factorised_euler_step():
+    pts, tris = plate(100, 2)
+    model = ShellHeat(pts, tris, 1.0, emissivity=0.9, **STEEL)
+    initial = 22.0 + 50.0 * np.exp(-np.sum(pts**2, axis=1) / 60.0)  # a spot a few elements wide: the stiff modes too
+    dt, h_lin = 4.0, 9.0 + radiation_coefficient(0.9, 22.0)
+    rhs = model.capacity * (initial - 22.0) / dt
+    euler = sp.diags(model.capacity / dt + 2.0 * model.area * h_lin) + model.K
+    direct = spsolve(sp.csc_matrix(euler), rhs)
+    bdf2 = model._factor(("bdf2", dt, h_lin), 1.5 / dt, h_lin)
+    x = model._euler_step(bdf2, rhs, dt, h_lin)
+    assert np.abs(x - direct).max() < 1e-11 * np.abs(direct).max()
+    assert ("euler", dt, h_lin) not in model._lu
+    # without iterations (or where they do not converge) the Euler matrix is factorised
+    model.FIRST_STEP_ITERATIONS = 0
+    y = model._euler_step(bdf2, rhs, dt, h_lin)
+    assert ("euler", dt, h_lin) in model._lu
+    assert np.abs(y - direct).max() < 1e-11 * np.abs(direct).max()
 
 
 def test_gaussian_spot_spreads_as_two_dimensional_diffusion():

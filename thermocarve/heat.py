@@ -9,7 +9,10 @@ obeys the shell heat equation
 in the radiation term). It is discretised with linear (P1) triangles and a lumped
 (diagonal) heat capacity, and stepped implicitly in time: BDF2 after one implicit-Euler
 step, the radiation linearised at the ambient in the matrix and its remainder taken from
-the extrapolated solution, so that one sparse LU factorisation serves every step.
+the extrapolated solution, so that one sparse LU factorisation serves every step (the
+Euler step's matrix differs from it by a diagonal: it is solved by conjugate gradients
+with that factorisation as the preconditioner, a dozen of its solves, not a second
+factorisation).
 
 A uniform plate of thickness ``t`` with convection only cools as ``exp(-t_s / τ)`` with
 ``τ = ρ c t / (2 h)``; :func:`film_coefficient` turns a time constant into the convection
@@ -133,6 +136,7 @@ class ShellHeat:
         self.capacity = self.rho * self.c * thick * node_area  # J/K per node
         self.total_area = float(area.sum())
         self._lu = {}
+        self._K_rows = None  # K as rows, for the first step's products
 
     def with_emissivity(self, emissivity):
         """The same sheet with another emissivity (0: no radiation)."""
@@ -157,6 +161,8 @@ class ShellHeat:
         return float(np.sum(self.capacity * (np.asarray(temperature, dtype=np.float64) - ambient)))
 
     CACHE = 9  # factorisations kept for the next solves
+    FIRST_STEP_TOLERANCE = 1e-13  # the Euler step's conjugate gradients: their correction's size, relative to the solution's
+    FIRST_STEP_ITERATIONS = 40  # ... at most this many (a tenth of the error is left after each), else the matrix is factorised
 
     def _new_factor(self, scale, h_lin):
         A = sp.diags(scale * self.capacity + 2.0 * self.area * h_lin) + self.K
@@ -177,12 +183,45 @@ class ShellHeat:
         lock), the matrices that :meth:`solve` with each convection coefficient of ``hs``
         (and this ``ambient`` and ``dt``) will need; the solves then find them ready."""
         h_rad = radiation_coefficient(self.emissivity, ambient)
-        jobs = [(("euler", dt, h + h_rad), 1.0 / dt, h + h_rad) for h in hs] + [(("bdf2", dt, h + h_rad), 1.5 / dt, h + h_rad) for h in hs]
+        jobs = [(("bdf2", dt, h + h_rad), 1.5 / dt, h + h_rad) for h in hs]
         jobs = [j for j in jobs if j[0] not in self._lu][: self.CACHE - len(self._lu)]
         with blas_on_one_thread():
             factors = ordered_map(lambda j: self._new_factor(j[1], j[2]), jobs)
         for (key, _, _), lu in zip(jobs, factors):
             self._lu[key] = lu
+
+    def _euler_step(self, bdf2, rhs, dt, h_lin):
+        """The implicit-Euler step: ``(C/dt + K + 2 A h_lin) x = rhs``, by conjugate
+        gradients preconditioned with the BDF2 factorisation ``bdf2`` of ``1.5 C/dt + K + 2 A
+        h_lin``. The two differ by ``0.5 C/dt``, so the preconditioned matrix's eigenvalues
+        lie in [2/3, 1] (K and A h_lin are positive semi-definite): each step leaves at most
+        a tenth of the error, a dozen reach :data:`FIRST_STEP_TOLERANCE` (the direct
+        solution's own rounding, about 1e-13 of it). Where they do not (a matrix that is not
+        the sheet's), the Euler matrix is factorised and solved as before."""
+        diag = self.capacity / dt + 2.0 * self.area * h_lin
+        if self._K_rows is None:
+            self._K_rows = self.K.tocsr()
+        K = self._K_rows
+        x = bdf2.solve(rhs)
+        r = rhs - (diag * x + K @ x)
+        z = bdf2.solve(r)
+        p = z.copy()
+        rz = float(r @ z)
+        for _ in range(self.FIRST_STEP_ITERATIONS):
+            if not np.abs(z).max() > self.FIRST_STEP_TOLERANCE * np.abs(x).max():
+                return x
+            q = diag * p + K @ p
+            pq = float(p @ q)
+            if not pq > 0:
+                break
+            alpha = rz / pq
+            x += alpha * p
+            r -= alpha * q
+            z = bdf2.solve(r)
+            rz, rz_before = float(r @ z), rz
+            p *= rz / rz_before
+            p += z
+        return self._factor(("euler", dt, h_lin), 1.0 / dt, h_lin).solve(rhs)
 
     def solve(self, initial, times, *, h, ambient, dt=2.0, nodes=None, progress=None):
         """The temperature at ``times`` (s after the initial field; >= 0, any order).
@@ -243,11 +282,10 @@ class ShellHeat:
 
         emit(0.0, theta, 0.0, theta)
         if steps:
-            euler = self._factor(("euler", dt, h_lin), 1.0 / dt, h_lin)
             bdf2 = self._factor(("bdf2", dt, h_lin), 1.5 / dt, h_lin)
         for step in range(1, steps + 1):
             if step == 1:
-                new = euler.solve(C * theta / dt - remainder(theta))
+                new = self._euler_step(bdf2, C * theta / dt - remainder(theta), dt, h_lin)
             else:
                 new = bdf2.solve(C * (4.0 * theta - prev) / (2.0 * dt) - remainder(2.0 * theta - prev))
             emit((step - 1) * dt, theta, step * dt, new)
