@@ -65,11 +65,16 @@ def test_the_first_step_by_conjugate_gradients_is_the_factorised_euler_step():
     x = model._euler_step(bdf2, rhs, dt, h_lin)
     assert np.abs(x - direct).max() < 1e-11 * np.abs(direct).max()
     assert ("euler", dt, h_lin) not in model._lu
-    # without iterations (or where they do not converge) the Euler matrix is factorised
+    # without iterations (or where they do not converge) the Euler matrix is factorised...
     model.FIRST_STEP_ITERATIONS = 0
-    y = model._euler_step(bdf2, rhs, dt, h_lin)
+    y = model._euler_step(bdf2, 2.0 * rhs, dt, h_lin)
     assert ("euler", dt, h_lin) in model._lu
-    assert np.abs(y - direct).max() < 1e-11 * np.abs(direct).max()
+    assert np.abs(y - 2.0 * direct).max() < 2e-11 * np.abs(direct).max()
+    # ...and a step from the field solved last is the one found then, not worked out again
+    model._euler_iterations = None
+    assert np.array_equal(model._euler_step(bdf2, 2.0 * rhs, dt, h_lin), y)
+    with pytest.raises(TypeError):
+        model._euler_step(bdf2, 3.0 * rhs, dt, h_lin)
 
 
 def test_gaussian_spot_spreads_as_two_dimensional_diffusion():

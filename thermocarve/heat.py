@@ -137,6 +137,7 @@ class ShellHeat:
         self.total_area = float(area.sum())
         self._lu = {}
         self._K_rows = None  # K as rows, for the first step's products
+        self._first_steps = {}  # (dt, h_lin): (right-hand side, solution) of the last first step
 
     def with_emissivity(self, emissivity):
         """The same sheet with another emissivity (0: no radiation)."""
@@ -144,6 +145,7 @@ class ShellHeat:
         other.__dict__.update(self.__dict__)
         other.emissivity = float(emissivity)
         other._lu = {}
+        other._first_steps = {}
         return other
 
     def mean_thickness(self):
@@ -197,7 +199,18 @@ class ShellHeat:
         lie in [2/3, 1] (K and A h_lin are positive semi-definite): each step leaves at most
         a tenth of the error, a dozen reach :data:`FIRST_STEP_TOLERANCE` (the direct
         solution's own rounding, about 1e-13 of it). Where they do not (a matrix that is not
-        the sheet's), the Euler matrix is factorised and solved as before."""
+        the sheet's), the Euler matrix is factorised and solved as before. The last step of
+        each matrix is kept: a solve from the same field again finds it."""
+        last = self._first_steps.get((dt, h_lin))
+        if last is not None and np.array_equal(last[0], rhs):  # a solve from the same field again (the fit's reference)
+            return last[1].copy()
+        x = self._euler_iterations(bdf2, rhs, dt, h_lin)
+        if len(self._first_steps) >= self.CACHE:
+            self._first_steps.clear()
+        self._first_steps[(dt, h_lin)] = (rhs.copy(), x.copy())
+        return x
+
+    def _euler_iterations(self, bdf2, rhs, dt, h_lin):
         diag = self.capacity / dt + 2.0 * self.area * h_lin
         if self._K_rows is None:
             self._K_rows = self.K.tocsr()
