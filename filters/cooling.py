@@ -132,6 +132,51 @@ def _trimmed_mean(r2, trim=TRIM, *, in_place=False):
     return float(out) if np.ndim(out) == 0 else out
 
 
+class _LeastTrimmed:
+    """The least trimmed mean square over rows of squared residuals offered in turn
+    (:meth:`offer`), the first one where several are equal: what the trimmed means of all
+    of them (:func:`_trimmed_mean`) and the first least would give, to the bit, without
+    selecting the rows that cannot be below the best so far. A row's sum of its ``keep``
+    least values is at least ``s + (keep - n) q`` for any ``q`` of which it has ``n <=
+    keep`` values below, summing to ``s``; with ``q`` the best row's ``keep``-th value, a
+    row whose bound lies above the best (by 1e-9 of it, far more than the sums' rounding)
+    is passed over. Near the best the bound is tight: the coarse grid of the cooling fit
+    selects a few of its 2440 rows, not all (numpy 1.24's partition is slow)."""
+
+    def __init__(self, n, trim=TRIM):
+        self.keep = max(1, int(n * (1.0 - trim)))
+        self.best = np.inf
+        self.threshold = None
+        self._below = None
+
+    def offer(self, r2):
+        """``r2`` (m, n) squared residuals (worked in place): the index of its first row
+        whose trimmed mean is below the best so far, then the best, or ``None``."""
+        rows = None
+        if self.threshold is not None:
+            if self._below is None or self._below.shape != r2.shape:
+                self._below = np.empty(r2.shape, dtype=bool)
+            below = np.less(r2, self.threshold, out=self._below)
+            n = np.count_nonzero(below, axis=-1)
+            total = np.sum(r2, axis=-1, where=below)
+            with np.errstate(invalid="ignore"):
+                bound = np.where(n <= self.keep, (total + (self.keep - n) * self.threshold) / self.keep, 0.0)
+                rows = np.flatnonzero(~(bound > self.best * (1.0 + 1e-9)))
+            if rows.size == 0:
+                return None
+            if rows.size < len(r2):
+                r2 = r2[rows]
+            else:
+                rows = None
+        costs = _trimmed_mean(r2, in_place=True)
+        k = int(np.argmin(costs))
+        if not costs[k] < self.best:
+            return None
+        self.best = float(costs[k])
+        self.threshold = float(r2[k, self.keep - 1])  # (partitioned: the keep-th least)
+        return k if rows is None else int(rows[k])
+
+
 def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
     """The coarse stage of :func:`fit_cooling`: ``(cost, tau, delay)`` of the grid's
     least trimmed mean square of ``ys - ambient - exp(-(d + t) / tau) D(d + t)``
@@ -143,6 +188,7 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
     best = (np.inf, None, None)
     after = np.exp(-ts[None, :] / taus[:, None])
     above = ys[None, :] - ambient
+    least = _LeastTrimmed(len(ys))
     # one buffer for every delay's residuals, worked in place: fresh memory of that size
     # costs more than the arithmetic on it where the pages come new from the system (a
     # process's first fit); the same operations as _trimmed_ms(above - decay * base)
@@ -153,10 +199,9 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
         r *= base[None, :]
         np.subtract(above, r, out=r)  # the residuals,
         r *= r
-        costs = _trimmed_mean(r, in_place=True)
-        k = int(np.argmin(costs))
-        if costs[k] < best[0]:
-            best = (costs[k], taus[k], d)
+        k = least.offer(r)
+        if k is not None:
+            best = (least.best, taus[k], d)
     return best
 
 
@@ -240,9 +285,13 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         hi = (d0 + 30.0 if delay_s is None else delay_s) + span + 2 * step
         series = _Series(heat.solve(initial, np.arange(0.0, hi + step, step), h=hc, ambient=ambient, dt=step, nodes=used), step)
         ds = np.array([delay_s]) if delay_s is not None else np.arange(max(d_lo, d0 - 20.0), min(d_hi, d0 + 20.0) + 1e-9, 1.0)
-        costs = [_trimmed_ms(ys - series.at(d + ts, cs)) for d in ds]
-        k = int(np.argmin(costs))
-        return costs[k], ds[k], series
+        least, k = _LeastTrimmed(len(ys)), 0
+        for i, d in enumerate(ds):
+            r = ys - series.at(d + ts, cs)
+            r *= r
+            if least.offer(r[None, :]) is not None:
+                k = i
+        return least.best, ds[k], series
 
     if tau_s is not None:
         cost, d_fit, series = full(tau_s)
@@ -253,8 +302,8 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         a = np.log(1.12)
         xs = [-a, 0.0, a]
         taus3 = [float(np.clip(tau0 * np.exp(x), tau_min, tau_max)) for x in xs]
-        heat.prefactor([h_of_tau(t) for t in taus3], ambient=ambient, dt=step)  # side by side, without Python's lock
-        tried = [(full(t), t) for t in taus3]
+        # their factorisations side by side (without Python's lock), each solve as soon as its own is made
+        tried = [(full(taus3[i]), taus3[i]) for i in heat.prefactor_in_turn([h_of_tau(t) for t in taus3], ambient=ambient, dt=step)]
         c = [t[0][0] for t in tried]
         curvature = c[0] - 2 * c[1] + c[2]
         if curvature > 0:

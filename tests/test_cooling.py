@@ -291,6 +291,47 @@ def test_newton_subsample_keeps_each_vertex_whole_so_a_part_that_does_not_cool_s
     assert forced["tau_s"] > 2_000.0
 
 
+def test_the_least_trimmed_mean_of_rows_offered_in_turn_is_that_of_all_of_them(monkeypatch):
+    """Rows passed over by the bound never hold the least trimmed mean: the first least
+    row and its cost (the bits of _trimmed_mean of that row) are those of all the rows'
+    trimmed means, which a sort gives; most rows are passed over unselected."""
+    from thermocarve.filters import cooling
+    from thermocarve.filters.cooling import TRIM, _LeastTrimmed, _trimmed_mean
+
+    rng = np.random.default_rng(11)
+    n = 3000
+    keep = int(n * (1.0 - TRIM))
+    blocks = [rng.normal(0.0, rng.uniform(0.5, 3.0, (8, 1)), (8, n)) ** 2 for _ in range(12)]
+    blocks[7][5] = blocks[3][2]  # a tie: the first one counts
+    blocks[9][:, :400] += 50.0  # outliers the trim leaves out
+    sorted_costs = np.array([[np.sort(row)[:keep].mean() for row in b] for b in blocks])
+    first = np.unravel_index(np.argmin(sorted_costs), sorted_costs.shape)
+    least, found, selected = _LeastTrimmed(n), None, 0
+
+    def counting(r2, *args, **kwargs):
+        nonlocal selected
+        selected += len(r2)
+        return _trimmed_mean(r2, *args, **kwargs)
+
+    monkeypatch.setattr(cooling, "_trimmed_mean", counting)
+    for i, b in enumerate(blocks):
+        k = least.offer(b.copy())
+        if k is not None:
+            found = (i, k)
+    assert found == first
+    assert least.best == _trimmed_mean(blocks[first[0]][first[1]].copy())
+    assert least.best == pytest.approx(sorted_costs[first], rel=1e-12)
+    assert selected < 0.5 * 8 * len(blocks)
+    # a row with few values below the best's keep-th but the least of all: its bound is
+    # tight there, not above it
+    a = np.r_[np.full(500, 1.0), np.full(500, 2.0)]  # 4/3, its 750th value 2
+    b = np.r_[np.zeros(400), np.full(600, 2.0)]  # 0.7 / 0.75, 400 values below 2
+    least = _LeastTrimmed(1000)
+    assert least.offer(a[None].copy()) == 0
+    assert least.offer(b[None].copy()) == 0
+    assert least.best == pytest.approx(0.7 / 0.75, rel=1e-15)
+
+
 def test_the_cooling_fit_s_coarse_grid_is_the_direct_one():
     """The coarse stage's exp(-d / tau) exp(-t / tau) gives the grid point of the direct
     exp(-(d + t) / tau) (costs to 1e-12), which is the samples' own time constant and delay."""

@@ -53,6 +53,19 @@ def test_factorisations_made_beforehand_are_the_ones_the_solves_use():
         assert np.array_equal(o, fresh.solve(initial, [10.0, 40.0], h=h, ambient=22.0, dt=2.0))
 
 
+def test_factorisations_in_turn_are_ready_when_their_index_is_given():
+    pts, tris = plate(100, 5)
+    model = ShellHeat(pts, tris, 1.0, emissivity=0.9, **STEEL)
+    hs = [4.0, 9.0, 4.0, 16.0]
+    h_rad = radiation_coefficient(0.9, 22.0)
+    given = []
+    for i in model.prefactor_in_turn(hs, ambient=22.0, dt=2.0):
+        assert ("bdf2", 2.0, hs[i] + h_rad) in model._lu  # ready when its index comes
+        given.append(i)
+    assert given == [0, 1, 2, 3]
+    assert len(model._lu) == 3  # one factorisation a coefficient
+
+
 def test_the_first_step_by_conjugate_gradients_is_the_factorised_euler_step():
     pts, tris = plate(100, 2)
     model = ShellHeat(pts, tris, 1.0, emissivity=0.9, **STEEL)

@@ -28,7 +28,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from .errors import InputError
-from .threads import blas_on_one_thread, ordered_map
+from .threads import blas_on_one_thread, ordered_imap
 
 __all__ = ["SIGMA", "ShellHeat", "CoolingParameters", "film_coefficient", "radiation_coefficient", "plate_time_constant"]
 
@@ -184,13 +184,26 @@ class ShellHeat:
         """Factorise beforehand, side by side in threads (SuperLU runs without Python's
         lock), the matrices that :meth:`solve` with each convection coefficient of ``hs``
         (and this ``ambient`` and ``dt``) will need; the solves then find them ready."""
+        for _ in self.prefactor_in_turn(hs, ambient=ambient, dt=dt):
+            pass
+
+    def prefactor_in_turn(self, hs, *, ambient, dt=2.0):
+        """:meth:`prefactor` as a generator: it yields the index of each of ``hs`` in turn
+        once that one's factorisation is ready, the later ones still being made side by
+        side, so that a caller solves with the first while the others are made."""
         h_rad = radiation_coefficient(self.emissivity, ambient)
-        jobs = [(("bdf2", dt, h + h_rad), 1.5 / dt, h + h_rad) for h in hs]
-        jobs = [j for j in jobs if j[0] not in self._lu][: self.CACHE - len(self._lu)]
+        keys = [("bdf2", dt, h + h_rad) for h in hs]
+        jobs = [(key, 1.5 / dt, key[2]) for key in dict.fromkeys(keys) if key not in self._lu][: max(self.CACHE - len(self._lu), 0)]
         with blas_on_one_thread():
-            factors = ordered_map(lambda j: self._new_factor(j[1], j[2]), jobs)
-        for (key, _, _), lu in zip(jobs, factors):
-            self._lu[key] = lu
+            made = ordered_imap(lambda j: self._new_factor(j[1], j[2]), jobs)
+            ready = 0
+            for i, key in enumerate(keys):
+                while key not in self._lu and ready < len(jobs):
+                    self._lu[jobs[ready][0]] = next(made)
+                    ready += 1
+                yield i
+            for _ in made:  # (none left: the generator ends)
+                pass
 
     def _euler_step(self, bdf2, rhs, dt, h_lin):
         """The implicit-Euler step: ``(C/dt + K + 2 A h_lin) x = rhs``, by conjugate
