@@ -18,6 +18,7 @@ predicted at each view's own time: the cooling is gone from it.
 from __future__ import annotations
 
 import ctypes
+import threading
 from dataclasses import asdict, dataclass, field
 
 import cv2
@@ -27,7 +28,7 @@ from ..errors import ComparisonError
 from ..heat import ShellHeat, film_coefficient, plate_time_constant, radiation_coefficient
 from ..images import background_temperature
 from ..kernels import library, pointer
-from ..threads import ordered_map
+from ..threads import ordered_map, worker_count
 
 __all__ = ["Observations", "CoolingFit", "fit_cooling", "fused_residual", "frames_ambient", "COOLING_MIN_SPAN_S"]
 
@@ -193,7 +194,9 @@ def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
     # costs more than the arithmetic on it where the pages come new from the system (a
     # process's first fit); the same operations as _trimmed_ms(above - decay * base)
     r = np.empty_like(after)
+    t_last = float(ts.max()) if len(ts) else 0.0
     for d in delays:
+        D.wait_for(d + t_last)
         base = D.at(d + ts, cs)
         np.multiply(np.exp(-d / taus)[:, None], after, out=r)  # the decay,
         r *= base[None, :]
@@ -210,6 +213,9 @@ class _Series:
 
     def __init__(self, values, step):
         self.values, self.step = values, step
+
+    def wait_for(self, t):
+        """(All of it is there.)"""
 
     def at(self, t, cols):
         """Values at times ``t`` (per sample) for node columns ``cols``."""
@@ -266,13 +272,12 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
     d_lo, d_hi = (delay_s, delay_s) if delay_s is not None else DELAY_RANGE_S
     step = 4.0  # s: BDF2 with linear interpolation between steps, errors of a few mK at τ ~ 100 s
     # stage 1: the separable model, theta(t) = exp(-t/tau) D(t) theta0, on a grid of (tau, delay)
-    diffusion = heat.with_emissivity(0.0)
     grid_t = np.arange(0.0, d_hi + span + 2 * step, step)
-    D = _Series(diffusion.solve(initial, grid_t, h=0.0, ambient=ambient, dt=step, nodes=used) - ambient, step)
     taus = np.array([tau_s]) if tau_s is not None else np.geomspace(tau_min, tau_max, 40)
     delays = np.arange(d_lo, d_hi + 1e-9, 5.0) if delay_s is None else np.array([delay_s])
     ys, cs, ts = y[sub], cols[sub], t_s[sub]
-    cost0, tau0, d0 = _separable_grid(D, ys, cs, ts, taus, delays, ambient)
+    with _StreamedSeries(heat.with_emissivity(0.0), initial, grid_t, ambient, step, used) as D:
+        cost0, tau0, d0 = _separable_grid(D, ys, cs, ts, taus, delays, ambient)
     if only_if_better is not None and not np.sqrt(cost0) < only_if_better * static_rms:
         off = CoolingFit("off", "off: the views show no cooling (one instant explains them as well)", residual_rms=float(np.sqrt(cost0)),
                          static_residual_rms=static_rms, ambient_c=float(ambient), emissivity=float(emissivity))
@@ -346,6 +351,87 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         emissivity=float(emissivity), views=per_view,
     )
     return fit, out_pred, reference
+
+
+class _StreamedSeries(_Series):
+    """The diffusion alone (``heat`` without radiation, no convection) from ``initial`` on
+    the grid ``times`` (``step`` apart from 0) at ``nodes``, less the ambient, solved on a
+    thread of its own while the coarse grid is worked out on what it has reached
+    (:meth:`wait_for`): the same rows, the same bits, as a solve before the grid. A context
+    manager: the solve is waited for on leaving (its error raised). One thread
+    (``THERMOCARVE_THREADS=1``): solved on entering."""
+
+    def __init__(self, heat, initial, times, ambient, step, nodes):
+        super().__init__(np.empty((len(times), len(nodes))), step)
+        self._raw = np.empty_like(self.values)
+        self._args = (heat, initial, times, ambient, step, nodes)
+        self._done = 0  # rows of values made
+        self._written = 0  # rows the solve has written
+        self._finished = False
+        self._error = None
+        self._changed = threading.Condition()
+        self._thread = None
+
+    def _solve(self):
+        heat, initial, times, ambient, step, nodes = self._args
+
+        def progress(k, _steps):
+            with self._changed:
+                self._written = int(np.searchsorted(times, k * step + 1e-9, side="right"))
+                self._changed.notify_all()
+
+        try:
+            heat.solve(initial, times, h=0.0, ambient=ambient, dt=step, nodes=nodes, out=self._raw, progress=progress)
+        except BaseException as exc:  # (raised in the caller's thread)
+            self._error = exc
+        finally:
+            with self._changed:
+                self._finished = True
+                self._written = len(times) if self._error is None else self._written
+                self._changed.notify_all()
+
+    def __enter__(self):
+        if worker_count(2) > 1:
+            self._thread = threading.Thread(target=self._solve, name="thermocarve-diffusion", daemon=True)
+            self._thread.start()
+        else:
+            self._solve()
+            self._check()
+            self._make(len(self.values))
+        return self
+
+    def __exit__(self, *exc):
+        if self._thread is not None:
+            self._thread.join()
+            self._thread = None
+        if exc[0] is None:
+            self._check()
+        return False
+
+    def _check(self):
+        if self._error is not None:
+            raise self._error
+
+    def _make(self, rows):
+        if rows > self._done:
+            np.subtract(self._raw[self._done : rows], self._args[3], out=self.values[self._done : rows])
+            self._done = rows
+
+    def wait_for(self, t):
+        """Until the rows that :meth:`at` reads for times up to ``t`` are made."""
+        x = min(max(t / self.step, 0.0), len(self.values) - 1.000001)
+        need = min(int(np.floor(x)) + 2, len(self.values))
+        if need <= self._done:
+            return
+        with self._changed:
+            while self._written < need and not self._finished:
+                self._changed.wait()
+            written = self._written
+        self._check()
+        if written < need:
+            msg = "the diffusion's solve ended before its last time"
+            raise ComparisonError(msg)
+        self._make(written)
 
 
 def fused_residual(obs: Observations, predicted, n):

@@ -291,6 +291,40 @@ def test_newton_subsample_keeps_each_vertex_whole_so_a_part_that_does_not_cool_s
     assert forced["tau_s"] > 2_000.0
 
 
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_the_diffusion_streamed_to_the_grid_is_the_solve_before_it(monkeypatch, threads):
+    """The diffusion solved on its own thread while the grid reads the rows it has reached
+    gives the rows of a solve made first, to the bit; an error in it reaches the caller."""
+    from thermocarve.filters.cooling import _Series, _StreamedSeries
+    from thermocarve.heat import ShellHeat
+
+    monkeypatch.setenv("THERMOCARVE_THREADS", threads)
+    n = 41
+    x = np.linspace(-50.0, 50.0, n)
+    X, Y = np.meshgrid(x, x, indexing="ij")
+    pts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
+    idx = np.arange(n * n).reshape(n, n)
+    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
+    tris = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    heat = ShellHeat(pts, tris, 1.0, rho=7870.0, c=470.0, conductivity=52.0, emissivity=0.0)
+    initial = 22.0 + 40.0 * np.exp(-np.sum(pts**2, axis=1) / 200.0)
+    times, nodes = np.arange(0.0, 120.0, 4.0), np.arange(0, n * n, 7)
+    direct = _Series(heat.solve(initial, times, h=0.0, ambient=22.0, dt=4.0, nodes=nodes) - 22.0, 4.0)
+    cols = np.arange(len(nodes))
+    with _StreamedSeries(heat, initial, times, 22.0, 4.0, nodes) as series:
+        for t in (3.0, 50.0, 51.0, 200.0):  # (beyond the last time: the last rows)
+            series.wait_for(t)
+            assert np.array_equal(series.at(np.full(len(cols), t), cols), direct.at(np.full(len(cols), t), cols))
+    assert np.array_equal(series.values, direct.values)
+
+    def broken(*args):
+        raise ValueError("no factorisation")
+
+    monkeypatch.setattr(heat, "_factor", broken)
+    with pytest.raises(ValueError, match="no factorisation"), _StreamedSeries(heat, initial, times, 22.0, 4.0, nodes) as series:
+        series.wait_for(100.0)
+
+
 def test_the_least_trimmed_mean_of_rows_offered_in_turn_is_that_of_all_of_them(monkeypatch):
     """Rows passed over by the bound never hold the least trimmed mean: the first least
     row and its cost (the bits of _trimmed_mean of that row) are those of all the rows'

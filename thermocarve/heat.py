@@ -249,7 +249,7 @@ class ShellHeat:
             p += z
         return self._factor(("euler", dt, h_lin), 1.0 / dt, h_lin).solve(rhs)
 
-    def solve(self, initial, times, *, h, ambient, dt=2.0, nodes=None, progress=None):
+    def solve(self, initial, times, *, h, ambient, dt=2.0, nodes=None, progress=None, out=None):
         """The temperature at ``times`` (s after the initial field; >= 0, any order).
 
         Parameters
@@ -259,6 +259,9 @@ class ShellHeat:
         ambient : °C (the air's and the surroundings' for radiation).
         dt : time step, s (BDF2: the error falls as dt²).
         nodes : optional indices: return only these nodes (the solve is on all).
+        progress : ``progress(step, steps)`` after each step, the rows of the times up to
+            its end written by then.
+        out : the array to write the rows into (else a new one).
 
         Returns
         -------
@@ -276,7 +279,12 @@ class ShellHeat:
             msg = f"bad heat parameters: h = {h}, ambient = {ambient}, dt = {dt}"
             raise InputError(msg)
         pick = slice(None) if nodes is None else np.asarray(nodes, dtype=np.int64)
-        out = np.empty((times.size, self.n if nodes is None else len(pick)))
+        shape = (times.size, self.n if nodes is None else len(pick))
+        if out is None:
+            out = np.empty(shape)
+        elif out.shape != shape:
+            msg = f"out must be {shape}, got {out.shape}"
+            raise InputError(msg)
         if times.size == 0:
             return out
         end = float(times.max())
