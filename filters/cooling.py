@@ -178,17 +178,17 @@ class _LeastTrimmed:
         return k if rows is None else int(rows[k])
 
 
-def _first_least_delay(y, predict, delays, least=None):
-    """The index of the first of ``delays`` whose trimmed mean square of ``y -
-    predict(delay)`` is the least (:class:`_LeastTrimmed`, given or new, holds it)."""
-    least = _LeastTrimmed(len(y)) if least is None else least
+def _first_least_delay(y, predict, delays):
+    """``(index, cost)`` of the first of ``delays`` whose trimmed mean square of ``y -
+    predict(delay)`` is the least (:class:`_LeastTrimmed`)."""
+    least = _LeastTrimmed(len(y))
     k = 0
     for i, d in enumerate(delays):
         r = y - predict(d)
         r *= r
         if least.offer(r[None, :]) is not None:
             k = i
-    return k
+    return k, least.best
 
 
 def _separable_grid(D, ys, cs, ts, taus, delays, ambient):
@@ -303,9 +303,8 @@ def fit_cooling(heat: ShellHeat, initial, obs: Observations, *, ambient, emissiv
         hi = (d0 + 30.0 if delay_s is None else delay_s) + span + 2 * step
         series = _Series(heat.solve(initial, np.arange(0.0, hi + step, step), h=hc, ambient=ambient, dt=step, nodes=used), step)
         ds = np.array([delay_s]) if delay_s is not None else np.arange(max(d_lo, d0 - 20.0), min(d_hi, d0 + 20.0) + 1e-9, 1.0)
-        least = _LeastTrimmed(len(ys))
-        k = _first_least_delay(ys, lambda d: series.at(d + ts, cs), ds, least)
-        return least.best, ds[k], series
+        k, cost = _first_least_delay(ys, lambda d: series.at(d + ts, cs), ds)
+        return cost, ds[k], series
 
     if tau_s is not None:
         cost, d_fit, series = full(tau_s)
@@ -590,9 +589,9 @@ def fit_series(series_times, series_values, obs: Observations, *, ambient, delay
         d_fit = float(delay_s)
     else:
         grid = np.arange(max(T[0], 0.0), hi + 1e-9, max((hi - T[0]) / 300.0, 0.1))
-        k = _first_least_delay(y, lambda d: at(d + t_s, nodes), grid)
+        k, _ = _first_least_delay(y, lambda d: at(d + t_s, nodes), grid)
         fine = np.linspace(grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)], 41)
-        d_fit = float(fine[_first_least_delay(y, lambda d: at(d + t_s, nodes), fine)])
+        d_fit = float(fine[_first_least_delay(y, lambda d: at(d + t_s, nodes), fine)[0]])
     predicted = at(d_fit + t_s, nodes)
     cost = _trimmed_ms(y - predicted)
     per_view, out = [], []

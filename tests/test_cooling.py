@@ -13,6 +13,8 @@ from thermocarve.report.run import run_compare
 from thermocarve.simulation.mesh_object import TriangleMeshObject
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
+from .test_heat import plate
+
 SIGMA = 5.670374419e-8
 
 
@@ -299,16 +301,10 @@ def test_the_diffusion_streamed_to_the_grid_is_the_solve_before_it(monkeypatch, 
     from thermocarve.heat import ShellHeat
 
     monkeypatch.setenv("THERMOCARVE_THREADS", threads)
-    n = 41
-    x = np.linspace(-50.0, 50.0, n)
-    X, Y = np.meshgrid(x, x, indexing="ij")
-    pts = np.column_stack([X.ravel(), Y.ravel(), np.zeros(X.size)])
-    idx = np.arange(n * n).reshape(n, n)
-    a, b, c, d = idx[:-1, :-1].ravel(), idx[1:, :-1].ravel(), idx[1:, 1:].ravel(), idx[:-1, 1:].ravel()
-    tris = np.vstack([np.column_stack([a, b, c]), np.column_stack([a, c, d])])
+    pts, tris = plate(100, 2.5)
     heat = ShellHeat(pts, tris, 1.0, rho=7870.0, c=470.0, conductivity=52.0, emissivity=0.0)
     initial = 22.0 + 40.0 * np.exp(-np.sum(pts**2, axis=1) / 200.0)
-    times, nodes = np.arange(0.0, 120.0, 4.0), np.arange(0, n * n, 7)
+    times, nodes = np.arange(0.0, 120.0, 4.0), np.arange(0, len(pts), 7)
     direct = _Series(heat.solve(initial, times, h=0.0, ambient=22.0, dt=4.0, nodes=nodes) - 22.0, 4.0)
     cols = np.arange(len(nodes))
     with _StreamedSeries(heat, initial, times, 22.0, 4.0, nodes) as series:
