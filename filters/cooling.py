@@ -121,10 +121,15 @@ def _trimmed_ms(r, trim=TRIM):
     return _trimmed_mean(r * r, trim)
 
 
+def _keep_count(n, trim=TRIM):
+    """How many of ``n`` values a trimmed mean keeps (its least ones)."""
+    return max(1, int(n * (1.0 - trim)))
+
+
 def _trimmed_mean(r2, trim=TRIM, *, in_place=False):
     """Mean of ``r2`` (along the last axis), the largest ``trim`` fraction left out;
     ``in_place``: ``r2`` itself partitioned (no copy; the same result)."""
-    keep = max(1, int(r2.shape[-1] * (1.0 - trim)))
+    keep = _keep_count(r2.shape[-1], trim)
     if in_place:
         r2.partition(keep - 1, axis=-1)  # (np.partition's own work, on its copy)
     else:
@@ -145,7 +150,7 @@ class _LeastTrimmed:
     selects a few of its 2440 rows, not all (numpy 1.24's partition is slow)."""
 
     def __init__(self, n, trim=TRIM):
-        self.keep = max(1, int(n * (1.0 - trim)))
+        self.keep = _keep_count(n, trim)
         self.best = np.inf
         self.threshold = None
         self._below = None
@@ -230,9 +235,13 @@ class _Series:
     def wait_for(self, t):
         """(All of it is there.)"""
 
+    def _last_position(self):
+        """The greatest grid position :meth:`at` reads at (just below the last row)."""
+        return len(self.values) - 1.000001
+
     def at(self, t, cols):
         """Values at times ``t`` (per sample) for node columns ``cols``."""
-        x = np.clip(np.asarray(t) / self.step, 0.0, len(self.values) - 1.000001)
+        x = np.clip(np.asarray(t) / self.step, 0.0, self._last_position())
         i = np.floor(x).astype(np.int64)
         w = x - i
         return (1 - w) * self.values[i, cols] + w * self.values[i + 1, cols]
@@ -372,6 +381,7 @@ class _StreamedSeries(_Series):
     def __init__(self, heat, initial, times, ambient, step, nodes):
         super().__init__(np.empty((len(times), len(nodes))), step)
         self._raw = np.empty_like(self.values)
+        self._ambient = ambient
         self._args = (heat, initial, times, ambient, step, nodes)
         self._done = 0  # rows of values made
         self._written = 0  # rows the solve has written
@@ -422,12 +432,12 @@ class _StreamedSeries(_Series):
 
     def _make(self, rows):
         if rows > self._done:
-            np.subtract(self._raw[self._done : rows], self._args[3], out=self.values[self._done : rows])
+            np.subtract(self._raw[self._done : rows], self._ambient, out=self.values[self._done : rows])
             self._done = rows
 
     def wait_for(self, t):
         """Until the rows that :meth:`at` reads for times up to ``t`` are made."""
-        x = min(max(t / self.step, 0.0), len(self.values) - 1.000001)
+        x = min(max(t / self.step, 0.0), self._last_position())
         need = min(int(np.floor(x)) + 2, len(self.values))
         if need <= self._done:
             return
