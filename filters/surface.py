@@ -272,13 +272,14 @@ def smooth_windowed_sinc(poly, iterations=20, passband=0.1, *, compiled=None):
     A mesh of triangles only (what flying edges gives) is smoothed by the compiled kernel
     where it is built: the VTK filter's stencils, coefficients (the running VTK's window
     function: Hamming before 9.3, Nuttall from 9.3) and arithmetic, to the bit, faster
-    (1.6x on one thread, the passes on two). Other meshes, or ``compiled=False``, go
-    through VTK's filter.
+    (on 93 k points 2.4x VTK 9.7's filter on one thread, 1.9x on two). Other meshes, or
+    ``compiled=False``, go through VTK's filter.
     Returns a new vtkPolyData (the input's cells and point data, the smoothed points).
     """
     lib = library() if compiled is None or compiled else None
     points = poly.GetPoints()
     simple = lib is not None and iterations >= 1 and points is not None and points.GetDataType() in (VTK_FLOAT, VTK_DOUBLE) and _triangles_only(poly)
+    simple = simple and poly.GetNumberOfPoints() < 2**31  # (the kernel's point ids are int32)
     if not simple:
         smooth = _sinc_filter(iterations, passband)
         smooth.SetInputData(poly)
@@ -312,6 +313,7 @@ def _smooth_compiled(lib, poly, iterations, passband):
     n = len(x)
     i64, dp, u8 = ctypes.c_int64, ctypes.c_double, ctypes.c_uint8
     offsets, edges, count = np.empty(n + 1, dtype=np.int64), np.empty(2 * len(tri), dtype=np.int64), np.empty(n, dtype=np.uint8)
+    ids, reps, runs = np.empty(len(edges), dtype=np.int32), np.empty(len(edges), dtype=np.uint8), np.empty(n, dtype=np.uint8)
     if lib.tc_sinc_edges(n, len(tri) // 3, pointer(tri, i64), pointer(offsets, i64), pointer(edges, i64)) != 0:
         raise MemoryError("the smoothing kernel could not allocate its edge lists")
     c = np.empty(iterations + 1)
@@ -320,7 +322,8 @@ def _smooth_compiled(lib, poly, iterations, passband):
     x0 = ((x.astype(np.float64) - centre) / length).astype(dtype)
     x1, x2, s3 = (np.empty_like(x0) for _ in range(3))
     step = lib.tc_sinc_pass_f32 if dtype == np.float32 else lib.tc_sinc_pass_f64
-    stencil = (pointer(offsets, i64), pointer(edges, i64), pointer(count, u8))
+    stencil = (pointer(offsets, i64), pointer(edges, i64), pointer(count, u8), pointer(ids, ctypes.c_int32), pointer(reps, u8), pointer(runs, u8))
+    passes = (pointer(offsets, i64), pointer(ids, ctypes.c_int32), pointer(reps, u8), pointer(runs, u8), pointer(count, u8))
     ranges = _ranges(n, worker_count(max(1, n // SMOOTH_POINTS_A_THREAD)))
     with ThreadPoolExecutor(len(ranges)) if len(ranges) > 1 else nullcontext() as pool:
 
@@ -334,7 +337,7 @@ def _smooth_compiled(lib, poly, iterations, passband):
         side_by_side(lib.tc_sinc_classify, [(lo, hi, pointer(xd, dp), math.cos(math.radians(15.0)), *stencil) for lo, hi in ranges])
 
         def one_pass(first, ca, cb, a, b, out):
-            side_by_side(step, [(lo, hi, *stencil, first, ca, cb, pointer(a, ct), pointer(b, ct), pointer(out, ct), pointer(s3, ct)) for lo, hi in ranges])
+            side_by_side(step, [(lo, hi, *passes, first, ca, cb, pointer(a, ct), pointer(b, ct), pointer(out, ct), pointer(s3, ct)) for lo, hi in ranges])
 
         one_pass(1, c[0], c[1], x0, x1, x2)
         bufs = [x0, x1, x2]

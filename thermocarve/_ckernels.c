@@ -742,7 +742,10 @@ static int exceeds_edge_angle(const double *pts, int64_t p, int64_t a, int64_t b
  * allocate. tc_sinc_classify, for the points lo <= p < hi (ranges may run side by side):
  * the edges sorted, the stencil written at the start of the point's edges, count[p] its
  * length (0: the point stays); pts (npts*3, double) for the angle between two boundary
- * edges. */
+ * edges; and the stencil as runs of one id for the passes, from offsets[p] on: the run's
+ * id in ids (int32: npts < 2^31), its length in reps, runs[p] runs (a stencil lists each
+ * neighbour once or, in a closed mesh, twice in a row: the runs hold a third of the bytes
+ * the stencil does). */
 int tc_sinc_edges(int64_t npts, int64_t ntri, const int64_t *tri, int64_t *offsets, int64_t *edges)
 {
     for (int64_t p = 0; p <= npts; p++)
@@ -769,98 +772,163 @@ int tc_sinc_edges(int64_t npts, int64_t ntri, const int64_t *tri, int64_t *offse
     return 0;
 }
 
-void tc_sinc_classify(int64_t lo, int64_t hi, const double *pts, double cos_edge_angle, const int64_t *offsets, int64_t *edges, uint8_t *count)
+/* point p's stencil (tc_sinc_classify) written at the start of its edges; returns its
+ * length (0: the point stays) */
+static uint8_t sinc_stencil(int64_t p, const double *pts, double cos_edge_angle, const int64_t *offsets, int64_t *edges)
+{
+    int64_t *e = edges + offsets[p];
+    const int64_t n = offsets[p + 1] - offsets[p];
+    for (int64_t i = 1; i < n; i++) { /* insertion sort: a point has a few edges */
+        const int64_t v = e[i];
+        int64_t j = i - 1;
+        while (j >= 0 && e[j] > v) {
+            e[j + 1] = e[j];
+            j--;
+        }
+        e[j + 1] = v;
+    }
+    if (n <= 0 || n >= 2 * 255 || n == 1)
+        return 0;
+    int64_t total = 0, nb = 0, nnm = 0, bedge[2] = {0, 0}, start = 0, end = 1;
+    int fixed = 0;
+    for (;;) {
+        while (end < n && e[end] == e[start])
+            ++end;
+        const int64_t num = end - start;
+        if (num == 1) {
+            if (nb == 2) {
+                fixed = 1;
+                break;
+            }
+            bedge[nb++] = e[start];
+        } else if (num > 2) {
+            nnm++;
+        }
+        const int64_t id = e[start];
+        e[total++] = id;
+        for (int64_t i = 0; i < num - 1; i++)
+            e[total++] = id;
+        if (end >= n)
+            break;
+        start = end++;
+    }
+    if (fixed)
+        return 0;
+    if (nb == 0)
+        return (uint8_t)total;
+    if (nb == 2 && nnm == 0 && !exceeds_edge_angle(pts, p, bedge[0], bedge[1], cos_edge_angle)) {
+        e[0] = bedge[0];
+        e[1] = bedge[1];
+        return 2;
+    }
+    return 0;
+}
+
+void tc_sinc_classify(int64_t lo, int64_t hi, const double *pts, double cos_edge_angle, const int64_t *offsets, int64_t *edges, uint8_t *count,
+                      int32_t *ids, uint8_t *reps, uint8_t *runs)
 {
     for (int64_t p = lo; p < hi; p++) {
-        int64_t *e = edges + offsets[p];
-        const int64_t n = offsets[p + 1] - offsets[p];
-        for (int64_t i = 1; i < n; i++) { /* insertion sort: a point has a few edges */
-            const int64_t v = e[i];
-            int64_t j = i - 1;
-            while (j >= 0 && e[j] > v) {
-                e[j + 1] = e[j];
-                j--;
-            }
-            e[j + 1] = v;
+        const int m = count[p] = sinc_stencil(p, pts, cos_edge_angle, offsets, edges);
+        const int64_t *e = edges + offsets[p];
+        int32_t *id_out = ids + offsets[p];
+        uint8_t *rep_out = reps + offsets[p];
+        int u = 0, j = 0;
+        while (j < m) {
+            const int64_t id = e[j];
+            int r = 0;
+            do {
+                r++;
+                j++;
+            } while (j < m && e[j] == id);
+            id_out[u] = (int32_t)id;
+            rep_out[u++] = (uint8_t)r;
         }
-        count[p] = 0;
-        if (n <= 0 || n >= 2 * 255 || n == 1)
-            continue;
-        int64_t total = 0, nb = 0, nnm = 0, bedge[2] = {0, 0}, start = 0, end = 1;
-        int fixed = 0;
-        for (;;) {
-            while (end < n && e[end] == e[start])
-                ++end;
-            const int64_t num = end - start;
-            if (num == 1) {
-                if (nb == 2) {
-                    fixed = 1;
-                    break;
-                }
-                bedge[nb++] = e[start];
-            } else if (num > 2) {
-                nnm++;
-            }
-            const int64_t id = e[start];
-            e[total++] = id;
-            for (int64_t i = 0; i < num - 1; i++)
-                e[total++] = id;
-            if (end >= n)
-                break;
-            start = end++;
-        }
-        if (fixed)
-            continue;
-        if (nb == 0) {
-            count[p] = (uint8_t)total;
-        } else if (nb == 2 && nnm == 0) {
-            if (exceeds_edge_angle(pts, p, bedge[0], bedge[1], cos_edge_angle))
-                continue;
-            e[0] = bedge[0];
-            e[1] = bedge[1];
-            count[p] = 2;
-        }
+        runs[p] = (uint8_t)u;
     }
 }
 
-/* d += (xp - y) / m over the stencil's m ids e into x (the difference in T, the quotient in
- * double, added in the stencil's order); an id repeated in a row gives the same quotient,
- * divided once and added as often. */
+/* d += (xp - y) / m over the stencil's runs (u runs: ids e, lengths r) into x, m the
+ * stencil's length (the difference in T, the quotient in double, added in the stencil's
+ * order, a run's quotient divided once and added as often). The passes are bound by the
+ * divisions: with GCC's or clang's vectors two quotients go in one division (two runs'
+ * six in three; the quotients are those of one at a time), which is what gives the
+ * passes their speed (1.3-1.4x on one thread). */
+#if defined(__GNUC__) || defined(__clang__)
+typedef double sinc_v2d __attribute__((vector_size(16)));
 #define SINC_LAPLACIAN(T)                                                                                                                 \
-    static inline void sinc_laplacian_##T(const T *xp, const T *x, const int64_t *e, int m, double *d)                                 \
+    static inline void sinc_laplacian_##T(const T *xp, const T *x, const int32_t *e, const uint8_t *r, int u, int m, double *d)         \
     {                                                                                                                                     \
         const double dm = (double)m;                                                                                                      \
+        const sinc_v2d vm = {dm, dm};                                                                                                     \
+        sinc_v2d d01 = {d[0], d[1]};                                                                                                      \
+        double d2 = d[2];                                                                                                                 \
         int j = 0;                                                                                                                        \
-        while (j < m) {                                                                                                                   \
-            const int64_t id = e[j];                                                                                                      \
-            const T *y = x + 3 * id;                                                                                                      \
+        for (; j + 1 < u; j += 2) {                                                                                                       \
+            const T *ya = x + 3 * (int64_t)e[j], *yb = x + 3 * (int64_t)e[j + 1];                                                         \
+            const sinc_v2d n1 = {(T)(xp[0] - ya[0]), (T)(xp[1] - ya[1])};                                                                 \
+            const sinc_v2d n2 = {(T)(xp[2] - ya[2]), (T)(xp[0] - yb[0])};                                                                 \
+            const sinc_v2d n3 = {(T)(xp[1] - yb[1]), (T)(xp[2] - yb[2])};                                                                 \
+            const sinc_v2d qa01 = n1 / vm, q2 = n2 / vm, q3 = n3 / vm;                                                                   \
+            const sinc_v2d qb01 = {q2[1], q3[0]};                                                                                         \
+            for (int k = r[j]; k > 0; k--) {                                                                                              \
+                d01 += qa01;                                                                                                              \
+                d2 += q2[0];                                                                                                              \
+            }                                                                                                                             \
+            for (int k = r[j + 1]; k > 0; k--) {                                                                                          \
+                d01 += qb01;                                                                                                              \
+                d2 += q3[1];                                                                                                              \
+            }                                                                                                                             \
+        }                                                                                                                                 \
+        if (j < u) {                                                                                                                      \
+            const T *y = x + 3 * (int64_t)e[j];                                                                                           \
+            const sinc_v2d n1 = {(T)(xp[0] - y[0]), (T)(xp[1] - y[1])};                                                                   \
+            const sinc_v2d q01 = n1 / vm;                                                                                                 \
+            const double q2 = (T)(xp[2] - y[2]) / dm;                                                                                     \
+            for (int k = r[j]; k > 0; k--) {                                                                                              \
+                d01 += q01;                                                                                                               \
+                d2 += q2;                                                                                                                 \
+            }                                                                                                                             \
+        }                                                                                                                                 \
+        d[0] = d01[0];                                                                                                                    \
+        d[1] = d01[1];                                                                                                                    \
+        d[2] = d2;                                                                                                                        \
+    }
+#else
+#define SINC_LAPLACIAN(T)                                                                                                                 \
+    static inline void sinc_laplacian_##T(const T *xp, const T *x, const int32_t *e, const uint8_t *r, int u, int m, double *d)         \
+    {                                                                                                                                     \
+        const double dm = (double)m;                                                                                                      \
+        for (int j = 0; j < u; j++) {                                                                                                     \
+            const T *y = x + 3 * (int64_t)e[j];                                                                                           \
             const double q0 = (T)(xp[0] - y[0]) / dm, q1 = (T)(xp[1] - y[1]) / dm, q2 = (T)(xp[2] - y[2]) / dm;                         \
-            do {                                                                                                                          \
+            for (int k = r[j]; k > 0; k--) {                                                                                              \
                 d[0] += q0;                                                                                                               \
                 d[1] += q1;                                                                                                               \
                 d[2] += q2;                                                                                                               \
-                j++;                                                                                                                      \
-            } while (j < m && e[j] == id);                                                                                                \
+            }                                                                                                                             \
         }                                                                                                                                 \
     }
+#endif
 SINC_LAPLACIAN(float)
 SINC_LAPLACIAN(double)
 
 /* One smoothing pass over the points lo <= p < hi (the passes of a range of points are
  * independent: ranges may run side by side). first: x1 = x0 - L(x0) / 2 and
  * s3 = ca x0 + cb x1 (L the stencil's Laplacian, the first iteration), else
- * x2 = (x1 - x0) + x1 - L(x1) and s3 += ca x2. All arrays npts*3 of T. */
+ * x2 = (x1 - x0) + x1 - L(x1) and s3 += ca x2. The stencils' runs and lengths as
+ * tc_sinc_classify gives them. All arrays npts*3 of T. */
 #define SINC_PASS(NAME, T)                                                                                                                \
-    void NAME(int64_t lo, int64_t hi, const int64_t *offsets, const int64_t *edges, const uint8_t *count, int first, double ca, double cb, \
-              const T *restrict x0, T *restrict x1, T *restrict x2, T *restrict s3)                                                       \
+    void NAME(int64_t lo, int64_t hi, const int64_t *offsets, const int32_t *ids, const uint8_t *reps, const uint8_t *runs,              \
+              const uint8_t *count, int first, double ca, double cb, const T *restrict x0, T *restrict x1, T *restrict x2, T *restrict s3) \
     {                                                                                                                                     \
         for (int64_t p = lo; p < hi; p++) {                                                                                               \
-            const int64_t *e = edges + offsets[p];                                                                                        \
-            const int m = count[p];                                                                                                       \
+            const int32_t *e = ids + offsets[p];                                                                                          \
+            const uint8_t *r = reps + offsets[p];                                                                                         \
+            const int u = runs[p], m = count[p];                                                                                          \
             double d[3] = {0.0, 0.0, 0.0};                                                                                                \
             if (first) {                                                                                                                  \
                 const T *xp = x0 + 3 * p;                                                                                                 \
-                sinc_laplacian_##T(xp, x0, e, m, d);                                                                                      \
+                sinc_laplacian_##T(xp, x0, e, r, u, m, d);                                                                                \
                 for (int k = 0; k < 3; k++) {                                                                                             \
                     d[k] = xp[k] - 0.5 * d[k];                                                                                            \
                     x1[3 * p + k] = (T)d[k];                                                                                              \
@@ -868,7 +936,7 @@ SINC_LAPLACIAN(double)
                 }                                                                                                                         \
             } else {                                                                                                                      \
                 const T *p0 = x0 + 3 * p, *p1 = x1 + 3 * p;                                                                               \
-                sinc_laplacian_##T(p1, x1, e, m, d);                                                                                      \
+                sinc_laplacian_##T(p1, x1, e, r, u, m, d);                                                                                \
                 for (int k = 0; k < 3; k++) {                                                                                             \
                     const T a = (T)(p1[k] - p0[k]);                                                                                       \
                     d[k] = (T)(a + p1[k]) - d[k];                                                                                         \
