@@ -73,7 +73,8 @@ def _rasterise_numpy(u, v, z, tri, width, height, values, cull_backfaces, max_pi
     keep = (za > 1e-9) & (zb > 1e-9) & (zc > 1e-9) & np.isfinite(ua) & np.isfinite(ub) & np.isfinite(uc)
     keep &= np.isfinite(va) & np.isfinite(vb) & np.isfinite(vc)
     if cull_backfaces:
-        keep &= (ub - ua) * (vc - va) - (vb - va) * (uc - ua) < 0
+        with np.errstate(invalid="ignore", over="ignore"):  # (a vertex at infinity: not kept anyway)
+            keep &= (ub - ua) * (vc - va) - (vb - va) * (uc - ua) < 0
     sel = np.nonzero(keep)[0]
     depth = np.full(height * width, np.inf)
     value = None if values is None else np.full(height * width, np.nan)

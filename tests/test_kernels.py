@@ -38,7 +38,7 @@ def _lat_long_sphere(radius, n_lon, n_lat):
 
 def _scene(rng, n_tri):
     # triangles of every size: sub-pixel ones, ones larger than the image, some behind
-    # the camera, some with a vertex that does not project (NaN), in both windings
+    # the camera, some with a vertex that does not project (NaN, infinite), in both windings
     n = 3 * n_tri
     u = rng.uniform(-40, 100, n)
     v = rng.uniform(-40, 90, n)
@@ -49,6 +49,8 @@ def _scene(rng, n_tri):
     z = rng.uniform(50, 200, n)
     z[rng.random(n) < 0.02] = -5.0
     u[rng.random(n) < 0.01] = np.nan
+    v[rng.random(n) < 0.01] = np.inf  # (one that does not project at all: infinite)
+    u[rng.random(n) < 0.005] = -np.inf
     values = rng.normal(30, 10, n)
     tris = np.arange(n).reshape(-1, 3)
     return u, v, z, tris, values

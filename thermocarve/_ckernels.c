@@ -70,9 +70,12 @@ int64_t tc_rasterise(const double *u, const double *v, const double *z, int64_t 
             const double ay = v[s0], by = v[s1], cy = v[s2];
             if (!(za > 1e-9 && zb > 1e-9 && zc > 1e-9))
                 continue;
-            if (!(isfinite(ax) && isfinite(bx) && isfinite(cx) && isfinite(ay) && isfinite(by) && isfinite(cy)))
-                continue;
+            /* (the tests in any order: the cheaper and more selective first) */
             if (cull && !((bx - ax) * (cy - ay) - (by - ay) * (cx - ax) < 0))
+                continue;
+            /* all six finite: each one's product by zero a zero then, else NaN (six calls
+             * of isfinite took a tenth of the rasteriser's time) */
+            if (!((ax * 0.0 + bx * 0.0) + (cx * 0.0 + ay * 0.0) + (by * 0.0 + cy * 0.0) == 0.0))
                 continue;
             /* the pixel box [u0, u1] x [v0, v1]: ceil of the lowest, floor of the highest
              * coordinate, clamped to the image (an empty box where it misses the image) */
