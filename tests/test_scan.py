@@ -5,7 +5,7 @@ import shutil
 import numpy as np
 import pytest
 
-from thermocarve.scan import ScanError, load_scan, save_scan
+from thermocarve.scan import ScanError, load_scan, read_frame, read_mask, save_scan, write_frame, write_mask
 from thermocarve.simulation.scan_simulator import RingSpec, SimulationSettings, simulate_scan
 
 
@@ -31,6 +31,18 @@ def test_round_trip(small_scan, tmp_path):
     frame = scan.frame(0)
     assert frame.dtype == np.float32 and frame.shape == (48, 64)
     assert scan.mask(0).dtype == bool
+
+
+def test_masks_and_visual_frames_read_back_as_written(tmp_path):
+    """The PNGs written with their own zlib settings hold the pixels given, to the bit."""
+    rng = np.random.default_rng(3)
+    mask = rng.random((48, 64)) < 0.4
+    mask[10:30, 20:50] = True
+    write_mask(tmp_path / "m.png", mask)
+    assert np.array_equal(read_mask(tmp_path / "m.png"), mask)
+    rgb = rng.integers(0, 256, (48, 64, 3), dtype=np.uint8)
+    write_frame(tmp_path / "v.png", rgb, modality="visual")
+    assert np.array_equal(read_frame(tmp_path / "v.png", modality="visual"), rgb)
 
 
 def test_view_given_by_projection_matrix(small_scan, tmp_path):
