@@ -164,10 +164,10 @@ def scan_multiblock(scan, *, progress=None):
     mb.SetNumberOfBlocks(len(scan.views))
     ambient = float(scan.environment.get("ambient", 22.0))
     def read(view):  # the frames decoded side by side (OpenCV's decoders run without Python's lock)
-        return ViewData(view.id, scan.camera(view), scan.frame(view), scan.mask(view), view.time, view.ring, scan.modality(view), ambient)
+        return view_image(ViewData(view.id, scan.camera(view), scan.frame(view), scan.mask(view), view.time, view.ring, scan.modality(view), ambient))
 
-    for i, (view, data) in enumerate(zip(scan.views, ordered_imap(read, scan.views))):
-        mb.SetBlock(i, view_image(data))
+    for i, (view, image) in enumerate(zip(scan.views, ordered_imap(read, scan.views))):
+        mb.SetBlock(i, image)
         mb.GetMetaData(i).Set(vtkMultiBlockDataSet.NAME(), str(view.id))
         if progress is not None:
             progress(i + 1, len(scan.views))
