@@ -150,7 +150,7 @@ class Scan:
 # -- frames ---------------------------------------------------------------------------
 # PNGs are written with zlib's default strategy at its fastest level: OpenCV's default
 # (run-length matches only) makes a 640x480 mask three times slower to read (2.0 against
-# 0.63 ms; the inflate copies its matches a byte at a time) for a file a third smaller
+# 0.63 ms; the inflate copies its matches a byte at a time), its files 2.1 KB against 2.9
 PNG_PARAMS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_DEFAULT]
 
 
