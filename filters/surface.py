@@ -322,8 +322,10 @@ def _smooth_compiled(lib, poly, iterations, passband):
     x0 = ((x.astype(np.float64) - centre) / length).astype(dtype)
     x1, x2, s3 = (np.empty_like(x0) for _ in range(3))
     step = lib.tc_sinc_pass_f32 if dtype == np.float32 else lib.tc_sinc_pass_f64
-    stencil = (pointer(offsets, i64), pointer(edges, i64), pointer(count, u8), pointer(ids, ctypes.c_int32), pointer(reps, u8), pointer(runs, u8))
-    passes = (pointer(offsets, i64), pointer(ids, ctypes.c_int32), pointer(reps, u8), pointer(runs, u8), pointer(count, u8))
+    p_offsets, p_count = pointer(offsets, i64), pointer(count, u8)
+    p_runs = (pointer(ids, ctypes.c_int32), pointer(reps, u8), pointer(runs, u8))  # the stencils as runs of one id
+    stencil = (p_offsets, pointer(edges, i64), p_count, *p_runs)  # what the classification writes
+    passes = (p_offsets, *p_runs, p_count)  # what the passes read
     ranges = _ranges(n, worker_count(max(1, n // SMOOTH_POINTS_A_THREAD)))
     with ThreadPoolExecutor(len(ranges)) if len(ranges) > 1 else nullcontext() as pool:
 
