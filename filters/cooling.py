@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import ctypes
 import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 
 import cv2
@@ -26,7 +27,7 @@ import numpy as np
 
 from ..errors import ComparisonError
 from ..heat import ShellHeat, film_coefficient, plate_time_constant, radiation_coefficient
-from ..images import background_temperature
+from ..images import background_temperature, median64
 from ..kernels import library, pointer
 from ..threads import ordered_map, worker_count
 
@@ -95,21 +96,26 @@ class CoolingFit:
 def frames_ambient(views):
     """The ambient (°C) from the thermal frames' background: the median of each frame's
     pixels well outside its silhouette (or of its outer band without one), the median
-    over the views."""
-    values = []
-    for v in views:
-        frame = np.asarray(v.frame, dtype=np.float64)
-        if frame.ndim != 2:
-            continue
-        if v.mask is not None and np.asarray(v.mask).any():
-            far = cv2.dilate(np.asarray(v.mask, dtype=np.uint8), np.ones((15, 15), np.uint8)) == 0
-            values.append(float(np.median(frame[far])) if far.sum() > 100 else background_temperature(frame))
-        else:
-            values.append(background_temperature(frame))
+    over the views. The views are worked out side by side (:func:`~thermocarve.threads.ordered_map`)."""
+    values = [x for x in ordered_map(_frame_ambient, list(views)) if x is not None]
     if not values:
         msg = "no thermal frame to take the ambient from"
         raise ComparisonError(msg)
     return float(np.median(values))
+
+
+def _frame_ambient(view):
+    """One view's background temperature for :func:`frames_ambient` (``None`` for a frame
+    that is not (H, W)): the median of its pixels 7 px or more outside its mask, of the
+    values as float64 (:func:`~thermocarve.images.median64`)."""
+    frame = np.asarray(view.frame)
+    if frame.ndim != 2:
+        return None
+    if view.mask is not None and np.asarray(view.mask).any():
+        far = cv2.dilate(np.asarray(view.mask, dtype=np.uint8), np.ones((15, 15), np.uint8)) == 0
+        if np.count_nonzero(far) > 100:
+            return median64(frame[far])
+    return background_temperature(np.asarray(frame, dtype=np.float64))
 
 
 FIT_SAMPLES = 200_000  # the most samples a Newton cooling fit searches its time constant on (about 14 MB of work)
@@ -464,6 +470,80 @@ def fused_residual(obs: Observations, predicted, n):
         return np.where(den > 0, num / den, np.nan)
 
 
+GOLDEN = (np.sqrt(5) - 1) / 2
+
+
+def _golden_step(lo, hi, a, b, left):
+    """One golden-section step from the bracket ``lo < a < b < hi``: towards ``lo``
+    (``left``: f(a) < f(b)) or towards ``hi``. Returns the new ``(lo, hi, a, b)`` and the
+    point in it to evaluate."""
+    if left:
+        hi, b = b, a
+        a = hi - GOLDEN * (hi - lo)
+        return (lo, hi, a, b), a
+    lo, a = a, b
+    b = lo + GOLDEN * (hi - lo)
+    return (lo, hi, a, b), b
+
+
+def golden_section(f, lo, hi, steps):
+    """The bracket ``(a, b)`` of a minimum of ``f`` on ``[lo, hi]`` after ``steps`` golden-
+    section steps (each evaluates ``f`` once; where ``f(a) == f(b)`` it moves towards
+    ``hi``). With two threads (:func:`~thermocarve.threads.worker_count`) the point after
+    the next is evaluated beside the next one, for a guess of the step after: the other
+    way than this one (the more frequent), or the same way after three the same way (a
+    minimum at the bracket's end). Where the guess is right, two steps take the time of
+    one: in 27 of 29 steps of a fit that finds no cooling, 17-20 of 29 of three that find
+    one. The points evaluated are those of one step at a time, so the result is the same;
+    ``f`` must be pure and safe to call from two threads."""
+    known = {}
+    state = (lo, hi, hi - GOLDEN * (hi - lo), lo + GOLDEN * (hi - lo))
+    pool = ThreadPoolExecutor(max_workers=1) if worker_count(2) > 1 else None
+
+    def evaluate(*xs):  # (the second beside the first where there are two threads)
+        todo = [x for x in dict.fromkeys(xs) if x not in known]
+        if pool is not None and len(todo) == 2:
+            beside = pool.submit(f, todo[1])
+            known[todo[0]] = f(todo[0])
+            known[todo[1]] = beside.result()
+        else:
+            for x in todo:
+                known[x] = f(x)
+
+    try:
+        evaluate(state[2], state[3])
+        went = []
+        for step in range(steps):
+            left = known[state[2]] < known[state[3]]
+            went.append(left)
+            state, x = _golden_step(*state, left)
+            if pool is not None and x not in known and step + 1 < steps:
+                _, guess = _golden_step(*state, left if went[-3:] == [left] * 3 else not left)
+                evaluate(x, guess)
+            else:
+                evaluate(x)
+    finally:
+        if pool is not None:
+            pool.shutdown()
+    return state[2], state[3]
+
+
+def _compact_numbers(nodes):
+    """``np.unique(nodes, return_inverse=True)`` of vertex indices (the inverse as int32),
+    by a table of the indices seen rather than a sort (0.6-1.3 ms against 12 ms for the
+    186 k samples of a sphere's fit)."""
+    nodes = np.asarray(nodes).reshape(-1)
+    top = int(nodes.max()) + 1 if nodes.size else 0
+    if nodes.size == 0 or int(nodes.min()) < 0 or top > 8 * nodes.size + (1 << 20):
+        fitted, local = np.unique(nodes, return_inverse=True)
+        return fitted, local.reshape(-1).astype(np.int32)
+    seen = np.zeros(top, dtype=bool)
+    seen[nodes] = True
+    number = np.cumsum(seen, dtype=np.int32)
+    number -= 1
+    return np.flatnonzero(seen).astype(nodes.dtype, copy=False), number[nodes]
+
+
 def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="first", only_if_better=None):
     """Without an FEA: the observations brought to a reference time with a cooling fitted
     from the overlaps (every vertex seen by several views at different times).
@@ -491,33 +571,37 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
         # many views: tau is fitted on every stride-th vertex with all of its samples, so that
         # the overlaps between views (what shows the cooling) are kept whole (memory
         # bounded); the temperatures are then brought to the reference time with every sample
+        every = np.zeros(max(int(nd.max()) for nd in obs.nodes if len(nd)) + 1, dtype=bool)
+        every[::stride] = True
         sub = Observations()
         for i, (nd, vals, wts) in enumerate(zip(obs.nodes, obs.values, obs.weights)):
-            keep = np.asarray(nd) % stride == 0
-            sub.add(obs.times[i], nd[keep], vals[keep], wts[keep])
+            picked = np.flatnonzero(every[nd])  # (a table and take: a third of the time of nd % stride and a mask)
+            sub.add(obs.times[i], nd.take(picked), vals.take(picked), wts.take(picked))
         view, nodes, y, w = sub.flat()
     t_view = times - t_ref
     excess = y - ambient
     # the samples' vertices numbered compactly: the sums run over the fitted vertices only
     # (the same sums, in the same order, as over all n)
-    fitted, local = np.unique(nodes, return_inverse=True)
-    local = local.reshape(-1)
+    fitted, local = _compact_numbers(nodes)
     m = len(fitted)
 
     lib = library()
     if lib is not None:
-        args = [np.ascontiguousarray(a, dtype=d) for a, d in ((local, np.int64), (view, np.int64), (w, np.float64), (excess, np.float64))]
-        ptrs = [pointer(a, ctypes.c_int64 if a.dtype == np.int64 else ctypes.c_double) for a in args]
+        args = [np.ascontiguousarray(a, dtype=d) for a, d in ((local, np.int32), (view, np.int32), (w, np.float64), (excess, np.float64))]
+        ptrs = [pointer(a, ctypes.c_int32 if a.dtype == np.int32 else ctypes.c_double) for a in args]
+        scratch = threading.local()  # each thread's residuals, reused from one solve to the next
 
     def solve(tau):
         # one decay factor per view, gathered to its samples (the same bits as per sample)
         g_view = np.ones(len(times)) if not np.isfinite(tau) else np.exp(-t_view / tau)
         if lib is not None:  # the same sums in the same order, the same bits
-            num, den, theta, r2 = np.empty(m), np.empty(m), np.empty(m), np.empty(len(local))
+            if getattr(scratch, "r2", None) is None:
+                scratch.num, scratch.den, scratch.r2 = np.empty(m), np.empty(m), np.empty(len(local))
+            theta = np.empty(m)
             dp = ctypes.c_double
-            lib.tc_newton_residuals(len(local), m, ptrs[0], ptrs[1], pointer(g_view, dp), ptrs[2], ptrs[3], pointer(num, dp), pointer(den, dp),
-                                    pointer(theta, dp), pointer(r2, dp))
-            return _trimmed_mean(r2), theta
+            lib.tc_newton_residuals(len(local), m, ptrs[0], ptrs[1], pointer(g_view, dp), ptrs[2], ptrs[3], pointer(scratch.num, dp), pointer(scratch.den, dp),
+                                    pointer(theta, dp), pointer(scratch.r2, dp))
+            return _trimmed_mean(scratch.r2, in_place=True), theta
         g = g_view[view]
         wg = w * g
         num = np.bincount(local, wg * excess, minlength=m)
@@ -526,29 +610,24 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
             theta = np.where(den > 0, num / den, np.nan)
         return _trimmed_ms(excess - theta[local] * g), theta
 
-    static_cost, static_theta = solve(np.inf)
     if tau_s is not None:
+        static_cost = solve(np.inf)[0]
         tau = float(tau_s)
         cost, theta = solve(tau)
     else:
         grid = np.geomspace(TAU_RANGE_S[0], TAU_RANGE_S[1], 40)
-        costs = ordered_map(lambda x: solve(x)[0], grid)  # independent: side by side
+        static_cost, *costs = ordered_map(lambda x: solve(x)[0], [np.inf, *grid])  # independent: side by side
         k = int(np.argmin(costs))
         lo, hi = np.log(grid[max(k - 1, 0)]), np.log(grid[min(k + 1, len(grid) - 1)])
-        g = (np.sqrt(5) - 1) / 2
-        a, b = hi - g * (hi - lo), lo + g * (hi - lo)
-        fa, fb = solve(np.exp(a))[0], solve(np.exp(b))[0]
-        for _ in range(30):
-            if fa < fb:
-                hi, b, fb = b, a, fa
-                a = hi - g * (hi - lo)
-                fa = solve(np.exp(a))[0]
-            else:
-                lo, a, fa = a, b, fb
-                b = lo + g * (hi - lo)
-                fb = solve(np.exp(b))[0]
+        a, b = golden_section(lambda x: solve(np.exp(x))[0], lo, hi, 30)
         tau = float(np.exp(0.5 * (a + b)))
         cost, theta = solve(tau)
+    fit = {"model": "newton", "source": "given" if tau_s is not None else "fitted", "tau_s": tau, "ambient_c": float(ambient),
+           "reference": reference, "reference_time_s": t_ref, "residual_rms": float(np.sqrt(cost)), "static_residual_rms": float(np.sqrt(static_cost)),
+           "views": len(times), "span_s": float(times.max() - times.min()), "samples": int(total), "fit_samples": int(len(nodes))}
+    if only_if_better is not None and not np.sqrt(cost) < only_if_better * np.sqrt(static_cost):
+        fit.update(model="off", source="off: the views show no cooling (one instant explains them as well)")
+        return None, fit
     full = np.full(n, np.nan)
     full[fitted] = theta
     theta = full
@@ -560,12 +639,6 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
             den += np.bincount(nd, wts * g * g, minlength=n)
         with np.errstate(invalid="ignore", divide="ignore"):
             theta = np.where(den > 0, num / den, np.nan)
-    fit = {"model": "newton", "source": "given" if tau_s is not None else "fitted", "tau_s": tau, "ambient_c": float(ambient),
-           "reference": reference, "reference_time_s": t_ref, "residual_rms": float(np.sqrt(cost)), "static_residual_rms": float(np.sqrt(static_cost)),
-           "views": len(times), "span_s": float(times.max() - times.min()), "samples": int(total), "fit_samples": int(len(nodes))}
-    if only_if_better is not None and not np.sqrt(cost) < only_if_better * np.sqrt(static_cost):
-        fit.update(model="off", source="off: the views show no cooling (one instant explains them as well)")
-        return None, fit
     return ambient + theta, fit
 
 

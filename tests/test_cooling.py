@@ -387,3 +387,116 @@ def test_the_cooling_fit_s_coarse_grid_is_the_direct_one():
     cost, tau, d = _separable_grid(D, ys, cs, ts, taus, delays, ambient)
     assert (tau, d) == (taus[k], delays[i]) == (tau_true, d_true)
     assert cost == pytest.approx(costs[i, k], rel=1e-12)
+
+
+def _golden_one_step_at_a_time(f, lo, hi, steps):
+    """Golden-section search as textbooks write it: one evaluation a step, in turn."""
+    g = (np.sqrt(5) - 1) / 2
+    a, b = hi - g * (hi - lo), lo + g * (hi - lo)
+    fa, fb = f(a), f(b)
+    for _ in range(steps):
+        if fa < fb:
+            hi, b, fb = b, a, fa
+            a = hi - g * (hi - lo)
+            fa = f(a)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + g * (hi - lo)
+            fb = f(b)
+    return a, b
+
+
+@pytest.mark.parametrize("threads", ["1", "2"])
+def test_the_golden_section_evaluated_ahead_ends_where_one_step_at_a_time_does(monkeypatch, threads):
+    """With two threads the point after the next is evaluated beside the next one (a
+    guess of the way the search goes): the bracket it ends on is that of the search one
+    step at a time, to the bit, whichever way the steps go (a minimum inside, at either
+    end, a flat stretch, a noisy cost)."""
+    from thermocarve.filters.cooling import golden_section
+
+    monkeypatch.setenv("THERMOCARVE_THREADS", threads)
+    rng = np.random.default_rng(11)
+    noise = rng.normal(0.0, 1e-3, 4096)
+    costs = [
+        lambda x: (x - 0.3) ** 2,
+        lambda x: -x,  # the minimum at the upper end
+        lambda x: x,  # at the lower end
+        lambda x: 1.0,  # flat: equal costs go towards the upper end
+        lambda x: np.cos(7.0 * x) + noise[int(abs(x) * 1e6) % 4096],
+        lambda x: abs(x - 0.61803) ** 0.5,
+    ]
+    for f in costs:
+        for lo, hi in ((-1.0, 1.0), (0.0, 0.35), (2.0, 9.0)):
+            evaluated = []
+
+            def counted(x, f=f):
+                evaluated.append(x)
+                return f(x)
+
+            assert golden_section(counted, lo, hi, 30) == _golden_one_step_at_a_time(f, lo, hi, 30)
+            assert len(set(evaluated)) == len(evaluated)  # no point evaluated twice
+            if threads == "1":
+                assert len(evaluated) == 32
+
+
+def test_newton_compensation_is_the_same_whichever_threads_evaluate_it(monkeypatch):
+    """The cooling fit's grid and golden section on two threads (points evaluated ahead)
+    give the fit and the temperatures of one thread, to the bit, on a subsample too."""
+    from thermocarve.filters import cooling
+
+    rng = np.random.default_rng(8)
+    n, tau, ambient = 6000, 180.0, 22.0
+    theta = 10.0 + 40.0 * rng.random(n)
+    obs = cooling.Observations()
+    for i in range(24):
+        t = 6.0 * i
+        nodes = np.sort(rng.choice(n, 2500, replace=False))
+        obs.add(t, nodes, ambient + theta[nodes] * np.exp(-t / tau) + rng.normal(0, 0.1, nodes.size), 0.3 + rng.random(nodes.size))
+    monkeypatch.setattr(cooling, "FIT_SAMPLES", 25_000)  # 60 000 samples: every third vertex fitted
+    results = {}
+    for threads in ("1", "2"):
+        monkeypatch.setenv("THERMOCARVE_THREADS", threads)
+        results[threads] = cooling.compensate_newton(obs, n, ambient=ambient)
+    (one, fit_one), (two, fit_two) = results["1"], results["2"]
+    assert fit_one == fit_two and np.array_equal(one, two, equal_nan=True)
+    assert fit_one["tau_s"] == pytest.approx(tau, rel=0.03) and fit_one["fit_samples"] < 30_000
+
+
+def test_the_compact_vertex_numbers_are_numpy_s_unique():
+    from thermocarve.filters.cooling import _compact_numbers
+
+    rng = np.random.default_rng(2)
+    cases = [rng.integers(0, 1000, 5000).astype(np.int32), np.array([7], np.int32), np.array([3, 3, 0, 9, 0], np.int32),
+             np.zeros(0, np.int32), np.array([5, 2**30], np.int32), np.array([-2, 4, -2], np.int32)]
+    for nodes in cases:
+        fitted, local = _compact_numbers(nodes)
+        ref_fitted, ref_local = np.unique(nodes, return_inverse=True)
+        assert np.array_equal(fitted, ref_fitted) and fitted.dtype == nodes.dtype
+        assert np.array_equal(local, ref_local.reshape(-1)) and local.dtype == np.int32
+
+
+def test_the_frames_ambient_is_the_median_of_their_far_background():
+    """Each frame's pixels 7 px or more outside its silhouette, their median (as float64,
+    numpy's median of them), the median over the frames; a frame without a mask: its
+    outer band."""
+    from types import SimpleNamespace
+
+    from thermocarve.filters.cooling import frames_ambient
+    from thermocarve.images import median64
+
+    rng = np.random.default_rng(4)
+    views, expected = [], []
+    for k in range(5):
+        frame = (21.0 + k * 0.1 + rng.normal(0.0, 0.3, (120, 160))).astype(np.float32)
+        mask = np.zeros((120, 160), bool)
+        mask[30 + k : 80, 40 : 100 + k] = True
+        frame[mask] = 60.0
+        far = np.ones((120, 160), bool)
+        far[30 + k - 7 : 80 + 7, 40 - 7 : 100 + k + 7] = False
+        expected.append(float(np.median(frame[far].astype(np.float64))))
+        views.append(SimpleNamespace(frame=frame, mask=mask))
+    assert frames_ambient(views) == float(np.median(expected))
+    for values in (rng.normal(0, 1, 1001).astype(np.float32), rng.normal(0, 1, 1000).astype(np.float32), rng.integers(0, 60000, 777).astype(np.uint16),
+                   np.array([2.5]), np.array([1.0, np.nan, 3.0])):
+        ref = np.median(values.astype(np.float64))
+        assert median64(values) == ref or (np.isnan(ref) and np.isnan(median64(values)))

@@ -577,7 +577,7 @@ void tc_fill_cubes(int64_t n, const int32_t *ijk, int64_t scale, const int64_t *
  * excess excess[s]. theta (m) = sum w g excess / sum w g g over each vertex's samples (in
  * sample order, as numpy's bincount adds them; NaN for none); r2[s] = (excess - theta
  * g)^2. num and den (m) are scratch. */
-void tc_newton_residuals(int64_t n, int64_t m, const int64_t *local, const int64_t *view, const double *g_view, const double *w,
+void tc_newton_residuals(int64_t n, int64_t m, const int32_t *local, const int32_t *view, const double *g_view, const double *w,
                          const double *excess, double *num, double *den, double *theta, double *r2)
 {
     for (int64_t j = 0; j < m; ++j)
