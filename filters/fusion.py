@@ -140,6 +140,26 @@ def _depth_steps_numpy(zbuf, focal, jump):
     return edges
 
 
+def _silhouette_distance(mask):
+    """OpenCV's 3x3 L2 distance (float32 px) of each pixel to the nearest one outside the
+    silhouette ``mask`` (H, W), 0 outside it: worked out on the silhouette's box grown by
+    one pixel only (every pixel around the box is outside, so no nearest one lies beyond
+    that ring), its columns widened to multiples of 16 from the frame's left edge (OpenCV
+    converts a row's distances to float 4-16 at a time, the rest one by one, which rounds
+    a few of them differently: aligned so, each pixel is worked out as in the whole
+    frame, and the distances are the same to the bit). A 640x480 frame's silhouette of
+    240x240 px: 0.4 ms against 0.7 ms."""
+    m = np.asarray(mask, dtype=np.uint8)
+    dist = np.zeros(m.shape, dtype=np.float32)
+    _, box = pixel_box(m)
+    if box is not None:
+        rows, cols = box_slices(box, 1, m.shape)
+        c0 = cols.start - cols.start % 16
+        c1 = min(c0 + -(-(cols.stop - c0) // 16) * 16, m.shape[1])
+        dist[rows, c0:c1] = cv2.distanceTransform(np.ascontiguousarray(m[rows, c0:c1]), cv2.DIST_L2, 3)
+    return dist
+
+
 def _bilinear(image, u, v):
     H, W = image.shape
     x0 = np.clip(np.floor(u).astype(np.int64), 0, W - 2)
@@ -258,7 +278,7 @@ def _view_samples(index, view, points, triangles, normals, options, channels, ed
     # outline) mix two surfaces: a vertex that samples them is not used
     edges = _depth_edges(zbuf, cam.K[0, 0], int(np.ceil(occlusion_margin))) if occlusion_margin and occlusion_margin > 0 else None
     use_mask = view.mask is not None and silhouette_margin and silhouette_margin > 0
-    dist = cv2.distanceTransform(np.asarray(view.mask, dtype=np.uint8), cv2.DIST_L2, 3) if use_mask else None
+    dist = _silhouette_distance(view.mask) if use_mask else None
     test = (points, normals, cam, u, v, z, zbuf, edges, dist, options, edge)
     lib = library()
     idx, weights = _visible_compiled(lib, *test) if lib is not None else _visible_numpy(*test)

@@ -235,3 +235,29 @@ def test_views_worked_out_side_by_side_give_the_same_fusion(tmp_path, monkeypatc
     for name in one:
         assert np.array_equal(one[name], three[name], equal_nan=True), name
     assert cool_one == cool_three and cool_one["model"] == "newton"
+
+
+def test_the_silhouette_distance_worked_out_on_the_silhouette_s_box_is_opencv_s_on_the_whole_frame():
+    """The distance of each pixel to the nearest one outside the mask, worked out on the
+    silhouette's box only, is OpenCV's distance transform of the whole frame to the bit:
+    silhouettes of every size at every place, touching the frame's edges, none, all."""
+    import cv2
+
+    from thermocarve.filters.fusion import _silhouette_distance
+
+    rng = np.random.default_rng(0)
+    masks = [np.zeros((48, 64), bool), np.ones((48, 64), bool), np.ones((480, 640), bool)]
+    for _ in range(400):
+        H, W = rng.integers(8, 300, 2)
+        h, w = rng.integers(1, min(H, W) + 1, 2)
+        m = np.zeros((H, W), bool)
+        y0, x0 = rng.integers(0, H - h + 1), rng.integers(0, W - w + 1)
+        blob = rng.random((h, w)) < rng.uniform(0.5, 1.0)
+        if rng.random() < 0.7:
+            blob = cv2.dilate(blob.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        m[y0 : y0 + h, x0 : x0 + w] = blob
+        masks.append(m)
+    yy, xx = np.mgrid[:480, :640]
+    masks += [(xx - cx) ** 2 + (yy - 240) ** 2 < r * r for cx, r in ((320, 120), (37, 90), (611, 100), (300, 400))]
+    for m in masks:
+        assert np.array_equal(_silhouette_distance(m), cv2.distanceTransform(m.astype(np.uint8), cv2.DIST_L2, 3))
