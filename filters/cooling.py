@@ -599,7 +599,7 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
                 scratch.num, scratch.den, scratch.r2 = np.empty(m), np.empty(m), np.empty(len(local))
             theta = np.empty(m)
             dp = ctypes.c_double
-            lib.tc_newton_residuals(len(local), m, ptrs[0], ptrs[1], pointer(g_view, dp), ptrs[2], ptrs[3], pointer(scratch.num, dp), pointer(scratch.den, dp),
+            lib.tc_newton_residuals32(len(local), m, ptrs[0], ptrs[1], pointer(g_view, dp), ptrs[2], ptrs[3], pointer(scratch.num, dp), pointer(scratch.den, dp),
                                     pointer(theta, dp), pointer(scratch.r2, dp))
             return _trimmed_mean(scratch.r2, in_place=True), theta
         g = g_view[view]

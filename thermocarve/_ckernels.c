@@ -572,13 +572,14 @@ void tc_fill_cubes(int64_t n, const int32_t *ijk, int64_t scale, const int64_t *
     }
 }
 
-/* filters/cooling.py: compensate_newton()'s solve(tau) but its trimmed mean. Samples s
+/* filters/cooling.py: compensate_newton()'s solve(tau) but its trimmed mean (the vertex and view
+ * numbers int32: a build with the int64 ones of before lacks this name). Samples s
  * (n): vertex local[s] (of m), view view[s] (decay g = g_view[view[s]]), weight w[s],
  * excess excess[s]. theta (m) = sum w g excess / sum w g g over each vertex's samples (in
  * sample order, as numpy's bincount adds them; NaN for none); r2[s] = (excess - theta
  * g)^2. num and den (m) are scratch. */
-void tc_newton_residuals(int64_t n, int64_t m, const int32_t *local, const int32_t *view, const double *g_view, const double *w,
-                         const double *excess, double *num, double *den, double *theta, double *r2)
+void tc_newton_residuals32(int64_t n, int64_t m, const int32_t *local, const int32_t *view, const double *g_view, const double *w,
+                           const double *excess, double *num, double *den, double *theta, double *r2)
 {
     for (int64_t j = 0; j < m; ++j)
         num[j] = den[j] = 0.0;
