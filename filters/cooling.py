@@ -571,7 +571,7 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
         # many views: tau is fitted on every stride-th vertex with all of its samples, so that
         # the overlaps between views (what shows the cooling) are kept whole (memory
         # bounded); the temperatures are then brought to the reference time with every sample
-        every = np.zeros(max(int(nd.max()) for nd in obs.nodes if len(nd)) + 1, dtype=bool)
+        every = np.zeros(n, dtype=bool)  # the vertices fitted
         every[::stride] = True
         sub = Observations()
         for i, (nd, vals, wts) in enumerate(zip(obs.nodes, obs.values, obs.weights)):
@@ -600,7 +600,7 @@ def compensate_newton(obs: Observations, n, *, ambient, tau_s=None, reference="f
             theta = np.empty(m)
             dp = ctypes.c_double
             lib.tc_newton_residuals32(len(local), m, ptrs[0], ptrs[1], pointer(g_view, dp), ptrs[2], ptrs[3], pointer(scratch.num, dp), pointer(scratch.den, dp),
-                                    pointer(theta, dp), pointer(scratch.r2, dp))
+                                      pointer(theta, dp), pointer(scratch.r2, dp))
             return _trimmed_mean(scratch.r2, in_place=True), theta
         g = g_view[view]
         wg = w * g
