@@ -3,7 +3,7 @@ import cv2
 import numpy as np
 import pytest
 
-from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, decompose_projection, look_at
+from thermocarve.camera import Camera, Ring, TurntableRig, axis_angle_matrix, decompose_projection, is_rotation, look_at
 
 
 def random_camera(rng, distortion=True):
@@ -128,8 +128,29 @@ def test_several_rings_and_json_round_trip(tmp_path):
         ({"K": np.diag([-400.0, 400, 1])}, "positive focal"),
         ({"K": np.diag([400.0, 400, 1]), "distortion": np.zeros(8)}, "at most 5"),
         ({"K": np.diag([400.0, 400, 1]), "t": [0, 0, np.nan]}, "finite"),
+        ({"K": np.diag([400.0, np.inf, 1])}, "K must be finite"),
+        ({"K": np.diag([400.0, 400, 1]), "R": np.full((3, 3), np.nan)}, "R must be finite"),
+        ({"K": np.diag([400.0, 400, 1]), "R": 1.01 * np.eye(3)}, "not a rotation"),
     ],
 )
 def test_camera_invalid_input(kwargs, message):
     with pytest.raises(ValueError, match=message):
         Camera(**kwargs)
+
+
+def test_is_rotation_agrees_with_its_definition(rng):
+    # rotations disturbed by up to twice the tolerance: the decision is numpy's R^T R - I
+    # and det R - 1 against the tolerance (the matrices within 1e-9 of the bound left out)
+    tol = 1e-5
+    decided = []
+    for k in range(3000):
+        R, _ = cv2.Rodrigues(rng.normal(size=3))
+        R = R @ np.diag([1.0, 1.0, -1.0]) if k % 7 == 0 else R
+        M = R + rng.normal(size=(3, 3)) * rng.choice([1e-7, 3e-6, 1e-5, 3e-5])
+        worst = max(np.abs(M.T @ M - np.eye(3)).max(), abs(np.linalg.det(M) - 1.0))
+        if abs(worst - tol) < 1e-9:
+            continue
+        decided.append(worst <= tol)
+        assert is_rotation(M, tol=tol) == (worst <= tol)
+    assert 0.2 < np.mean(decided) < 0.8  # both answers were tested
+    assert not is_rotation(np.eye(4)) and not is_rotation([[1.0, 0, 0], [0, 1, 0], [0, 0, np.inf]])

@@ -173,3 +173,24 @@ def test_a_comparison_decodes_each_frame_once(small_scan, tmp_path, monkeypatch)
     monkeypatch.setattr(scan_module, "read_frame", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
     run_compare(folder, folder / "fea_nominal.vtu", tmp_path / "report", level=5)
     assert sorted(calls) == sorted({*calls}) and len(calls) == 6
+
+
+def test_views_read_back_from_vtk_as_the_scan_holds_them(small_scan):
+    # a scan's views through VTK (its multiblock) and back: the cameras' numbers to the bit,
+    # the field arrays copies (changing one leaves the view's data as it was)
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    from thermocarve.vtkglue.views import get_field, multiblock_views, scan_multiblock
+
+    scan = load_scan(small_scan)
+    mb = scan_multiblock(scan)
+    for view, back in zip(scan.views, multiblock_views(mb)):
+        cam = scan.camera(view)
+        for a, b in ((cam.K, back.camera.K), (cam.R, back.camera.R), (cam.t, back.camera.t), (cam.distortion, back.camera.distortion)):
+            assert a.dtype == b.dtype == np.float64 and np.array_equal(a, b)
+        assert back.time == view.time and back.id == view.id
+    fd = mb.GetBlock(0).GetFieldData()
+    K = get_field(fd, "CameraK")
+    assert K.shape == (9,) and np.array_equal(K, vtk_to_numpy(fd.GetArray("CameraK")))
+    K[0] = -1.0
+    assert fd.GetArray("CameraK").GetValue(0) == scan.camera(scan.views[0]).K[0, 0]

@@ -17,6 +17,7 @@ No VTK here: this module is the shared vocabulary of every layer.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 
 import cv2
@@ -49,18 +50,31 @@ def _as_matrix(value, shape, name):
     if array.shape != shape:
         msg = f"{name} must have shape {shape}, got {array.shape}"
         raise CameraError(msg)
-    if not np.all(np.isfinite(array)):
+    # (the values as Python floats: a camera is made for every view of every stage, and
+    # numpy's calls on nine numbers cost more than the test)
+    if not all(map(math.isfinite, array.ravel().tolist())):
         msg = f"{name} must be finite, got {array.tolist()}"
         raise CameraError(msg)
     return array
 
 
 def is_rotation(R, *, tol=1e-5):
-    """True when ``R`` (3x3) is orthonormal with determinant +1 within ``tol``."""
+    """True when ``R`` (3x3) is orthonormal with determinant +1 within ``tol``: every
+    entry of ``R^T R - I`` and ``det R - 1`` within it."""
     R = np.asarray(R, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+    if R.shape != (3, 3):
         return False
-    return bool(np.abs(R.T @ R - np.eye(3)).max() <= tol and abs(np.linalg.det(R) - 1.0) <= tol)
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    if not all(map(math.isfinite, (a, b, c, d, e, f, g, h, i))):
+        return False
+    cols = ((a, d, g), (b, e, h), (c, f, i))
+    for j in range(3):
+        for k in range(j, 3):
+            dot = cols[j][0] * cols[k][0] + cols[j][1] * cols[k][1] + cols[j][2] * cols[k][2]
+            if not abs(dot - (1.0 if j == k else 0.0)) <= tol:
+                return False
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
+    return abs(det - 1.0) <= tol
 
 
 def axis_angle_matrix(direction, angle_rad):

@@ -58,6 +58,10 @@ def get_field(fd, name, default=None):
         return default
     if isinstance(arr, vtkStringArray):
         return arr.GetValue(0) if arr.GetNumberOfValues() else default
+    if isinstance(arr, vtkDoubleArray) and arr.GetNumberOfComponents() == 1:
+        # (a copy through the array's buffer: vtk_to_numpy's set-up costs more than the few
+        # numbers of a camera)
+        return np.array(arr, dtype=np.float64)
     return vtk_to_numpy(arr).astype(np.float64)
 
 
