@@ -33,6 +33,7 @@ from thermocarve.vtkglue.arrays import cell_array, polydata_arrays
 from ..errors import InputError
 from ..kernels import library, pointer
 from ..threads import worker_count
+from .flying_edges import flying_edges
 
 __all__ = ["occupancy_image", "extract_surface", "band_surface", "smooth_windowed_sinc", "point_normals", "BrickGrid", "clean_mesh", "mesh_volume_area"]
 
@@ -60,7 +61,8 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     Parameters
     ----------
     image : vtkImageData with a 0/1 point array ``array``.
-    mode : ``continuous`` (vtkFlyingEdges3D at 0.5 of the occupancy) or ``discrete``
+    mode : ``continuous`` (vtkFlyingEdges3D at 0.5 of the occupancy: its points and
+        triangles, by the compiled kernel of :mod:`.flying_edges` where built) or ``discrete``
         (vtkDiscreteFlyingEdges3D of label 1).
     smoothing_iterations : vtkWindowedSincPolyDataFilter iterations (0: none); the
         windowed-sinc filter is a low-pass that does not shrink the part.
@@ -71,6 +73,11 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     vtkPolyData of triangles with point ``Normals`` pointing outwards.
     """
 
+    if mode == "continuous":
+        # (the compiled flying edges where it gives VTK's filter's output, else the filter)
+        with vtk_threads():
+            contour = flying_edges(image, array, 0.5)
+        return _finish(contour, smoothing_iterations, passband)
     contour = _contour(image, mode)
     contour.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, array)
     return _finish(contour, smoothing_iterations, passband)
@@ -131,14 +138,19 @@ def _one_vtk_thread():
 
 
 def _finish(last, smoothing_iterations, passband):
-    """Windowed-sinc smoothing, triangles and outward point normals of a contour."""
+    """Windowed-sinc smoothing, triangles and outward point normals of a contour (a
+    vtkPolyData, or the algorithm that makes it)."""
     with vtk_threads():
         return _smooth_and_orient(last, smoothing_iterations, passband)
 
 
 def _smooth_and_orient(last, smoothing_iterations, passband):
-    last.Update()
-    mesh = last.GetOutputDataObject(0)
+    """``last``: a contour (vtkPolyData) or the algorithm that makes it."""
+    if isinstance(last, vtkPolyData):
+        mesh = last
+    else:
+        last.Update()
+        mesh = last.GetOutputDataObject(0)
     if smoothing_iterations and smoothing_iterations > 0:
         mesh = smooth_windowed_sinc(mesh, smoothing_iterations, passband)
     if not _triangles_only(mesh):

@@ -464,3 +464,58 @@ def test_the_corner_model_kernel_gives_numpy_s_residuals_derivatives_and_fit(mon
     assert np.abs(fast[:, :2] - truth).max() < 0.02
     np.testing.assert_allclose(fast[:, :2], slow[:, :2], rtol=0, atol=1e-8)
     np.testing.assert_allclose(fast[:, 2], slow[:, 2], rtol=1e-8)
+
+
+def _fe_volumes(rng):
+    """Occupancy volumes (z, y, x) of every kind flying edges meets: noise of any density,
+    balls cut by the volume's faces, slabs two points thin, empty and full ones."""
+    for _ in range(60):
+        shape = tuple(int(n) for n in rng.integers(2, 14, size=3))
+        yield rng.random(shape) < rng.uniform(0.05, 0.95)
+    for _ in range(20):
+        shape = tuple(int(n) for n in rng.integers(3, 30, size=3))
+        g = np.indices(shape).astype(float)
+        centre = rng.uniform(-0.2, 1.2, 3)[:, None, None, None] * np.array(shape, float)[:, None, None, None]
+        yield np.sqrt(((g - centre) ** 2).sum(axis=0)) < rng.uniform(1.0, 12.0)
+    yield np.zeros((4, 5, 6), bool)
+    yield np.ones((4, 5, 6), bool)
+    yield rng.random((2, 9, 11)) < 0.5
+
+
+def test_flying_edges_gives_vtk_filters_points_and_triangles():
+    # the kernel against vtkFlyingEdges3D itself (its reference: the running VTK, 9.2 in
+    # ParaView's Python, 9.7 in the PyPI one), on images placed every way VTK places its
+    # points: origins, spacings, extents that do not start at 0, rotated directions
+    from thermocarve.filters import flying_edges as fe
+
+    assert fe._tables() is not None, "the compiled flying edges did not pass its check against VTK's filter"
+    rng = np.random.default_rng(21)
+    rotations = [None, (0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0), tuple(np.linalg.qr(rng.normal(size=(3, 3)))[0].ravel())]
+    n = 0
+    for k, occupied in enumerate(_fe_volumes(rng)):
+        placement = {} if k % 4 == 0 else {"origin": tuple(rng.normal(0, 20, 3)), "spacing": tuple(rng.uniform(0.2, 3.0, 3)),
+                                           "lo": tuple(int(x) for x in rng.integers(-5, 6, 3)), "direction": rotations[k % 3]}
+        image = fe._image(occupied, **placement)
+        ours, theirs = fe.flying_edges(image, "Occupancy", 0.5), fe.vtk_flying_edges(image, "Occupancy", 0.5)
+        assert fe._same(ours, theirs), (k, occupied.shape, placement)
+        n += ours.GetNumberOfCells()
+    assert n > 20000  # (the volumes made triangles)
+
+
+def test_flying_edges_leaves_the_kernel_where_it_disagrees_with_vtk(monkeypatch):
+    # a case table that is not VTK's fails the check: VTK's filter contours then
+    from thermocarve.filters import flying_edges as fe
+
+    image = fe._image(np.random.default_rng(3).random((9, 10, 11)) < 0.5, origin=(1.0, 2.0, 3.0), spacing=(0.5, 0.5, 0.5))
+    expected = fe.vtk_flying_edges(image, "Occupancy", 0.5)
+    table = bytearray(fe._FE_CASES)
+    table[2], table[3] = table[3], table[2]  # case 1's triangle wound the other way
+    monkeypatch.setattr(fe, "_FE_CASES", bytes(table))
+    fe._tables.cache_clear()
+    try:
+        assert fe._tables() is None
+        assert fe._same(fe.flying_edges(image, "Occupancy", 0.5), expected)
+    finally:
+        monkeypatch.undo()
+        fe._tables.cache_clear()
+    assert fe._tables() is not None and fe._same(fe.flying_edges(image, "Occupancy", 0.5), expected)

@@ -9,6 +9,7 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdlib.h>
+#include <string.h>
 
 static inline double min3(double a, double b, double c)
 {
@@ -1263,4 +1264,281 @@ void tc_closest_points(const double *pts, const int64_t *tri, const int64_t *dim
             q[3 * s] = q[3 * s + 1] = q[3 * s + 2] = NAN;
         }
     }
+}
+
+/* filters/surface.py: flying_edges(), VTK's vtkFlyingEdges3D of one contour value (no
+ * normals, gradients, scalars or attributes) of a volume of uint8 scalars s (x fastest, nx
+ * x ny x nz points, each at least 2): its points, in its order and to its bits, and its
+ * triangles. cases (256 x 16: a voxel case's triangle count, then each triangle's three
+ * voxel edges) and uses (256 x 12: which voxel edges a case cuts) are VTK's filter's own
+ * tables, found from the filter (surface.py). A voxel case has bit v set where its corner
+ * v (x + 2 y + 4 z) is at or above the value; edges 0-3 run along x (from corners 0, 2, 4,
+ * 6), 4-7 along y (from 0, 1, 4, 5), 8-11 along z (from 0, 1, 2, 3).
+ *
+ * tc_fe_count: the x-edges' classes (xc, (nx-1) ny nz), and per grid row (j, k) six numbers
+ * (meta, ny nz x 6): where its x-, y- and z-edge points start, where its triangles
+ * start, and its trimmed range [lo, hi) of voxels; returns the points and triangles in
+ * tri_total[0], [1]. tc_fe_generate: the points (index space plus lo_ijk, float) and the
+ * triangles (ids, 3 a triangle). The voxels are visited in VTK's order (rows j fastest,
+ * then slices k), which gives the ids. */
+static const uint8_t FE_CORNERS[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3}, {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
+
+/* whether the eight bytes at p are all b */
+static inline int fe_same8(const uint8_t *p, uint8_t b)
+{
+    uint64_t w;
+    memcpy(&w, p, 8);
+    return w == 0x0101010101010101ULL * b;
+}
+
+/* whether the eight voxels from i on, between the x-edge rows e[0..3], hold no contour:
+ * every x-edge below the value, or every one above (the cases 0 and 255) */
+static inline int fe_empty8(const uint8_t *const e[4], int64_t i)
+{
+    const uint8_t b = e[0][i];
+    return (b == 0 || b == 3) && fe_same8(e[0] + i, b) && fe_same8(e[1] + i, b) && fe_same8(e[2] + i, b) && fe_same8(e[3] + i, b);
+}
+
+static inline uint8_t fe_voxel_case(const uint8_t *e0, const uint8_t *e1, const uint8_t *e2, const uint8_t *e3)
+{
+    return (uint8_t)(*e0 | (*e1 << 2) | (*e2 << 4) | (*e3 << 6));
+}
+
+int64_t tc_fe_count(int64_t nx, int64_t ny, int64_t nz, const uint8_t *s, double value, const uint8_t *cases, const uint8_t *uses,
+                    uint8_t *xc, int64_t *meta, int64_t *totals)
+{
+    const int64_t ncx = nx - 1, slice_off = ncx * ny;
+    /* pass 1: each grid row's x-edges (eight at a time where nine points have one value) */
+    uint8_t above[256];
+    for (int b = 0; b < 256; b++)
+        above[b] = (double)b >= value;
+    for (int64_t k = 0; k < nz; k++) {
+        for (int64_t j = 0; j < ny; j++) {
+            const uint8_t *row = s + (k * ny + j) * nx;
+            uint8_t *e = xc + k * slice_off + j * ncx;
+            int64_t *md = meta + (k * ny + j) * 6;
+            int64_t lo = ncx, hi = 0, count = 0;
+            int a0 = above[row[0]];
+            int64_t i = 0;
+            while (i < ncx) {
+                if (i + 8 <= ncx && fe_same8(row + i + 1, row[i])) {
+                    memset(e + i, a0 ? 3 : 0, 8);
+                    i += 8;
+                    continue;
+                }
+                const int a1 = above[row[i + 1]];
+                e[i] = (uint8_t)(a0 | (a1 << 1));
+                if (a0 != a1) {
+                    count++;
+                    if (i < lo)
+                        lo = i;
+                    hi = i + 1;
+                }
+                a0 = a1;
+                i++;
+            }
+            md[0] = count;
+            md[1] = md[2] = md[3] = 0;
+            md[4] = lo;
+            md[5] = hi;
+        }
+    }
+    /* pass 2: each voxel row's y- and z-edge points and triangles */
+    for (int64_t k = 0; k < nz - 1; k++) {
+        for (int64_t j = 0; j < ny - 1; j++) {
+            const uint8_t *ep[4];
+            ep[0] = xc + k * slice_off + j * ncx;
+            ep[1] = ep[0] + ncx;
+            ep[2] = ep[0] + slice_off;
+            ep[3] = ep[2] + ncx;
+            int64_t *md[4];
+            md[0] = meta + (k * ny + j) * 6;
+            md[1] = md[0] + 6;
+            md[2] = md[0] + ny * 6;
+            md[3] = md[2] + 6;
+            int x_ints = 1;
+            if ((md[0][0] | md[1][0] | md[2][0] | md[3][0]) == 0) {
+                if (*ep[0] == *ep[1] && *ep[1] == *ep[2] && *ep[2] == *ep[3])
+                    continue;
+                x_ints = 0;
+            }
+            const int yz = ((j >= ny - 2 ? 2 : 0) << 2) | ((k >= nz - 2 ? 2 : 0) << 4);
+            int64_t xl = md[0][4], xr = md[0][5];
+            if (x_ints) {
+                for (int r = 1; r < 4; r++) {
+                    xl = md[r][4] < xl ? md[r][4] : xl;
+                    xr = md[r][5] > xr ? md[r][5] : xr;
+                }
+                if (xl > 0) {
+                    const int a = ep[0][xl] & 1, b = ep[1][xl] & 1, c = ep[2][xl] & 1, d = ep[3][xl] & 1;
+                    if (a != b || b != c || c != d)
+                        xl = md[0][4] = 0;
+                }
+                if (xr < ncx) {
+                    const int a = ep[0][xr] & 2, b = ep[1][xr] & 2, c = ep[2][xr] & 2, d = ep[3][xr] & 2;
+                    if (a != b || b != c || c != d)
+                        xr = md[0][5] = ncx;
+                }
+            } else {
+                xl = md[0][4] = 0;
+                xr = md[0][5] = ncx;
+            }
+            for (int64_t i = xl; i < xr; i++) {
+                if (i + 8 <= xr && fe_empty8(ep, i)) {
+                    i += 7;
+                    continue;
+                }
+                const uint8_t vc = fe_voxel_case(ep[0] + i, ep[1] + i, ep[2] + i, ep[3] + i);
+                const int nt = cases[16 * vc];
+                if (nt == 0)
+                    continue;
+                const uint8_t *u = uses + 12 * vc;
+                md[0][3] += nt;
+                md[0][1] += u[4];
+                md[0][2] += u[8];
+                const int loc = yz | (i >= nx - 2 ? 2 : 0);
+                if (loc & 2) { /* +x */
+                    md[0][1] += u[5];
+                    md[0][2] += u[9];
+                }
+                if (loc & 8) /* +y */
+                    md[1][2] += u[10] + ((loc & 2) ? u[11] : 0);
+                if (loc & 32) /* +z */
+                    md[2][1] += u[6] + ((loc & 2) ? u[7] : 0);
+            }
+        }
+    }
+    /* pass 3: where each row's points and triangles start */
+    int64_t nxp = 0, nyp = 0, nzp = 0, ntri = 0;
+    for (int64_t k = 0; k < nz; k++) {
+        for (int64_t j = 0; j < ny; j++) {
+            int64_t *md = meta + (k * ny + j) * 6;
+            const int64_t cx = md[0], cy = md[1], cz = md[2], ct = md[3];
+            md[0] = nxp + nyp + nzp;
+            md[1] = md[0] + cx;
+            md[2] = md[1] + cy;
+            md[3] = ntri;
+            nxp += cx;
+            nyp += cy;
+            nzp += cz;
+            ntri += ct;
+        }
+    }
+    totals[0] = nxp + nyp + nzp;
+    totals[1] = ntri;
+    return 0;
+}
+
+/* a point on voxel edge e of the voxel at (i, j, k) (its corner 0's scalar at sp) */
+static inline void fe_point(double value, const uint8_t *sp, const int64_t inc[3], int64_t i, int64_t j, int64_t k, int e, const int64_t lo[3],
+                            const double *m, float *x)
+{
+    const uint8_t a = FE_CORNERS[e][0], b = FE_CORNERS[e][1];
+    const int64_t a0 = i + (a & 1), a1 = j + ((a >> 1) & 1), a2 = k + ((a >> 2) & 1);
+    const int64_t b0 = i + (b & 1), b1 = j + ((b >> 1) & 1), b2 = k + ((b >> 2) & 1);
+    const double s0 = (double)sp[(a & 1) * inc[0] + ((a >> 1) & 1) * inc[1] + ((a >> 2) & 1) * inc[2]];
+    const double s1 = (double)sp[(b & 1) * inc[0] + ((b >> 1) & 1) * inc[1] + ((b >> 2) & 1) * inc[2]];
+    const double t = (value - s0) / (s1 - s0);
+    const float p0 = (float)((double)a0 + t * (double)(b0 - a0) + (double)lo[0]);
+    const float p1 = (float)((double)a1 + t * (double)(b1 - a1) + (double)lo[1]);
+    const float p2 = (float)((double)a2 + t * (double)(b2 - a2) + (double)lo[2]);
+    /* to the world as vtkImageTransform places them: its index-to-physical matrix m (4 x 4,
+     * row by row; its identity and its translations give what VTK's shortcuts for them give) */
+    for (int r = 0; r < 3; r++)
+        x[r] = (float)(m[4 * r] * (double)p0 + m[4 * r + 1] * (double)p1 + m[4 * r + 2] * (double)p2 + m[4 * r + 3]);
+}
+
+int64_t tc_fe_generate(int64_t nx, int64_t ny, int64_t nz, const uint8_t *s, double value, const uint8_t *cases, const uint8_t *uses,
+                       const uint8_t *xc, const int64_t *meta, const int64_t *lo, const double *m, float *pts, int64_t *tris)
+{
+    const int64_t ncx = nx - 1, slice_off = ncx * ny;
+    const int64_t inc[3] = {1, nx, nx * ny};
+    for (int64_t k = 0; k < nz - 1; k++) {
+        const int64_t *s0 = meta + k * ny * 6, *s1 = s0 + ny * 6;
+        if (!(s1[3] > s0[3]))
+            continue; /* no triangles in this slice */
+        for (int64_t j = 0; j < ny - 1; j++) {
+            const int64_t *md[4];
+            md[0] = meta + (k * ny + j) * 6;
+            md[1] = md[0] + 6;
+            md[2] = md[0] + ny * 6;
+            md[3] = md[2] + 6;
+            if (md[0][3] == md[1][3])
+                continue;
+            int64_t xl = md[0][4], xr = md[0][5];
+            for (int r = 1; r < 4; r++) {
+                xl = md[r][4] < xl ? md[r][4] : xl;
+                xr = md[r][5] > xr ? md[r][5] : xr;
+            }
+            const uint8_t *ep[4];
+            ep[0] = xc + k * slice_off + j * ncx;
+            ep[1] = ep[0] + ncx;
+            ep[2] = ep[0] + slice_off;
+            ep[3] = ep[2] + ncx;
+            int64_t tri = md[0][3];
+            uint8_t vc = fe_voxel_case(ep[0] + xl, ep[1] + xl, ep[2] + xl, ep[3] + xl);
+            const uint8_t *u = uses + 12 * vc;
+            int64_t id[12];
+            id[0] = md[0][0];
+            id[1] = md[1][0];
+            id[2] = md[2][0];
+            id[3] = md[3][0];
+            id[4] = md[0][1];
+            id[5] = id[4] + u[4];
+            id[6] = md[2][1];
+            id[7] = id[6] + u[6];
+            id[8] = md[0][2];
+            id[9] = id[8] + u[8];
+            id[10] = md[1][2];
+            id[11] = id[10] + u[10];
+            /* which +x, +y, +z volume faces the voxel touches (bits 1, 2, 4) */
+            const int yz = (j >= ny - 2 ? 2 : 0) | (k >= nz - 2 ? 4 : 0);
+            const uint8_t *row = s + (k * ny + j) * nx;
+            for (int64_t i = xl; i < xr; i++) {
+                if (i + 8 <= xr && fe_empty8(ep, i)) { /* (no triangles, no points: the ids stay) */
+                    i += 7;
+                    continue;
+                }
+                vc = fe_voxel_case(ep[0] + i, ep[1] + i, ep[2] + i, ep[3] + i);
+                const uint8_t *sp = row + i;
+                const uint8_t *c = cases + 16 * vc;
+                const int nt = c[0];
+                if (nt > 0) {
+                    u = uses + 12 * vc;
+                    for (int t = 0; t < nt; t++, tri++) {
+                        tris[3 * tri] = id[c[1 + 3 * t]];
+                        tris[3 * tri + 1] = id[c[2 + 3 * t]];
+                        tris[3 * tri + 2] = id[c[3 + 3 * t]];
+                    }
+                    const int faces = yz | (i >= nx - 2 ? 1 : 0);
+                    /* the voxel's own axes (edges 0, 4, 8) */
+                    for (int a = 0; a < 3; a++)
+                        if (u[4 * a])
+                            fe_point(value, sp, inc, i, j, k, 4 * a, lo, m, pts + 3 * id[4 * a]);
+                    /* on the +x, +y, +z faces the edges that no voxel has as its axes */
+                    static const int8_t extra[8][10] = {
+                        {-1}, {5, 9, -1}, {1, 10, -1}, {1, 5, 9, 10, 11, -1}, {2, 6, -1}, {2, 5, 9, 6, 7, -1}, {1, 2, 3, 6, 10, -1},
+                        {1, 2, 3, 5, 9, 10, 11, 6, 7, -1},
+                    };
+                    const int8_t *ex = extra[faces];
+                    for (int q = 0; ex[q] >= 0; q++)
+                        if (u[ex[q]])
+                            fe_point(value, sp, inc, i, j, k, ex[q], lo, m, pts + 3 * id[ex[q]]);
+                    id[0] += u[0];
+                    id[1] += u[1];
+                    id[2] += u[2];
+                    id[3] += u[3];
+                    id[4] += u[4];
+                    id[5] = id[4] + u[5];
+                    id[6] += u[6];
+                    id[7] = id[6] + u[7];
+                    id[8] += u[8];
+                    id[9] = id[8] + u[9];
+                    id[10] += u[10];
+                    id[11] = id[10] + u[11];
+                }
+            }
+        }
+    }
+    return 0;
 }

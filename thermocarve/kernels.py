@@ -62,6 +62,8 @@ def _declare(lib):
         "tc_point_normals_f64": (None, [i64, i64, p(dbl), p(i64), ctypes.c_int, p(f32)]),
         "tc_corner_normal": (None, [i64, i64, p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
         "tc_corner_model": (None, [i64, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p, dbl, dbl, ctypes.c_void_p, ctypes.c_void_p]),
+        "tc_fe_count": (i64, [i64, i64, i64, p(u8), dbl, p(u8), p(u8), p(u8), p(i64), p(i64)]),
+        "tc_fe_generate": (i64, [i64, i64, i64, p(u8), dbl, p(u8), p(u8), p(u8), p(i64), p(i64), p(dbl), p(f32), p(i64)]),
         "tc_newton_residuals32": (None, [i64, i64, p(i32), p(i32), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl), p(dbl)]),
     }
     for name, (restype, argtypes) in signatures.items():
