@@ -165,9 +165,10 @@ def flying_edges(image, array="Occupancy", value=0.5):
     """The contour of ``image``'s point array ``array`` at ``value`` as
     :func:`vtk_flying_edges` gives it: by the kernel where the array is uint8 of one
     component (and the kernel passed its check), else by VTK's filter."""
-    tables = _tables()
+    lib = library()  # (each call: THERMOCARVE_KERNELS=numpy turns the kernels off at any time)
+    tables = _tables() if lib is not None else None
     if tables is not None:
-        out = _compiled(image, array, value, library(), tables)
+        out = _compiled(image, array, value, lib, tables)
         if out is not None:
             return out
     return vtk_flying_edges(image, array, value)

@@ -519,3 +519,7 @@ def test_flying_edges_leaves_the_kernel_where_it_disagrees_with_vtk(monkeypatch)
         monkeypatch.undo()
         fe._tables.cache_clear()
     assert fe._tables() is not None and fe._same(fe.flying_edges(image, "Occupancy", 0.5), expected)
+    # the kernels turned off after the check: VTK's filter
+    monkeypatch.setenv("THERMOCARVE_KERNELS", "numpy")
+    monkeypatch.setattr(fe, "_compiled", None)  # (not called)
+    assert fe._same(fe.flying_edges(image, "Occupancy", 0.5), expected)
