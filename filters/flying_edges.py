@@ -108,8 +108,8 @@ def _tables():
     tables = (cases, uses)
     rng = np.random.default_rng(5)
     # every voxel case about twenty times, in an image of an origin, a spacing, a rotation
-    # and an extent from (3, -2, 1); and one whose index space is the world (VTK's
-    # filter's points transformed, translated or left)
+    # and an extent from (3, -2, 1) (VTK's filter moves its points by the image's
+    # index-to-physical matrix), and in one whose index space is the world (it leaves them)
     direction = (0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
     checks = [_image(rng.random((13, 17, 19)) < 0.5, origin=(1.25, -3.5, 0.75), spacing=(0.7, 0.5, 1.1), lo=(3, -2, 1), direction=direction),
               _image(rng.random((5, 6, 7)) < 0.5)]
@@ -120,7 +120,7 @@ def _tables():
 
 
 def _image(occupied, *, origin=(0.0, 0.0, 0.0), spacing=(1.0, 1.0, 1.0), lo=(0, 0, 0), direction=None):
-    """A vtkImageData of a (z, y, x) boolean volume as point array ``Occupancy`` (uint8)."""
+    """A vtkImageData of a (z, y, x) volume (boolean, or uint8) as point array ``Occupancy`` (uint8)."""
     nz, ny, nx = occupied.shape
     image = vtkImageData()
     image.SetExtent(lo[0], lo[0] + nx - 1, lo[1], lo[1] + ny - 1, lo[2], lo[2] + nz - 1)

@@ -500,6 +500,12 @@ def test_flying_edges_gives_vtk_filters_points_and_triangles():
         assert fe._same(ours, theirs), (k, occupied.shape, placement)
         n += ours.GetNumberOfCells()
     assert n > 20000  # (the volumes made triangles)
+    # any uint8 scalars at any value: the points interpolated as VTK interpolates them
+    for k in range(12):
+        values = rng.integers(0, 256, size=tuple(int(x) for x in rng.integers(2, 12, size=3))).astype(np.uint8)
+        image = fe._image(values, origin=tuple(rng.normal(0, 5, 3)), spacing=tuple(rng.uniform(0.2, 3.0, 3)))
+        value = float(rng.uniform(0, 255)) if k % 3 else float(rng.integers(0, 256))  # (a value some scalars equal)
+        assert fe._same(fe.flying_edges(image, "Occupancy", value), fe.vtk_flying_edges(image, "Occupancy", value)), (k, value)
 
 
 def test_flying_edges_leaves_the_kernel_where_it_disagrees_with_vtk(monkeypatch):
