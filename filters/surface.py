@@ -380,9 +380,10 @@ def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband
     with ``cubes``), extracted from its boundary band only: the finest grid is cut into
     bricks of ``brick`` voxels a side; a brick whose voxels (and the first layer of its
     upper neighbours) are all occupied or all empty holds no surface and is never built;
-    each other brick is expanded densely on its own, contoured by VTK's flying edges in
-    the grid's own index space, and the pieces are merged (points on the bricks' shared
-    faces are identical, so the merge is exact). The result equals
+    each other brick is expanded densely on its own, contoured by flying edges (VTK's
+    filter's output, :mod:`.flying_edges`) in the grid's own index space, and the pieces
+    are merged (points on the bricks' shared faces are identical, so the merge is
+    exact). The result equals
     :func:`extract_surface` of the dense occupancy (the same triangles), at a memory that
     follows the surface: one brick at a time, never the finest grid.
     """
@@ -404,9 +405,12 @@ def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband
         arr = numpy_to_vtk(np.ascontiguousarray(block.transpose(2, 1, 0)).ravel(), deep=True)
         arr.SetName("Occupancy")
         image.GetPointData().SetScalars(arr)
-        contour = _contour(image, mode)
-        contour.Update()
-        piece = contour.GetOutput()
+        if mode == "continuous":
+            piece = flying_edges(image, "Occupancy", 0.5)  # (the kernel where built)
+        else:
+            contour = _contour(image, mode)
+            contour.Update()
+            piece = contour.GetOutput()
         if piece.GetNumberOfCells():
             pieces.append(piece)
             append.AddInputData(piece)
