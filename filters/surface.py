@@ -18,7 +18,6 @@ from vtkmodules.vtkCommonDataModel import vtkDataObject, vtkImageData, vtkPolyDa
 from vtkmodules.vtkCommonTransforms import vtkTransform
 from vtkmodules.vtkFiltersCore import (
     vtkAppendPolyData,
-    vtkFlyingEdges3D,
     vtkMassProperties,
     vtkPolyDataNormals,
     vtkReverseSense,
@@ -62,8 +61,8 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     ----------
     image : vtkImageData with a 0/1 point array ``array``.
     mode : ``continuous`` (vtkFlyingEdges3D at 0.5 of the occupancy: its points and
-        triangles, by the compiled kernel of :mod:`.flying_edges` where built) or ``discrete``
-        (vtkDiscreteFlyingEdges3D of label 1).
+        triangles, by the compiled kernel of :mod:`.flying_edges` where built) or
+        ``discrete`` (vtkDiscreteFlyingEdges3D of label 1).
     smoothing_iterations : vtkWindowedSincPolyDataFilter iterations (0: none); the
         windowed-sinc filter is a low-pass that does not shrink the part.
     passband : its pass band (0..2; smaller smooths more).
@@ -72,34 +71,32 @@ def extract_surface(image, *, mode="continuous", smoothing_iterations=20, passba
     -------
     vtkPolyData of triangles with point ``Normals`` pointing outwards.
     """
-
-    if mode == "continuous":
-        # (the compiled flying edges where it gives VTK's filter's output, else the filter)
-        with vtk_threads():
-            contour = flying_edges(image, array, 0.5)
-        return _finish(contour, smoothing_iterations, passband)
-    contour = _contour(image, mode)
-    contour.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, array)
+    with vtk_threads():
+        contour = _contour(image, mode, array)
     return _finish(contour, smoothing_iterations, passband)
 
 
-def _contour(image, mode):
-    """Flying edges of a 0/1 occupancy image: at 0.5 (``continuous``) or of label 1
-    (``discrete``), points only."""
+def _contour(image, mode, array="Occupancy"):
+    """The contour (vtkPolyData, points only) of a 0/1 occupancy image's point array
+    ``array``: flying edges at 0.5 (``continuous``: VTK's filter's output, by the kernel
+    of :mod:`.flying_edges` where built) or VTK's discrete flying edges of label 1
+    (``discrete``)."""
     if mode not in ("continuous", "discrete"):
         msg = f"mode must be 'continuous' or 'discrete', got {mode!r}"
         raise InputError(msg)
     if mode == "continuous":
-        contour = vtkFlyingEdges3D()
-        contour.SetValue(0, 0.5)
-    else:
-        contour = vtkDiscreteFlyingEdges3D()
-        contour.SetValue(0, 1)
+        return flying_edges(image, array, 0.5)
+    contour = vtkDiscreteFlyingEdges3D()
+    contour.SetValue(0, 1)
     contour.SetInputData(image)
     contour.ComputeNormalsOff()
     contour.ComputeGradientsOff()
     contour.ComputeScalarsOff()
-    return contour
+    contour.SetInputArrayToProcess(0, 0, 0, vtkDataObject.FIELD_ASSOCIATION_POINTS, array)
+    contour.Update()
+    out = vtkPolyData()
+    out.ShallowCopy(contour.GetOutput())
+    return out
 
 
 @contextmanager
@@ -405,12 +402,7 @@ def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband
         arr = numpy_to_vtk(np.ascontiguousarray(block.transpose(2, 1, 0)).ravel(), deep=True)
         arr.SetName("Occupancy")
         image.GetPointData().SetScalars(arr)
-        if mode == "continuous":
-            piece = flying_edges(image, "Occupancy", 0.5)  # (the kernel where built)
-        else:
-            contour = _contour(image, mode)
-            contour.Update()
-            piece = contour.GetOutput()
+        piece = _contour(image, mode)
         if piece.GetNumberOfCells():
             pieces.append(piece)
             append.AddInputData(piece)

@@ -49,6 +49,22 @@ def test_voxelised_ball_gives_the_sphere(ball_surface):
     assert np.abs(r - R).max() < 0.5  # half a voxel
 
 
+def test_discrete_mode_gives_the_sphere_too_and_a_bad_mode_is_refused():
+    # the labels' flying edges (VTK's discrete filter) of the same voxelised ball: closed,
+    # outward, the sphere's volume within 1 %
+    n = 48
+    c = np.arange(n) - (n - 1) / 2.0
+    x, y, z = np.meshgrid(c, c, c, indexing="ij")
+    image = occupancy_image(CarveResult(x**2 + y**2 + z**2 <= R**2, np.full(3, c[0]), 1.0, 6, np.zeros(3, int), n))
+    mesh = extract_surface(image, mode="discrete")
+    pts, tris = polydata_arrays(mesh)
+    volume, _ = mesh_volume_area(mesh)
+    assert volume == pytest.approx(4.0 / 3.0 * np.pi * R**3, rel=0.01)
+    assert _edges_shared_twice(tris) and _signed_volume(pts, tris) > 0
+    with pytest.raises(ValueError, match="mode must be"):
+        extract_surface(image, mode="marching")
+
+
 def test_pymeshlab_cleanup_drops_specks_and_keeps_the_shape(ball_surface):
     pts, tris = polydata_arrays(ball_surface)
     # a speck: one small detached triangle far away
