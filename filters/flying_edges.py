@@ -21,7 +21,7 @@ from thermocarve.vtkglue.arrays import cell_array
 
 from ..kernels import library, pointer
 
-__all__ = ["flying_edges", "vtk_flying_edges"]
+__all__ = ["flying_edges", "arrays_contourer", "contour_polydata", "vtk_flying_edges"]
 
 # vtkFlyingEdges3D's voxel cases as its filter makes them (the marching-cubes table in
 # flying edges' numbering): for each of the 256 cases (bit v set where corner v = x + 2 y
@@ -179,29 +179,65 @@ def _compiled(image, array, value, lib, tables):
     dims = image.GetDimensions()
     if scalars is None or scalars.GetDataType() != VTK_UNSIGNED_CHAR or scalars.GetNumberOfComponents() != 1 or min(dims) < 2:
         return None
-    nx, ny, nz = dims
-    if scalars.GetNumberOfTuples() != nx * ny * nz:
+    if scalars.GetNumberOfTuples() != dims[0] * dims[1] * dims[2]:
         return None
-    s = vtk_to_numpy(scalars)
-    cases, uses = tables
-    u8, i64 = ctypes.c_uint8, ctypes.c_int64
-    xc = np.empty((nx - 1) * ny * nz, np.uint8)
-    meta = np.empty(ny * nz * 6, np.int64)
-    totals = np.zeros(2, np.int64)
-    args = (nx, ny, nz, pointer(s, u8), float(value), pointer(cases, u8), pointer(uses, u8), pointer(xc, u8), pointer(meta, i64))
-    lib.tc_fe_count(*args, pointer(totals, i64))
-    points = np.empty((int(totals[0]), 3), np.float32)
-    triangles = np.empty((int(totals[1]), 3), np.int64)
     # where VTK's filter places its points (vtkImageTransform): the index-to-physical matrix
     m4 = image.GetIndexToPhysicalMatrix()
-    m = np.array([m4.GetElement(r, c) for r in range(4) for c in range(4)], dtype=np.float64)
-    lo = np.array(image.GetExtent()[::2], np.int64)
-    lib.tc_fe_generate(*args, pointer(lo, i64), pointer(m, ctypes.c_double), pointer(points, ctypes.c_float), pointer(triangles, i64))
+    matrix = np.array([m4.GetElement(r, c) for r in range(4) for c in range(4)], dtype=np.float64)
+    volume = vtk_to_numpy(scalars).reshape(dims[::-1])
+    points, triangles = _contour_arrays(lib, tables, volume, float(value), image.GetExtent()[::2], matrix)
+    return contour_polydata(points, triangles)
+
+
+def contour_polydata(points, triangles):
+    """A vtkPolyData of float32 points (N, 3) and triangles (M, 3), as VTK's filter makes
+    its output."""
     out = vtkPolyData()
     pts = vtkPoints()
-    data = numpy_to_vtk(points, deep=True)
+    data = numpy_to_vtk(np.ascontiguousarray(points, dtype=np.float32), deep=True)
     data.SetName(pts.GetData().GetName())
     pts.SetData(data)
     out.SetPoints(pts)
     out.SetPolys(cell_array(triangles))
     return out
+
+
+def arrays_contourer():
+    """The kernel without VTK objects: a function ``(volume, value, lo)`` of a (z, y, x)
+    uint8 volume (each side at least 2) whose first point has the index ``lo``, giving
+    ``(points (N, 3) float32, triangles (M, 3))`` in index space as VTK's filter gives them
+    for an image of origin 0 and spacing 1; ``None`` where the kernel is not built or did
+    not pass its check. The band surface contours its bricks so."""
+    lib = library()
+    tables = _tables() if lib is not None else None
+    if tables is None:
+        return None
+
+    def contour(volume, value=0.5, lo=(0, 0, 0)):
+        volume = np.ascontiguousarray(volume, dtype=np.uint8)
+        if volume.ndim != 3 or min(volume.shape) < 2:
+            msg = f"flying edges needs a volume of at least 2 x 2 x 2 points, got {volume.shape}"
+            raise ValueError(msg)
+        return _contour_arrays(lib, tables, volume, float(value), lo, _IDENTITY)
+
+    return contour
+
+
+_IDENTITY = np.eye(4).ravel()
+
+
+def _contour_arrays(lib, tables, volume, value, lo, matrix):
+    """The kernel's two calls on a C-contiguous (z, y, x) uint8 volume."""
+    nz, ny, nx = volume.shape
+    cases, uses = tables
+    u8, i64 = ctypes.c_uint8, ctypes.c_int64
+    xc = np.empty((nx - 1) * ny * nz, np.uint8)
+    meta = np.empty(ny * nz * 6, np.int64)
+    totals = np.zeros(2, np.int64)
+    args = (nx, ny, nz, pointer(volume, u8), value, pointer(cases, u8), pointer(uses, u8), pointer(xc, u8), pointer(meta, i64))
+    lib.tc_fe_count(*args, pointer(totals, i64))
+    points = np.empty((int(totals[0]), 3), np.float32)
+    triangles = np.empty((int(totals[1]), 3), np.int64)
+    lo = np.asarray(lo, dtype=np.int64)
+    lib.tc_fe_generate(*args, pointer(lo, i64), pointer(matrix, ctypes.c_double), pointer(points, ctypes.c_float), pointer(triangles, i64))
+    return points, triangles

@@ -32,7 +32,7 @@ from thermocarve.vtkglue.arrays import cell_array, polydata_arrays
 from ..errors import InputError
 from ..kernels import library, pointer
 from ..threads import worker_count
-from .flying_edges import flying_edges
+from .flying_edges import arrays_contourer, contour_polydata, flying_edges
 
 __all__ = ["occupancy_image", "extract_surface", "band_surface", "smooth_windowed_sinc", "point_normals", "BrickGrid", "clean_mesh", "mesh_volume_area"]
 
@@ -391,27 +391,40 @@ def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband
         msg = "band_surface needs the carving's cubes (octree_carve(..., dense=False))"
         raise InputError(msg)
     bricks = BrickGrid(result.cubes, result.level, brick)
-    append = vtkAppendPolyData()
+    # the kernel's pieces as arrays (no VTK objects a brick), appended as vtkAppendPolyData
+    # appends VTK's filters' pieces
+    contour_arrays = arrays_contourer() if mode == "continuous" else None
     pieces = []
     todo = bricks.surface_bricks()
     for done, b in enumerate(todo):
-        block = bricks.region(b)
-        image = vtkImageData()
+        block = np.ascontiguousarray(bricks.region(b).transpose(2, 1, 0))
         lo = np.asarray(b) * bricks.size
-        image.SetExtent(int(lo[0]), int(lo[0]) + bricks.size, int(lo[1]), int(lo[1]) + bricks.size, int(lo[2]), int(lo[2]) + bricks.size)
-        arr = numpy_to_vtk(np.ascontiguousarray(block.transpose(2, 1, 0)).ravel(), deep=True)
-        arr.SetName("Occupancy")
-        image.GetPointData().SetScalars(arr)
-        piece = _contour(image, mode)
-        if piece.GetNumberOfCells():
-            pieces.append(piece)
-            append.AddInputData(piece)
+        if contour_arrays is not None:
+            piece = contour_arrays(block, 0.5, lo)
+            if len(piece[1]):
+                pieces.append(piece)
+        else:
+            image = vtkImageData()
+            image.SetExtent(int(lo[0]), int(lo[0]) + bricks.size, int(lo[1]), int(lo[1]) + bricks.size, int(lo[2]), int(lo[2]) + bricks.size)
+            arr = numpy_to_vtk(block.ravel(), deep=True)
+            arr.SetName("Occupancy")
+            image.GetPointData().SetScalars(arr)
+            piece = _contour(image, mode)
+            if piece.GetNumberOfCells():
+                pieces.append(piece)
         if progress is not None and (done + 1) % 64 == 0:
             progress(done + 1, len(todo))
     if not pieces:
         return vtkPolyData()
     merge = vtkStaticCleanPolyData()
-    merge.SetInputConnection(append.GetOutputPort())
+    if contour_arrays is not None:
+        starts = np.cumsum([0] + [len(p) for p, _ in pieces[:-1]])
+        merge.SetInputData(contour_polydata(np.concatenate([p for p, _ in pieces]), np.concatenate([t + s for (_, t), s in zip(pieces, starts)])))
+    else:
+        append = vtkAppendPolyData()
+        for piece in pieces:
+            append.AddInputData(piece)
+        merge.SetInputConnection(append.GetOutputPort())
     merge.ToleranceIsAbsoluteOn()
     merge.SetAbsoluteTolerance(0.0)
     merge.ConvertLinesToPointsOff()

@@ -118,6 +118,21 @@ def test_band_surface_is_flying_edges_of_the_dense_grid(sphere, brick):
     assert mesh_volume_area(smooth_band) == pytest.approx(mesh_volume_area(smooth_dense), rel=1e-9)
 
 
+@pytest.mark.parametrize("iterations", [0, 20])
+def test_band_surface_by_the_kernel_is_the_one_by_vtks_filter(sphere, iterations, monkeypatch):
+    # the bricks contoured by the flying edges kernel and appended as arrays against VTK's
+    # filter's pieces and vtkAppendPolyData: the same points (to the bit) and triangles
+    from thermocarve.filters import flying_edges
+
+    _, scan, masks, cams = sphere
+    result = octree_carve(masks, cams, scan.bounds, max_level=7)
+    assert flying_edges.arrays_contourer() is not None
+    ours = polydata_arrays(band_surface(result, smoothing_iterations=iterations, brick=16))
+    monkeypatch.setattr(flying_edges, "_tables", lambda: None)  # (the kernel's check failed)
+    theirs = polydata_arrays(band_surface(result, smoothing_iterations=iterations, brick=16))
+    assert len(ours[1]) > 1000 and np.array_equal(ours[0], theirs[0]) and np.array_equal(ours[1], theirs[1])
+
+
 def test_hyper_tree_grid_holds_the_carved_cubes(sphere, tmp_path):
     _, scan, masks, cams = sphere
     result = octree_carve(masks, cams, scan.bounds, max_level=6, record_tree=True)
