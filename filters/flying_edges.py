@@ -165,13 +165,20 @@ def flying_edges(image, array="Occupancy", value=0.5):
     """The contour of ``image``'s point array ``array`` at ``value`` as
     :func:`vtk_flying_edges` gives it: by the kernel where the array is uint8 of one
     component (and the kernel passed its check), else by VTK's filter."""
-    lib = library()  # (each call: THERMOCARVE_KERNELS=numpy turns the kernels off at any time)
-    tables = _tables() if lib is not None else None
-    if tables is not None:
-        out = _compiled(image, array, value, lib, tables)
+    kernel = _kernel()
+    if kernel is not None:
+        out = _compiled(image, array, value, *kernel)
         if out is not None:
             return out
     return vtk_flying_edges(image, array, value)
+
+
+def _kernel():
+    """``(library, tables)``, or ``None`` where the kernel is not built, is turned off
+    (``THERMOCARVE_KERNELS=numpy``, read at each call) or did not pass its check."""
+    lib = library()
+    tables = _tables() if lib is not None else None
+    return None if tables is None else (lib, tables)
 
 
 def _compiled(image, array, value, lib, tables):
@@ -208,22 +215,21 @@ def arrays_contourer():
     ``(points (N, 3) float32, triangles (M, 3))`` in index space as VTK's filter gives them
     for an image of origin 0 and spacing 1; ``None`` where the kernel is not built or did
     not pass its check. The band surface contours its bricks so."""
-    lib = library()
-    tables = _tables() if lib is not None else None
-    if tables is None:
+    kernel = _kernel()
+    if kernel is None:
         return None
+    lib, tables = kernel
+    identity = np.eye(4).ravel()
 
     def contour(volume, value=0.5, lo=(0, 0, 0)):
         volume = np.ascontiguousarray(volume, dtype=np.uint8)
         if volume.ndim != 3 or min(volume.shape) < 2:
             msg = f"flying edges needs a volume of at least 2 x 2 x 2 points, got {volume.shape}"
             raise ValueError(msg)
-        return _contour_arrays(lib, tables, volume, float(value), lo, _IDENTITY)
+        return _contour_arrays(lib, tables, volume, float(value), lo, identity)
 
     return contour
 
-
-_IDENTITY = np.eye(4).ravel()
 
 
 def _contour_arrays(lib, tables, volume, value, lo, matrix):
