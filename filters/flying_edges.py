@@ -1,9 +1,9 @@
 """Flying edges of a uint8 volume by the compiled kernel: VTK's ``vtkFlyingEdges3D`` (one
 contour value; no normals, gradients, scalars or attributes), its points in its order and
-to its bits and its triangles, in one pass of C at the compiler's optimisation. The
-occupancy that the surface stage contours is such a volume; ParaView 5.11's VTK is built
-without optimisation, where VTK's filter takes four to five times as long
-(docs/performance.md). The kernel is used only where it gives the running VTK's output on
+to its bits and its triangles, in two calls of C built with optimisation (the counts,
+then the points and triangles). The occupancy that the surface stage contours is such a
+volume; ParaView 5.11's VTK is built without optimisation, where VTK's filter takes
+about five times as long (docs/performance.md). The kernel is used only where it gives the running VTK's output on
 check volumes (once a process); else, and for other inputs, VTK's filter runs.
 """
 from __future__ import annotations

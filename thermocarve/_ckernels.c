@@ -1266,21 +1266,21 @@ void tc_closest_points(const double *pts, const int64_t *tri, const int64_t *dim
     }
 }
 
-/* filters/surface.py: flying_edges(), VTK's vtkFlyingEdges3D of one contour value (no
- * normals, gradients, scalars or attributes) of a volume of uint8 scalars s (x fastest, nx
- * x ny x nz points, each at least 2): its points, in its order and to its bits, and its
+/* filters/flying_edges.py: VTK's vtkFlyingEdges3D of one contour value (no normals,
+ * gradients, scalars or attributes) of a volume of uint8 scalars s (x fastest, nx x ny x
+ * nz points, each at least 2): its points, in its order and to its bits, and its
  * triangles. cases (256 x 16: a voxel case's triangle count, then each triangle's three
  * voxel edges) and uses (256 x 12: which voxel edges a case cuts) are VTK's filter's own
- * tables, found from the filter (surface.py). A voxel case has bit v set where its corner
- * v (x + 2 y + 4 z) is at or above the value; edges 0-3 run along x (from corners 0, 2, 4,
- * 6), 4-7 along y (from 0, 1, 4, 5), 8-11 along z (from 0, 1, 2, 3).
+ * table, read from the filter (flying_edges.py). A voxel case has bit v set where its
+ * corner v (x + 2 y + 4 z) is at or above the value; edges 0-3 run along x (from corners
+ * 0, 2, 4, 6), 4-7 along y (from 0, 1, 4, 5), 8-11 along z (from 0, 1, 2, 3).
  *
  * tc_fe_count: the x-edges' classes (xc, (nx-1) ny nz), and per grid row (j, k) six numbers
  * (meta, ny nz x 6): where its x-, y- and z-edge points start, where its triangles
- * start, and its trimmed range [lo, hi) of voxels; returns the points and triangles in
- * tri_total[0], [1]. tc_fe_generate: the points (index space plus lo_ijk, float) and the
- * triangles (ids, 3 a triangle). The voxels are visited in VTK's order (rows j fastest,
- * then slices k), which gives the ids. */
+ * start, and its trimmed range [lo, hi) of voxels; the points' and triangles' numbers
+ * in totals[0], [1]. tc_fe_generate: the points (float: index space plus lo, through
+ * the index-to-physical matrix m) and the triangles (ids, 3 a triangle). The voxels are
+ * visited in VTK's order (rows j fastest, then slices k), which gives the ids. */
 static const uint8_t FE_CORNERS[12][2] = {{0, 1}, {2, 3}, {4, 5}, {6, 7}, {0, 2}, {1, 3}, {4, 6}, {5, 7}, {0, 4}, {1, 5}, {2, 6}, {3, 7}};
 
 /* whether the eight bytes at p are all b */
