@@ -21,7 +21,7 @@ from thermocarve.vtkglue.arrays import cell_array
 
 from ..kernels import library, pointer
 
-__all__ = ["flying_edges", "arrays_contourer", "contour_polydata", "vtk_flying_edges"]
+__all__ = ["flying_edges", "arrays_contourer", "contour_polydata", "volume_image", "vtk_flying_edges"]
 
 # vtkFlyingEdges3D's voxel cases as its filter makes them (the marching-cubes table in
 # flying edges' numbering): for each of the 256 cases (bit v set where corner v = x + 2 y
@@ -111,15 +111,15 @@ def _tables():
     # and an extent from (3, -2, 1) (VTK's filter moves its points by the image's
     # index-to-physical matrix), and in one whose index space is the world (it leaves them)
     direction = (0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)
-    checks = [_image(rng.random((13, 17, 19)) < 0.5, origin=(1.25, -3.5, 0.75), spacing=(0.7, 0.5, 1.1), lo=(3, -2, 1), direction=direction),
-              _image(rng.random((5, 6, 7)) < 0.5)]
+    checks = [volume_image(rng.random((13, 17, 19)) < 0.5, origin=(1.25, -3.5, 0.75), spacing=(0.7, 0.5, 1.1), lo=(3, -2, 1), direction=direction),
+              volume_image(rng.random((5, 6, 7)) < 0.5)]
     for image in checks:
         if not _same(_compiled(image, "Occupancy", 0.5, lib, tables), vtk_flying_edges(image, "Occupancy", 0.5)):
             return None
     return tables
 
 
-def _image(occupied, *, origin=(0.0, 0.0, 0.0), spacing=(1.0, 1.0, 1.0), lo=(0, 0, 0), direction=None):
+def volume_image(occupied, *, origin=(0.0, 0.0, 0.0), spacing=(1.0, 1.0, 1.0), lo=(0, 0, 0), direction=None):
     """A vtkImageData of a (z, y, x) volume (boolean, or uint8) as point array ``Occupancy`` (uint8)."""
     nz, ny, nx = occupied.shape
     image = vtkImageData()

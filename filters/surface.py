@@ -32,7 +32,7 @@ from thermocarve.vtkglue.arrays import cell_array, polydata_arrays
 from ..errors import InputError
 from ..kernels import library, pointer
 from ..threads import worker_count
-from .flying_edges import arrays_contourer, contour_polydata, flying_edges
+from .flying_edges import arrays_contourer, contour_polydata, flying_edges, volume_image
 
 __all__ = ["occupancy_image", "extract_surface", "band_surface", "smooth_windowed_sinc", "point_normals", "BrickGrid", "clean_mesh", "mesh_volume_area"]
 
@@ -404,12 +404,7 @@ def band_surface(result, *, mode="continuous", smoothing_iterations=20, passband
             if len(piece[1]):
                 pieces.append(piece)
         else:
-            image = vtkImageData()
-            image.SetExtent(int(lo[0]), int(lo[0]) + bricks.size, int(lo[1]), int(lo[1]) + bricks.size, int(lo[2]), int(lo[2]) + bricks.size)
-            arr = numpy_to_vtk(block.ravel(), deep=True)
-            arr.SetName("Occupancy")
-            image.GetPointData().SetScalars(arr)
-            piece = _contour(image, mode)
+            piece = _contour(volume_image(block, lo=tuple(int(x) for x in lo)), mode)
             if piece.GetNumberOfCells():
                 pieces.append(piece)
         if progress is not None and (done + 1) % 64 == 0:

@@ -495,7 +495,7 @@ def test_flying_edges_gives_vtk_filters_points_and_triangles():
     for k, occupied in enumerate(_fe_volumes(rng)):
         placement = {} if k % 4 == 0 else {"origin": tuple(rng.normal(0, 20, 3)), "spacing": tuple(rng.uniform(0.2, 3.0, 3)),
                                            "lo": tuple(int(x) for x in rng.integers(-5, 6, 3)), "direction": rotations[k % 3]}
-        image = fe._image(occupied, **placement)
+        image = fe.volume_image(occupied, **placement)
         ours, theirs = fe.flying_edges(image, "Occupancy", 0.5), fe.vtk_flying_edges(image, "Occupancy", 0.5)
         assert fe._same(ours, theirs), (k, occupied.shape, placement)
         n += ours.GetNumberOfCells()
@@ -503,7 +503,7 @@ def test_flying_edges_gives_vtk_filters_points_and_triangles():
     # any uint8 scalars at any value: the points interpolated as VTK interpolates them
     for k in range(12):
         values = rng.integers(0, 256, size=tuple(int(x) for x in rng.integers(2, 12, size=3))).astype(np.uint8)
-        image = fe._image(values, origin=tuple(rng.normal(0, 5, 3)), spacing=tuple(rng.uniform(0.2, 3.0, 3)))
+        image = fe.volume_image(values, origin=tuple(rng.normal(0, 5, 3)), spacing=tuple(rng.uniform(0.2, 3.0, 3)))
         value = float(rng.uniform(0, 255)) if k % 3 else float(rng.integers(0, 256))  # (a value some scalars equal)
         assert fe._same(fe.flying_edges(image, "Occupancy", value), fe.vtk_flying_edges(image, "Occupancy", value)), (k, value)
 
@@ -512,7 +512,7 @@ def test_flying_edges_leaves_the_kernel_where_it_disagrees_with_vtk(monkeypatch)
     # a case table that is not VTK's fails the check: VTK's filter contours then
     from thermocarve.filters import flying_edges as fe
 
-    image = fe._image(np.random.default_rng(3).random((9, 10, 11)) < 0.5, origin=(1.0, 2.0, 3.0), spacing=(0.5, 0.5, 0.5))
+    image = fe.volume_image(np.random.default_rng(3).random((9, 10, 11)) < 0.5, origin=(1.0, 2.0, 3.0), spacing=(0.5, 0.5, 0.5))
     expected = fe.vtk_flying_edges(image, "Occupancy", 0.5)
     table = bytearray(fe._FE_CASES)
     table[2], table[3] = table[3], table[2]  # case 1's triangle wound the other way
